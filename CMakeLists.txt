@@ -1,0 +1,90 @@
+cmake_minimum_required(VERSION 3.20)
+project(amrg VERSION 0.1.0 LANGUAGES CXX)
+
+# amrg: 3D-video codec built on the augmented multiresolution Reeb graph.
+# Sources are globbed per directory so that each pipeline stage is one file
+# in src/, one tool per file in tools/, one test file per stage in tests/.
+
+option(AMRG_BUILD_TESTS "Build the unit tests" ON)
+option(AMRG_BUILD_BENCH "Build the benchmarks" ON)
+option(AMRG_BUILD_TOOLS "Build the command-line tools" ON)
+option(AMRG_WERROR "Treat warnings as errors" OFF)
+option(AMRG_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+include(cmake/amrg_warnings.cmake)
+include(cmake/amrg_sanitizers.cmake)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenMesh REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(TBB REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(draco REQUIRED)
+find_package(CGAL REQUIRED)
+find_package(TinyGLTF QUIET)
+find_package(PkgConfig REQUIRED)
+# OpenImageIO's CMake config on Debian 12 is broken (names /usr/bin/iconvert
+# and /usr/include/opencv4): take it through pkg-config instead.
+pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+
+file(GLOB AMRG_LIB_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
+add_library(amrg STATIC ${AMRG_LIB_SOURCES})
+target_include_directories(amrg PUBLIC ${PROJECT_SOURCE_DIR}/include
+                                PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_compile_definitions(amrg PUBLIC _USE_MATH_DEFINES CGAL_DISABLE_ROUNDING_MATH_CHECK)
+target_link_libraries(amrg
+  PUBLIC Eigen3::Eigen
+  PRIVATE OpenMeshCore ZLIB::ZLIB TBB::tbb nlohmann_json::nlohmann_json
+          draco::draco CGAL::CGAL PkgConfig::OIIO amrg_warnings)
+
+if(AMRG_BUILD_TOOLS)
+  find_package(CLI11 REQUIRED)
+  file(GLOB AMRG_TOOL_SUPPORT CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tools/cli_*.cpp)
+  add_library(amrg_cli STATIC ${AMRG_TOOL_SUPPORT})
+  target_link_libraries(amrg_cli PUBLIC amrg CLI11::CLI11 nlohmann_json::nlohmann_json
+                                 PRIVATE amrg_warnings)
+  target_include_directories(amrg_cli PUBLIC ${PROJECT_SOURCE_DIR}/tools)
+  file(GLOB AMRG_TOOL_MAINS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tools/amrg_*.cpp)
+  foreach(main ${AMRG_TOOL_MAINS})
+    get_filename_component(name ${main} NAME_WE)
+    string(REPLACE "_" "-" exe ${name})
+    add_executable(${exe} ${main})
+    target_link_libraries(${exe} PRIVATE amrg_cli amrg_warnings)
+  endforeach()
+endif()
+
+if(AMRG_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  file(GLOB AMRG_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/*.cpp)
+  add_executable(amrg_tests ${AMRG_TEST_SOURCES})
+  target_link_libraries(amrg_tests PRIVATE amrg GTest::gtest_main nlohmann_json::nlohmann_json
+                                           ZLIB::ZLIB amrg_warnings)
+  target_include_directories(amrg_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/src)
+  target_compile_definitions(amrg_tests PRIVATE
+    AMRG_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+    AMRG_TOOLS_DIR="${CMAKE_BINARY_DIR}"
+    AMRG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  include(GoogleTest)
+  gtest_discover_tests(amrg_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endif()
+
+if(AMRG_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  file(GLOB AMRG_BENCH_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/bench/bench_*.cpp)
+  foreach(src ${AMRG_BENCH_SOURCES})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(${name} ${src})
+    target_link_libraries(${name} PRIVATE amrg benchmark::benchmark amrg_warnings)
+    target_compile_definitions(${name} PRIVATE
+      AMRG_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+  endforeach()
+endif()
