@@ -1,0 +1,53 @@
+// Stage 2: μ, the integral geodesic function (Hilaga et al. 2001; paper eq. 1).
+//
+//   μ(v) = Σ_i g(v, b_i) · area(b_i)
+//
+// over K base points b_i spread evenly on the surface, area(b_i) the area of
+// the surface closer (geodesically) to b_i than to any other base point, g
+// the Dijkstra distance on the edge graph. Normalised per connected component:
+// μ_N = (μ − μ_min) / (μ_max − μ_min) ∈ [0, 1].
+//
+// Base points: farthest-point sampling in 3D within each component, started
+// at the vertex farthest from the component's area centroid, so the choice
+// moves with the mesh under rotation, translation and uniform scale. Each
+// component gets K · area share of them (at least 4). The K Dijkstra runs are
+// independent and run in parallel; each writes its own slot and slots are
+// summed in base-point order, so the result is identical for any thread count.
+#pragma once
+
+#include <vector>
+
+#include "amrg/clean.h"
+#include "amrg/status.h"
+
+namespace amrg {
+
+struct MuOptions {
+  int base_points = 32;  // K over the whole surface
+  int threads = 0;       // 0: all hardware threads
+};
+
+struct MuField {
+  std::vector<double> mu;                // #W normalised μ_N per welded vertex, in [0,1]; 0 outside graph components
+  std::vector<double> mu_raw;            // #W unnormalised μ
+  std::vector<uint32_t> base_points;     // welded vertex ids of the b_i
+  std::vector<double> base_point_area;   // area(b_i)
+};
+
+StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options = {});
+
+// Edge graph in compressed-row form, shared by μ and the tests.
+struct EdgeGraph {
+  std::vector<uint32_t> offsets;  // #W+1
+  std::vector<uint32_t> targets;
+  std::vector<double> lengths;
+};
+EdgeGraph BuildEdgeGraph(const CleanMesh& mesh);
+
+// Single-source Dijkstra distances (infinity where unreachable).
+void DijkstraDistances(const EdgeGraph& graph, uint32_t source, std::vector<double>& distance);
+
+// Per-vertex area: a third of each incident kept triangle.
+std::vector<double> VertexAreas(const CleanMesh& mesh);
+
+}  // namespace amrg
