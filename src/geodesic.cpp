@@ -60,30 +60,67 @@ std::vector<uint32_t> FarthestPointSample(const CleanMesh& mesh, const std::vect
 
 EdgeGraph BuildEdgeGraph(const CleanMesh& mesh) {
   const size_t n = mesh.positions.size();
-  // Undirected edges, each once as (low, high), sorted and deduplicated.
-  std::vector<std::pair<uint32_t, uint32_t>> edges;
-  edges.reserve(mesh.triangles.size() * 3);
+  // Mesh edges plus, for each interior edge (a, b) with opposite corners c
+  // and d, the straight line c-d of the two triangles unfolded into a plane,
+  // when that line crosses the segment a-b (so it stays on the surface).
+  // Those shortcuts cut Dijkstra's metrication error (paths bound to mesh
+  // edges overestimate geodesics by up to ~15%) to a few percent, which is
+  // what makes μ stable under remeshing.
+  struct Edge { uint32_t a, b; double length; };
+  std::vector<Edge> edges;
+  edges.reserve(mesh.triangles.size() * 5);
+  std::vector<std::pair<uint64_t, uint32_t>> edge_opposite;  // (edge key, opposite corner)
+  edge_opposite.reserve(mesh.triangles.size() * 3);
   for (const Triangle& t : mesh.triangles) {
     for (int c = 0; c < 3; ++c) {
-      uint32_t a = t[c], b = t[(c + 1) % 3];
+      const uint32_t a = t[c], b = t[(c + 1) % 3], o = t[(c + 2) % 3];
       if (a == b) continue;
-      edges.emplace_back(std::min(a, b), std::max(a, b));
+      const uint32_t lo = std::min(a, b), hi = std::max(a, b);
+      edges.push_back({lo, hi, (mesh.positions[a] - mesh.positions[b]).norm()});
+      edge_opposite.emplace_back((static_cast<uint64_t>(lo) << 32) | hi, o);
     }
   }
-  std::sort(edges.begin(), edges.end());
-  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+  std::sort(edge_opposite.begin(), edge_opposite.end());
+  for (size_t i = 0; i + 1 < edge_opposite.size(); ++i) {
+    if (edge_opposite[i].first != edge_opposite[i + 1].first) continue;
+    if (i + 2 < edge_opposite.size() && edge_opposite[i + 2].first == edge_opposite[i].first) continue;  // non-manifold
+    if (i > 0 && edge_opposite[i - 1].first == edge_opposite[i].first) continue;
+    const uint32_t a = static_cast<uint32_t>(edge_opposite[i].first >> 32);
+    const uint32_t b = static_cast<uint32_t>(edge_opposite[i].first & 0xffffffffu);
+    const uint32_t c = edge_opposite[i].second, d = edge_opposite[i + 1].second;
+    if (c == d) continue;
+    const Vec3 &pa = mesh.positions[a], &pb = mesh.positions[b];
+    const Vec3 ab = pb - pa;
+    const double len = ab.norm();
+    if (len <= 0) continue;
+    const Vec3 x = ab / len;
+    // 2D coordinates of c (above the line) and d (below) after unfolding.
+    const Vec3 ac = mesh.positions[c] - pa, ad = mesh.positions[d] - pa;
+    const double cx = ac.dot(x), cy = (ac - cx * x).norm();
+    const double dx = ad.dot(x), dy = -(ad - dx * x).norm();
+    if (cy <= 0 || dy >= 0) continue;
+    const double cross_x = cx + (dx - cx) * (cy / (cy - dy));  // where c-d meets the line ab
+    if (cross_x <= 0 || cross_x >= len) continue;
+    edges.push_back({std::min(c, d), std::max(c, d), std::hypot(cx - dx, cy - dy)});
+  }
+  // Keep the shortest length per vertex pair, in a fixed order.
+  std::sort(edges.begin(), edges.end(), [](const Edge& l, const Edge& r) {
+    return l.a != r.a ? l.a < r.a : l.b != r.b ? l.b < r.b : l.length < r.length;
+  });
+  edges.erase(std::unique(edges.begin(), edges.end(),
+                          [](const Edge& l, const Edge& r) { return l.a == r.a && l.b == r.b; }),
+              edges.end());
 
   EdgeGraph g;
   g.offsets.assign(n + 1, 0);
-  for (const auto& [a, b] : edges) ++g.offsets[a + 1], ++g.offsets[b + 1];
+  for (const Edge& e : edges) ++g.offsets[e.a + 1], ++g.offsets[e.b + 1];
   for (size_t i = 0; i < n; ++i) g.offsets[i + 1] += g.offsets[i];
   g.targets.resize(g.offsets[n]);
   g.lengths.resize(g.offsets[n]);
   std::vector<uint32_t> cursor(g.offsets.begin(), g.offsets.end() - 1);
-  for (const auto& [a, b] : edges) {
-    const double len = (mesh.positions[a] - mesh.positions[b]).norm();
-    g.targets[cursor[a]] = b, g.lengths[cursor[a]++] = len;
-    g.targets[cursor[b]] = a, g.lengths[cursor[b]++] = len;
+  for (const Edge& e : edges) {
+    g.targets[cursor[e.a]] = e.b, g.lengths[cursor[e.a]++] = e.length;
+    g.targets[cursor[e.b]] = e.a, g.lengths[cursor[e.b]++] = e.length;
   }
   return g;
 }
@@ -180,23 +217,63 @@ StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options) {
     if (arg < K) field.base_point_area[arg] += vertex_area[v];
   }
 
-  // μ(v) = Σ_i g(v, b_i) area(b_i), summed in base-point order (determinism).
+  // μ(v) = Σ_i ḡ(v, b_i) area(b_i), summed in base-point order (determinism).
+  // b_i stands for its whole cell, so ḡ is the mean distance from v to a
+  // disc of the cell's area, ≈ sqrt(g² + (2ρ/3)²) with ρ = sqrt(area/π):
+  // g far away, 2ρ/3 at the centre. The bare g would put a cone tip at every
+  // base point, i.e. a spurious local minimum wherever μ is flat (a cube's
+  // faces, a sphere), and each such minimum becomes a terminal node.
   field.mu_raw.assign(n, 0.0);
   for (size_t i = 0; i < K; ++i) {
     const double a = field.base_point_area[i];
+    const double h = (2.0 / 3.0) * std::sqrt(a / M_PI);
     const uint32_t c = base_component[i];
     const std::vector<double>& d = distance[i];
     for (uint32_t v : members[c])
-      if (std::isfinite(d[v])) field.mu_raw[v] += a * d[v];
+      if (std::isfinite(d[v])) field.mu_raw[v] += a * std::sqrt(d[v] * d[v] + h * h);
   }
 
-  // Normalise per component: (μ − μ_min) / (μ_max − μ_min).
+  // Low-pass: the sum over K point sources ripples at the base-point spacing
+  // (≈ shallow extrema between sources wherever μ is flat). μ is an integral
+  // and smooth by nature, so the ripple is removed by diffusion on the edge
+  // graph: Jacobi steps μ ← (μ + mean of neighbours)/2, enough of them to
+  // spread over about one base-point spacing.
+  // One step spreads by variance ≈ ⟨ℓ²⟩/2 (ℓ: graph edge lengths), so S steps
+  // reach σ = sqrt(S⟨ℓ²⟩/2); S is chosen for σ = smoothing x spacing, with
+  // spacing = sqrt(graph area / K).
+  int steps = 0;
+  if (options.smoothing > 0 && !graph.lengths.empty()) {
+    double sum_sq = 0;
+    for (double l : graph.lengths) sum_sq += l * l;
+    const double mean_sq = sum_sq / graph.lengths.size();
+    const double sigma = options.smoothing * std::sqrt(graph_area / K);
+    steps = std::min(options.max_smoothing_steps, static_cast<int>(std::lround(2.0 * sigma * sigma / mean_sq)));
+  }
+  if (steps > 0) {
+    std::vector<double> next(n);
+    for (int step = 0; step < steps; ++step) {
+      for (uint32_t v = 0; v < n; ++v) {
+        const uint32_t b = graph.offsets[v], e = graph.offsets[v + 1];
+        if (b == e) { next[v] = field.mu_raw[v]; continue; }
+        double sum = 0;
+        for (uint32_t k = b; k < e; ++k) sum += field.mu_raw[graph.targets[k]];
+        next[v] = 0.5 * field.mu_raw[v] + 0.5 * sum / (e - b);
+      }
+      field.mu_raw.swap(next);
+    }
+  }
+
+  // Normalise per component: (μ − μ_min) / (μ_max − μ_min), the paper's
+  // choice, with the denominator floored at min_relative_span x μ_max: a
+  // compact component (a sphere, where μ is constant up to quadrature noise)
+  // keeps a small μ_N span and so few nodes, as paper §3.2 describes, instead
+  // of having its noise stretched over all 2^R intervals.
   field.mu.assign(n, 0.0);
   for (size_t c = 0; c < component_count; ++c) {
     if (!mesh.component_in_graph[c] || members[c].empty()) continue;
     double lo = kInfinity, hi = -kInfinity;
     for (uint32_t v : members[c]) lo = std::min(lo, field.mu_raw[v]), hi = std::max(hi, field.mu_raw[v]);
-    const double span = hi - lo;
+    const double span = std::max(hi - lo, options.min_relative_span * hi);
     for (uint32_t v : members[c]) field.mu[v] = span > 0 ? (field.mu_raw[v] - lo) / span : 0.0;
   }
   return field;

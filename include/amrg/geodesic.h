@@ -25,6 +25,12 @@ namespace amrg {
 struct MuOptions {
   int base_points = 32;  // K over the whole surface
   int threads = 0;       // 0: all hardware threads
+  // μ is diffused over σ = smoothing x base-point spacing to remove the
+  // ripple of the K-point quadrature (see geodesic.cpp); 0 disables.
+  double smoothing = 0.2;
+  int max_smoothing_steps = 64;
+  // Normalisation floor for compact shapes (see geodesic.cpp); 0 disables.
+  double min_relative_span = 0.05;
 };
 
 struct MuField {

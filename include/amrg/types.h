@@ -2,6 +2,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>  // cross products, rotations
 #include <array>
 #include <cstdint>
 #include <limits>

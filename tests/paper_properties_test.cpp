@@ -1,0 +1,260 @@
+// Properties of μ and the aMRG that the paper (§3.2) and Hilaga et al. state.
+// Each test would fail if μ, the slicing, the coarsening or the attribute
+// rules were wrong.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <numeric>
+
+#include "amrg/clean.h"
+#include "amrg/geodesic.h"
+#include "amrg/io.h"
+#include "amrg/reeb_graph.h"
+#include "amrg/shapes.h"
+
+namespace amrg {
+namespace {
+
+struct Analysed {
+  CleanMesh mesh;
+  MuField mu;
+  ReebGraph graph;
+};
+
+Analysed Analyse(const Frame& frame, int levels, int base_points = 32, int threads = 0) {
+  Analysed a;
+  auto clean = CleanFrame(frame);
+  EXPECT_TRUE(clean.ok()) << clean.status().ToString();
+  a.mesh = std::move(clean).value();
+  MuOptions mo;
+  mo.base_points = base_points;
+  mo.threads = threads;
+  auto mu = ComputeMu(a.mesh, mo);
+  EXPECT_TRUE(mu.ok()) << mu.status().ToString();
+  a.mu = std::move(mu).value();
+  ReebOptions ro;
+  ro.levels = levels;
+  auto graph = BuildReebGraph(a.mesh, a.mu, ro);
+  EXPECT_TRUE(graph.ok()) << graph.status().ToString();
+  a.graph = std::move(graph).value();
+  return a;
+}
+
+const ReebNode& Root(const ReebGraph& g) {
+  EXPECT_EQ(g.level[0].nodes.size(), 1u);
+  return g.level[0].nodes[0];
+}
+
+// Structural invariants every graph must satisfy.
+void ExpectWellFormed(const ReebGraph& g) {
+  for (int r = 0; r <= g.levels; ++r) {
+    double area = 0;
+    for (const ReebNode& n : g.level[r].nodes) area += n.area;
+    EXPECT_NEAR(area, 1.0, 1e-9) << "node areas must sum to the total at level " << r;
+    for (size_t i = 0; i < g.level[r].nodes.size(); ++i) {
+      const ReebNode& n = g.level[r].nodes[i];
+      EXPECT_GE(n.interval, 0);
+      EXPECT_LT(n.interval, 1 << r);
+      EXPECT_LE(n.mu_min, n.mu_max);
+      if (r == 0) EXPECT_EQ(n.parent, -1);
+      else {
+        ASSERT_GE(n.parent, 0);
+        const auto& siblings = g.level[r - 1].nodes[n.parent].children;
+        EXPECT_NE(std::find(siblings.begin(), siblings.end(), static_cast<int>(i)), siblings.end());
+        EXPECT_EQ(g.level[r - 1].nodes[n.parent].interval, n.interval >> 1);
+      }
+      for (int m : n.neighbors) {
+        const auto& back = g.level[r].nodes[m].neighbors;
+        EXPECT_TRUE(std::binary_search(back.begin(), back.end(), static_cast<int>(i))) << "edges are symmetric";
+        EXPECT_NE(g.level[r].nodes[m].interval, n.interval) << "edges join different intervals";
+      }
+    }
+  }
+}
+
+// Paper §3.2: #edges at R >= max(Up_N + Down_E, Down_N + Up_E) at the root.
+void ExpectEdgeBound(const ReebGraph& g) {
+  const ReebNode& root = Root(g);
+  const size_t edges = g.edge_count(g.levels);
+  EXPECT_GE(edges, static_cast<size_t>(std::max(root.up_n + root.down_e, root.down_n + root.up_e)));
+}
+
+TEST(PaperProperties, DeformedCubeAtR5HasEightMaximaAndSixMinima) {
+  const Analysed a = Analyse(MakeCube(40), 5);
+  ExpectWellFormed(a.graph);
+  ExpectEdgeBound(a.graph);
+  const ReebNode& root = Root(a.graph);
+  EXPECT_EQ(root.up_e, 8) << "one maximal terminal per cube corner";
+  EXPECT_EQ(root.down_e, 6) << "one minimal terminal per cube face";
+}
+
+TEST(PaperProperties, ElongatedCylinderIsOneBranch) {
+  // Length 5 = 5 diameters.
+  const Analysed a = Analyse(MakeCylinder(0.5, 5.0, 48, 120), 4);
+  ExpectWellFormed(a.graph);
+  ExpectEdgeBound(a.graph);
+  const ReebNode& root = Root(a.graph);
+  EXPECT_EQ(root.up_e, 2);
+  EXPECT_EQ(root.down_e, 1);
+  EXPECT_EQ(root.up_n, root.down_n);
+}
+
+TEST(PaperProperties, SphereHasFewNodesEvenAtR5) {
+  const Analysed sphere = Analyse(MakeIcosphere(5), 5);
+  const Analysed cube = Analyse(MakeCube(40), 5);
+  ExpectWellFormed(sphere.graph);
+  ExpectEdgeBound(sphere.graph);
+  for (int r = 0; r <= 5; ++r) {
+    // A chain through every interval already needs 2^r nodes; "few" means
+    // close to that, and far below a polyhedron's count at the same level.
+    EXPECT_LE(sphere.graph.level[r].nodes.size(), 2u << r) << "level " << r;
+  }
+  EXPECT_LT(sphere.graph.finest().nodes.size(), cube.graph.finest().nodes.size() / 2);
+}
+
+TEST(PaperProperties, StarFigureHasFiveMaximalTerminalsAndMoreUpThanDown) {
+  const Analysed a = Analyse(MakeStarFigure(5), 4);
+  ExpectWellFormed(a.graph);
+  ExpectEdgeBound(a.graph);
+  const ReebNode& root = Root(a.graph);
+  EXPECT_EQ(root.up_e, 5) << "head, two hands, two feet";
+  EXPECT_GT(root.up_n, root.down_n);
+  // The five maxima are the five appendage tips, one per tip.
+  const Vec3 tips[] = {Vec3(0, 1, 0), Vec3(1, 0.35, 0).normalized(), Vec3(-1, 0.35, 0).normalized(),
+                       Vec3(0.35, -1, 0.05).normalized(), Vec3(-0.35, -1, -0.05).normalized()};
+  for (const Vec3& tip : tips) {
+    int best = -1;
+    double best_dot = -2;
+    for (size_t i = 0; i < a.graph.finest().nodes.size(); ++i) {
+      const ReebNode& n = a.graph.finest().nodes[i];
+      if (!n.up_e) continue;
+      const double d = n.position.normalized().dot(tip);
+      if (d > best_dot) best_dot = d, best = static_cast<int>(i);
+    }
+    ASSERT_GE(best, 0);
+    EXPECT_GT(best_dot, 0.97) << "a maximal terminal lies at each tip";
+  }
+}
+
+TEST(PaperProperties, MuIsInvariantToRigidMotionAndUniformScale) {
+  const Frame base = MakeStarFigure(4);
+  Frame moved = base;
+  const Mat3 rotation = Eigen::AngleAxisd(0.7, Vec3(0.3, -0.5, 0.8).normalized()).toRotationMatrix();
+  TransformPositions(moved, rotation, Vec3(3.0, -2.0, 7.5), 2.5);
+  const Analysed a = Analyse(base, 4), b = Analyse(moved, 4);
+  ASSERT_EQ(a.mu.mu.size(), b.mu.mu.size());
+  EXPECT_EQ(a.mu.base_points, b.mu.base_points) << "base points move with the mesh";
+  double worst = 0;
+  for (size_t v = 0; v < a.mu.mu.size(); ++v) worst = std::max(worst, std::abs(a.mu.mu[v] - b.mu.mu[v]));
+  EXPECT_LT(worst, 1e-9);
+  EXPECT_EQ(a.graph.finest().nodes.size(), b.graph.finest().nodes.size());
+}
+
+TEST(PaperProperties, MuIsNearlyUnchangedByRemeshing) {
+  // Icosphere subdivisions nest: the vertices of level 4 are the first
+  // vertices of level 5 at the same positions, so μ can be compared there.
+  // Bound: mean |Δμ_N| <= 0.02 and max <= 0.06 (Dijkstra's metrication error
+  // changes with the tessellation; normalisation cancels most of it).
+  const Analysed coarse = Analyse(MakeStarFigure(4), 4), fine = Analyse(MakeStarFigure(5), 4);
+  const size_t shared = coarse.mesh.positions.size();
+  double sum = 0, worst = 0;
+  size_t compared = 0;
+  for (size_t fv = 0; fv < shared; ++fv) {
+    const uint32_t wc = coarse.mesh.frame_to_welded[fv];
+    const uint32_t wf = fine.mesh.frame_to_welded[fv];
+    ASSERT_LT((coarse.mesh.positions[wc] - fine.mesh.positions[wf]).norm(), 1e-12);
+    const double d = std::abs(coarse.mu.mu[wc] - fine.mu.mu[wf]);
+    sum += d, worst = std::max(worst, d), ++compared;
+  }
+  EXPECT_LT(sum / compared, 0.02);
+  EXPECT_LT(worst, 0.06);
+}
+
+TEST(PaperProperties, MuIsIdenticalForOneAndTwoThreads) {
+  const Frame frame = MakeStarFigure(4);
+  const Analysed one = Analyse(frame, 4, 32, 1), two = Analyse(frame, 4, 32, 2);
+  ASSERT_EQ(one.mu.mu_raw.size(), two.mu.mu_raw.size());
+  for (size_t v = 0; v < one.mu.mu_raw.size(); ++v) ASSERT_EQ(one.mu.mu_raw[v], two.mu.mu_raw[v]);
+}
+
+TEST(PaperProperties, CoarserLevelsSumChildAttributes) {
+  const Analysed a = Analyse(MakeStarFigure(4), 4);
+  for (int r = 0; r < a.graph.levels; ++r) {
+    for (const ReebNode& n : a.graph.level[r].nodes) {
+      int up_n = 0, down_n = 0, up_e = 0, down_e = 0;
+      double area = 0;
+      for (int c : n.children) {
+        const ReebNode& child = a.graph.level[r + 1].nodes[c];
+        up_n += child.up_n, down_n += child.down_n, up_e += child.up_e, down_e += child.down_e;
+        area += child.area;
+      }
+      EXPECT_EQ(n.up_n, up_n);
+      EXPECT_EQ(n.down_n, down_n);
+      EXPECT_EQ(n.up_e, up_e);
+      EXPECT_EQ(n.down_e, down_e);
+      EXPECT_NEAR(n.area, area, 1e-12);
+    }
+  }
+}
+
+TEST(PaperProperties, EveryVertexBelongsToANodeOfItsInterval) {
+  const Analysed a = Analyse(MakeStarFigure(4), 4);
+  const int n = 1 << a.graph.levels;
+  for (size_t v = 0; v < a.mesh.positions.size(); ++v) {
+    const uint32_t node = a.graph.vertex_node[v];
+    ASSERT_NE(node, kInvalidIndex);
+    const ReebNode& rn = a.graph.finest().nodes[node];
+    EXPECT_GE(a.mu.mu[v], rn.mu_min - 1.0 / n - 1e-12);
+    EXPECT_LE(a.mu.mu[v], rn.mu_max + 1e-12);
+  }
+}
+
+// ---- Real captured data (skips when ../shared/data is absent).
+
+std::string SharedFrame(const std::string& sequence) {
+  const std::string path = std::string(AMRG_SHARED_DATA_DIR) + "/" + sequence + "/frame_0000.obj.gz";
+  return std::filesystem::exists(path) ? path : std::string();
+}
+
+// Welded vertex at the extreme of `key`, skipping any within `exclude_radius` of `excluded`.
+uint32_t ExtremeVertex(const CleanMesh& mesh, const std::function<double(const Vec3&)>& key,
+                       const Vec3* excluded = nullptr, double exclude_radius = 0) {
+  uint32_t best = kInvalidIndex;
+  double best_key = -1e300;
+  for (uint32_t v = 0; v < mesh.positions.size(); ++v) {
+    if (excluded && (mesh.positions[v] - *excluded).norm() < exclude_radius) continue;
+    const double k = key(mesh.positions[v]);
+    if (k > best_key) best_key = k, best = v;
+  }
+  return best;
+}
+
+TEST(PaperPropertiesOnCapture, SambaHeadAndFeetAreMaximalTerminalsInBothMeshings) {
+  const std::string consistent = SharedFrame("samba"), remeshed = SharedFrame("samba_tvm");
+  if (consistent.empty() || remeshed.empty()) GTEST_SKIP() << "../shared/data not present";
+  size_t counts[2];
+  int i = 0;
+  for (const std::string& path : {consistent, remeshed}) {
+    auto frame = ReadFrame(path);
+    ASSERT_TRUE(frame.ok()) << frame.status().ToString();
+    const Analysed a = Analyse(*frame, 4);
+    ExpectWellFormed(a.graph);
+    const auto& nodes = a.graph.finest().nodes;
+    const uint32_t head = ExtremeVertex(a.mesh, [](const Vec3& p) { return p.y(); });
+    const uint32_t foot1 = ExtremeVertex(a.mesh, [](const Vec3& p) { return -p.y(); });
+    const Vec3 foot1_pos = a.mesh.positions[foot1];
+    const uint32_t foot2 = ExtremeVertex(a.mesh, [](const Vec3& p) { return -p.y(); }, &foot1_pos, 0.15);
+    EXPECT_EQ(nodes[a.graph.vertex_node[head]].up_e, 1) << path << ": head";
+    EXPECT_EQ(nodes[a.graph.vertex_node[foot1]].up_e, 1) << path << ": first foot";
+    EXPECT_EQ(nodes[a.graph.vertex_node[foot2]].up_e, 1) << path << ": second foot";
+    counts[i++] = nodes.size();
+  }
+  const double ratio = static_cast<double>(std::max(counts[0], counts[1])) / std::min(counts[0], counts[1]);
+  EXPECT_LE(ratio, 1.2) << "node counts " << counts[0] << " vs " << counts[1];
+}
+
+}  // namespace
+}  // namespace amrg
