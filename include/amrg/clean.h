@@ -13,6 +13,26 @@
 
 namespace amrg {
 
+// The rules, in the order they are applied:
+//  1. A vertex with a NaN/Inf coordinate is left out (frame_to_welded =
+//     kInvalidIndex); every face using it is dropped (nonfinite_faces).
+//  2. Weld: in frame-vertex order, each finite vertex joins the lowest welded
+//     vertex within weld_tolerance x bounding-box diagonal of it (Euclidean
+//     distance to that welded vertex's position, which is the position of its
+//     lowest frame vertex), else starts a new one. Exactly equal positions
+//     always weld (also with tolerance 0). Spatial hash with cells of the
+//     tolerance: O(#V) expected, deterministic.
+//  3. A face is degenerate (dropped) when two of its corners weld together or
+//     its area is <= 1e-14 x diagonal^2 (zero up to rounding).
+//  4. A face with the same three welded vertices as an earlier face (either
+//     orientation) is a duplicate (dropped); the earliest one is kept.
+//  5. Edges are counted on the kept faces: boundary (1 face), non-manifold
+//     (> 2 faces); both are kept and reported.
+//  6. Components: connected by kept faces; ids in order of their lowest welded
+//     vertex. A welded vertex no kept face uses (isolated_vertices) is a
+//     component of its own with area 0. A component whose area is below
+//     tiny_component_share x total area, or that has no face, is tiny:
+//     component_in_graph = false.
 struct CleanOptions {
   // Vertices closer than weld_tolerance x bounding-box diagonal are merged.
   double weld_tolerance = 1e-7;
@@ -24,6 +44,7 @@ struct CleanOptions {
 struct CleanReport {
   size_t welded_vertices = 0;        // frame vertices merged into another
   size_t nonfinite_vertices = 0;     // NaN/Inf positions (their faces dropped)
+  size_t nonfinite_faces = 0;        // faces dropped because a corner is NaN/Inf
   size_t degenerate_faces = 0;       // repeated vertex after welding, or zero area
   size_t duplicate_faces = 0;        // same vertex set as an earlier face
   size_t nonmanifold_edges = 0;      // edges with > 2 faces (kept; reported)
@@ -31,6 +52,8 @@ struct CleanReport {
   size_t components = 0;             // connected components (graph ones + tiny)
   size_t tiny_components = 0;        // of those, excluded from the graph
   size_t tiny_component_faces = 0;
+  size_t isolated_vertices = 0;      // welded vertices used by no kept face (own components)
+  size_t kept_faces = 0;             // = CleanMesh::triangles.size()
 };
 
 // The welded surface. Every index in here is a welded index unless named frame_.
@@ -48,7 +71,9 @@ struct CleanMesh {
   CleanReport report;
 };
 
-// Fails only when nothing usable is left (no finite vertex, no face).
+// Fails only when nothing usable is left (no finite vertex, no face:
+// InvalidData) or the frame is inconsistent (index out of range,
+// negative tolerance: InvalidArgument). Deterministic.
 StatusOr<CleanMesh> CleanFrame(const Frame& frame, const CleanOptions& options = {});
 
 }  // namespace amrg

@@ -1,0 +1,157 @@
+#include "cli_common.h"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdarg>
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+
+#include "amrg/io.h"
+
+namespace amrg::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+std::atomic<int> g_level{int(LogLevel::kInfo)};
+}  // namespace
+
+LogLevel GetLogLevel() { return LogLevel(g_level.load()); }
+void SetLogLevel(LogLevel level) { g_level.store(int(level)); }
+
+void Log(LogLevel level, const char* format, ...) {
+  if (int(level) > g_level.load()) return;
+  char buf[4096];
+  va_list args;
+  va_start(args, format);
+  std::vsnprintf(buf, sizeof(buf), format, args);
+  va_end(args);
+  std::fprintf(stderr, "%s%s\n", level == LogLevel::kWarning ? "warning: " : "", buf);
+}
+
+LogLevel CommonOptions::level() const {
+  if (quiet) return LogLevel::kError;
+  return LogLevel(std::min(int(LogLevel::kInfo) + verbose, int(LogLevel::kVerbose)));
+}
+
+namespace {
+// Where AddCommonOptions put the options of the app being run (one app per process).
+CommonOptions* g_common = nullptr;
+}  // namespace
+
+void AddCommonOptions(CLI::App& app, CommonOptions* options) {
+  g_common = options;
+  app.add_flag("-q,--quiet", options->quiet, "Print errors only");
+  app.add_flag("-v,--verbose", options->verbose, "More detail on stderr (-vv: even more)");
+  app.add_flag("--force", options->force, "Overwrite existing output files");
+  app.add_option("--threads", options->threads, "Worker threads (0 = all cores)")
+      ->check(CLI::NonNegativeNumber);
+}
+
+int ExitCodeFor(const Status& status) {
+  switch (status.code()) {
+    case StatusCode::kOk: return 0;
+    case StatusCode::kInvalidArgument:
+    case StatusCode::kNotFound:
+    case StatusCode::kInvalidData:
+    case StatusCode::kUnsupported: return 2;
+    default: return 1;
+  }
+}
+
+namespace {
+// One line: newlines inside a message would break "error: <one line>".
+std::string OneLine(std::string s) {
+  for (char& c : s) {
+    if (c == '\n' || c == '\r') c = ' ';
+  }
+  return s;
+}
+}  // namespace
+
+int RunTool(int argc, char** argv, CLI::App& app, const std::function<Status()>& body) {
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  if (g_common) SetLogLevel(g_common->level());
+  try {
+    const Status status = body();
+    if (status.ok()) return 0;
+    std::fflush(stdout);
+    std::fprintf(stderr, "error: %s\n", OneLine(status.ToString()).c_str());
+    return ExitCodeFor(status);
+  } catch (const std::bad_alloc&) {
+    std::fflush(stdout);
+    std::fprintf(stderr, "error: out of memory\n");
+    return 1;
+  } catch (const std::exception& e) {
+    std::fflush(stdout);
+    std::fprintf(stderr, "error: internal: %s\n", OneLine(e.what()).c_str());
+    return 1;
+  }
+}
+
+Status CheckOutputPath(const std::string& path, bool force) {
+  if (path.empty()) return InvalidArgument("empty output path");
+  std::error_code ec;
+  const fs::path p(path);
+  const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
+  if (!fs::is_directory(dir, ec)) return NotFound(path + ": directory " + dir.string() + " does not exist");
+  if (fs::is_directory(p, ec)) return InvalidArgument(path + ": is a directory");
+  if (fs::exists(p, ec) && !force) return InvalidArgument(path + " exists (use --force to overwrite)");
+  return Status::Ok();
+}
+
+Status WriteJsonFile(const std::string& path, const nlohmann::json& j) {
+  std::string text;
+  try {
+    text = j.dump(2);
+  } catch (const std::exception& e) {
+    return Internal(path + ": cannot serialise JSON (" + e.what() + ")");
+  }
+  text += '\n';
+  return WriteFileAtomic(path, text);
+}
+
+bool StderrIsTerminal() { return ::isatty(STDERR_FILENO) == 1; }
+
+Progress::Progress(std::string label, size_t total, std::string unit)
+    : label_(std::move(label)),
+      unit_(std::move(unit)),
+      total_(total),
+      enabled_(StderrIsTerminal() && GetLogLevel() >= LogLevel::kInfo) {}
+
+Progress::~Progress() { Finish(); }
+
+void Progress::Update(size_t done) {
+  if (!enabled_) return;
+  const double t = timer_.Seconds();
+  if (last_print_ >= 0 && t - last_print_ < 0.1 && done < total_) return;
+  last_print_ = t;
+  Print(done, false);
+}
+
+void Progress::Finish() {
+  if (!enabled_ || !printed_) return;
+  std::fprintf(stderr, "\n");
+  printed_ = false;
+  enabled_ = false;
+}
+
+void Progress::Print(size_t done, bool /*final*/) {
+  const double t = timer_.Seconds();
+  const double rate = t > 0 ? double(done) / t : 0.0;
+  char left[32] = "";
+  if (rate > 0 && done < total_) {
+    std::snprintf(left, sizeof(left), ", %.0f s left", double(total_ - done) / rate);
+  }
+  std::fprintf(stderr, "\r%s %zu/%zu, %.1f %s/s%s\033[K", label_.c_str(), done, total_, rate, unit_.c_str(), left);
+  std::fflush(stderr);
+  printed_ = true;
+}
+
+}  // namespace amrg::cli
