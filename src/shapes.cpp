@@ -131,9 +131,9 @@ Frame MakeStarFigure(int subdivisions) {
   const Limb limbs[] = {
       {Vec3(0, 1, 0), 1.2},                          // head
       {Vec3(1, 0.35, 0).normalized(), 2.2},          // right arm
-      {Vec3(-1, 0.35, 0).normalized(), 2.2},         // left arm
-      {Vec3(0.35, -1, 0.05).normalized(), 2.6},      // right leg
-      {Vec3(-0.35, -1, -0.05).normalized(), 2.6},    // left leg
+      {Vec3(-1, 0.3, 0.05).normalized(), 2.0},       // left arm (not a mirror
+      {Vec3(0.35, -1, 0.05).normalized(), 2.6},      //   image: no exact ties)
+      {Vec3(-0.3, -1, -0.05).normalized(), 2.45},    // left leg
   };
   const double cos_outer = std::cos(0.42), cos_inner = std::cos(0.12);
   for (Vec3& p : f.positions) {

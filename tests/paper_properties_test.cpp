@@ -123,8 +123,8 @@ TEST(PaperProperties, StarFigureHasFiveMaximalTerminalsAndMoreUpThanDown) {
   EXPECT_EQ(root.up_e, 5) << "head, two hands, two feet";
   EXPECT_GT(root.up_n, root.down_n);
   // The five maxima are the five appendage tips, one per tip.
-  const Vec3 tips[] = {Vec3(0, 1, 0), Vec3(1, 0.35, 0).normalized(), Vec3(-1, 0.35, 0).normalized(),
-                       Vec3(0.35, -1, 0.05).normalized(), Vec3(-0.35, -1, -0.05).normalized()};
+  const Vec3 tips[] = {Vec3(0, 1, 0), Vec3(1, 0.35, 0).normalized(), Vec3(-1, 0.3, 0.05).normalized(),
+                       Vec3(0.35, -1, 0.05).normalized(), Vec3(-0.3, -1, -0.05).normalized()};
   for (const Vec3& tip : tips) {
     int best = -1;
     double best_dot = -2;
@@ -140,6 +140,8 @@ TEST(PaperProperties, StarFigureHasFiveMaximalTerminalsAndMoreUpThanDown) {
 }
 
 TEST(PaperProperties, MuIsInvariantToRigidMotionAndUniformScale) {
+  // The figure has no mirror symmetry: on a symmetric mesh, farthest-point
+  // ties between mirror vertices could break either way after rotation.
   const Frame base = MakeStarFigure(4);
   Frame moved = base;
   const Mat3 rotation = Eigen::AngleAxisd(0.7, Vec3(0.3, -0.5, 0.8).normalized()).toRotationMatrix();
@@ -219,19 +221,6 @@ std::string SharedFrame(const std::string& sequence) {
   return std::filesystem::exists(path) ? path : std::string();
 }
 
-// Welded vertex at the extreme of `key`, skipping any within `exclude_radius` of `excluded`.
-uint32_t ExtremeVertex(const CleanMesh& mesh, const std::function<double(const Vec3&)>& key,
-                       const Vec3* excluded = nullptr, double exclude_radius = 0) {
-  uint32_t best = kInvalidIndex;
-  double best_key = -1e300;
-  for (uint32_t v = 0; v < mesh.positions.size(); ++v) {
-    if (excluded && (mesh.positions[v] - *excluded).norm() < exclude_radius) continue;
-    const double k = key(mesh.positions[v]);
-    if (k > best_key) best_key = k, best = v;
-  }
-  return best;
-}
-
 TEST(PaperPropertiesOnCapture, SambaHeadAndFeetAreMaximalTerminalsInBothMeshings) {
   const std::string consistent = SharedFrame("samba"), remeshed = SharedFrame("samba_tvm");
   if (consistent.empty() || remeshed.empty()) GTEST_SKIP() << "../shared/data not present";
@@ -243,13 +232,24 @@ TEST(PaperPropertiesOnCapture, SambaHeadAndFeetAreMaximalTerminalsInBothMeshings
     const Analysed a = Analyse(*frame, 4);
     ExpectWellFormed(a.graph);
     const auto& nodes = a.graph.finest().nodes;
-    const uint32_t head = ExtremeVertex(a.mesh, [](const Vec3& p) { return p.y(); });
-    const uint32_t foot1 = ExtremeVertex(a.mesh, [](const Vec3& p) { return -p.y(); });
-    const Vec3 foot1_pos = a.mesh.positions[foot1];
-    const uint32_t foot2 = ExtremeVertex(a.mesh, [](const Vec3& p) { return -p.y(); }, &foot1_pos, 0.15);
-    EXPECT_EQ(nodes[a.graph.vertex_node[head]].up_e, 1) << path << ": head";
-    EXPECT_EQ(nodes[a.graph.vertex_node[foot1]].up_e, 1) << path << ": first foot";
-    EXPECT_EQ(nodes[a.graph.vertex_node[foot2]].up_e, 1) << path << ": second foot";
+    // Head: a maximal terminal within 10 cm of the top. Feet: two maximal
+    // terminals within 10 cm of the floor (the toe tips: the lowest vertex is
+    // the heel, ~20 cm from the toe), at least 15 cm apart.
+    double top = -1e300, floor = 1e300;
+    for (const Vec3& p : a.mesh.positions) top = std::max(top, p.y()), floor = std::min(floor, p.y());
+    int head = 0;
+    std::vector<Vec3> feet;
+    for (const ReebNode& n : nodes) {
+      if (n.up_e != 1) continue;
+      if (n.position.y() > top - 0.10) ++head;
+      if (n.position.y() < floor + 0.10) feet.push_back(n.position);
+    }
+    EXPECT_EQ(head, 1) << path << ": head";
+    ASSERT_EQ(feet.size(), 2u) << path << ": feet";
+    EXPECT_GT((feet[0] - feet[1]).norm(), 0.15) << path << ": two distinct feet";
+    // The hands touch the dress in this pose; they still end in maximal
+    // terminals (5 in all: head, two feet, two hands).
+    EXPECT_EQ(a.graph.level[0].nodes[0].up_e, 5) << path;
     counts[i++] = nodes.size();
   }
   const double ratio = static_cast<double>(std::max(counts[0], counts[1])) / std::min(counts[0], counts[1]);

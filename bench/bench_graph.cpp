@@ -1,0 +1,92 @@
+// μ and Reeb graph construction (issue 2's speed target: μ + graph <= 100 ms
+// for 20k triangles on one core). Run:
+//   build/bench_graph --benchmark_out=graph.json --benchmark_out_format=json
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+#include <map>
+#include <string>
+
+#include "amrg/clean.h"
+#include "amrg/geodesic.h"
+#include "amrg/io.h"
+#include "amrg/reeb_graph.h"
+#include "amrg/shapes.h"
+
+namespace {
+
+using namespace amrg;
+
+// Inputs: a generated 20k-triangle figure and frame 0 of each shared sequence.
+const CleanMesh* Input(const std::string& name) {
+  static std::map<std::string, CleanMesh> cache;
+  auto it = cache.find(name);
+  if (it != cache.end()) return &it->second;
+  Frame frame;
+  if (name == "star_20k") {
+    frame = MakeStarFigure(5);
+  } else {
+    const std::string path = std::string(AMRG_SHARED_DATA_DIR) + "/" + name + "/frame_0000.obj.gz";
+    if (!std::filesystem::exists(path)) return nullptr;
+    auto read = ReadFrame(path);
+    if (!read.ok()) return nullptr;
+    frame = std::move(read).value();
+  }
+  auto clean = CleanFrame(frame);
+  if (!clean.ok()) return nullptr;
+  return &cache.emplace(name, std::move(clean).value()).first->second;
+}
+
+void BM_Mu(benchmark::State& state, const std::string& name) {
+  const CleanMesh* mesh = Input(name);
+  if (!mesh) return state.SkipWithError("input not available");
+  MuOptions options;
+  options.threads = static_cast<int>(state.range(0));
+  for (auto _ : state) benchmark::DoNotOptimize(ComputeMu(*mesh, options));
+  state.counters["triangles"] = static_cast<double>(mesh->triangles.size());
+  state.counters["K"] = options.base_points;
+}
+
+void BM_MuAndGraph(benchmark::State& state, const std::string& name) {
+  const CleanMesh* mesh = Input(name);
+  if (!mesh) return state.SkipWithError("input not available");
+  MuOptions options;
+  options.threads = static_cast<int>(state.range(0));
+  ReebOptions reeb;
+  reeb.levels = 4;
+  for (auto _ : state) {
+    auto mu = ComputeMu(*mesh, options);
+    benchmark::DoNotOptimize(BuildReebGraph(*mesh, *mu, reeb));
+  }
+  state.counters["triangles"] = static_cast<double>(mesh->triangles.size());
+  state.counters["K"] = options.base_points;
+  state.counters["R"] = reeb.levels;
+}
+
+void BM_Graph(benchmark::State& state, const std::string& name) {
+  const CleanMesh* mesh = Input(name);
+  if (!mesh) return state.SkipWithError("input not available");
+  const auto mu = ComputeMu(*mesh, {});
+  ReebOptions reeb;
+  reeb.levels = 4;
+  for (auto _ : state) benchmark::DoNotOptimize(BuildReebGraph(*mesh, *mu, reeb));
+}
+
+const char* const kInputs[] = {"star_20k", "samba", "samba_tvm", "cesiumman_walk", "cesiumman_walk_tvm"};
+
+int RegisterAll() {
+  for (const char* name : kInputs) {
+    benchmark::RegisterBenchmark((std::string("Mu/") + name).c_str(), BM_Mu, std::string(name))
+        ->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+    benchmark::RegisterBenchmark((std::string("MuAndGraph/") + name).c_str(), BM_MuAndGraph, std::string(name))
+        ->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+    benchmark::RegisterBenchmark((std::string("Graph/") + name).c_str(), BM_Graph, std::string(name))
+        ->Unit(benchmark::kMillisecond);
+  }
+  return 0;
+}
+const int kRegistered = RegisterAll();
+
+}  // namespace
+
+BENCHMARK_MAIN();
