@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <queue>
 #include <string>
@@ -128,23 +129,33 @@ EdgeGraph BuildEdgeGraph(const CleanMesh& mesh) {
 void DijkstraDistances(const EdgeGraph& graph, uint32_t source, std::vector<double>& distance) {
   const size_t n = graph.offsets.size() - 1;
   distance.assign(n, kInfinity);
-  using Item = std::pair<double, uint32_t>;
-  std::vector<Item> storage;
+  // Heap keys pack (float distance, vertex) into one integer: the bits of a
+  // non-negative float order like the float, and one integer compare is
+  // much cheaper than a pair compare. Distances themselves stay double.
+  auto key = [](double d, uint32_t v) {
+    const float f = static_cast<float>(d);
+    uint32_t bits;
+    std::memcpy(&bits, &f, sizeof bits);
+    return (static_cast<uint64_t>(bits) << 32) | v;
+  };
+  std::vector<uint64_t> storage;
   storage.reserve(n);
-  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> heap(std::greater<Item>(),
-                                                                         std::move(storage));
+  std::priority_queue<uint64_t, std::vector<uint64_t>, std::greater<uint64_t>> heap(std::greater<uint64_t>(),
+                                                                                   std::move(storage));
   distance[source] = 0;
-  heap.emplace(0.0, source);
+  heap.push(key(0.0, source));
   while (!heap.empty()) {
-    const auto [d, v] = heap.top();
+    const uint64_t top = heap.top();
     heap.pop();
-    if (d > distance[v]) continue;  // stale entry
+    const uint32_t v = static_cast<uint32_t>(top & 0xffffffffu);
+    const double d = distance[v];
+    if (key(d, v) != top) continue;  // stale entry: v was improved since
     for (uint32_t e = graph.offsets[v]; e < graph.offsets[v + 1]; ++e) {
       const uint32_t w = graph.targets[e];
       const double nd = d + graph.lengths[e];
       if (nd < distance[w]) {
         distance[w] = nd;
-        heap.emplace(nd, w);
+        heap.push(key(nd, w));
       }
     }
   }
