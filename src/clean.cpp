@@ -26,6 +26,44 @@ struct CellKeyHash {
   }
 };
 
+// Open-addressing hash table cell -> most recently inserted welded id.
+class CellTable {
+ public:
+  explicit CellTable(size_t n) {
+    size_t cap = 16;
+    while (cap < 2 * n) cap *= 2;
+    keys_.resize(cap);
+    values_.assign(cap, kInvalidIndex);
+    mask_ = cap - 1;
+  }
+  uint32_t Find(const CellKey& k) const {
+    for (size_t s = CellKeyHash()(k) & mask_;; s = (s + 1) & mask_) {
+      if (values_[s] == kInvalidIndex) return kInvalidIndex;
+      if (keys_[s] == k) return values_[s];
+    }
+  }
+  // Makes `w` the cell's head; returns the previous head (kInvalidIndex if none).
+  uint32_t Insert(const CellKey& k, uint32_t w) {
+    for (size_t s = CellKeyHash()(k) & mask_;; s = (s + 1) & mask_) {
+      if (values_[s] == kInvalidIndex) {
+        keys_[s] = k;
+        values_[s] = w;
+        return kInvalidIndex;
+      }
+      if (keys_[s] == k) {
+        const uint32_t prev = values_[s];
+        values_[s] = w;
+        return prev;
+      }
+    }
+  }
+
+ private:
+  std::vector<CellKey> keys_;
+  std::vector<uint32_t> values_;
+  size_t mask_ = 0;
+};
+
 // Bit pattern of a coordinate with -0 folded onto +0, for exact welding.
 uint64_t CoordBits(double v) {
   if (v == 0) v = 0;
@@ -58,7 +96,7 @@ void Weld(const std::vector<Vec3>& pos, double tol, CleanMesh* out) {
   for (const Vec3& p : pos) {
     if (p.allFinite()) max_cells = std::max(max_cells, (p - lo).maxCoeff());
   }
-  const bool use_cells = tol > 0 && std::isfinite(tol) && max_cells / tol < 1e15;
+  const bool use_cells = tol > 0 && std::isfinite(tol) && max_cells / tol < 1e15 && n < (size_t(1) << 31);
 
   if (!use_cells) {
     struct BitsKey {
@@ -85,33 +123,30 @@ void Weld(const std::vector<Vec3>& pos, double tol, CleanMesh* out) {
     return;
   }
 
-  // Spatial hash: each welded vertex sits in the cell of its position; a new
-  // vertex looks in the 27 cells around it (cell size = tol, so every vertex
-  // within tol is found) and joins the lowest welded id within tol.
-  std::unordered_map<CellKey, uint32_t, CellKeyHash> head;  // cell -> first welded id
-  head.reserve(n);
+  // Spatial hash with cells of 2 x tol: every vertex within tol of p lies in
+  // p's cell or, per axis, in the neighbour on the side p is nearer to, so 8
+  // cells are searched. Each welded vertex sits in the cell of its position;
+  // p joins the lowest welded id within tol, which makes the result
+  // independent of the hash layout.
+  const double cell = 2.0 * tol;
+  const double inv = 1.0 / cell;
+  const double tol2 = tol * tol;
+  CellTable table(n);
   std::vector<uint32_t> next;  // welded id -> next welded id in the same cell
   next.reserve(n);
-  const double inv = 1.0 / tol;
-  const double tol2 = tol * tol;
-  auto cell_of = [&](const Vec3& p) {
-    const Vec3 c = (p - lo) * inv;
-    return CellKey{int64_t(std::floor(c.x())), int64_t(std::floor(c.y())), int64_t(std::floor(c.z()))};
-  };
   for (uint32_t i = 0; i < n; ++i) {
     const Vec3& p = pos[i];
     if (!p.allFinite()) continue;
-    const CellKey k = cell_of(p);
+    const Vec3 c = (p - lo) * inv;
+    const CellKey k{int64_t(std::floor(c.x())), int64_t(std::floor(c.y())), int64_t(std::floor(c.z()))};
+    const int sx = c.x() - double(k.x) < 0.5 ? -1 : 1;
+    const int sy = c.y() - double(k.y) < 0.5 ? -1 : 1;
+    const int sz = c.z() - double(k.z) < 0.5 ? -1 : 1;
     uint32_t best = kInvalidIndex;
-    for (int dx = -1; dx <= 1; ++dx) {
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dz = -1; dz <= 1; ++dz) {
-          auto it = head.find(CellKey{k.x + dx, k.y + dy, k.z + dz});
-          if (it == head.end()) continue;
-          for (uint32_t w = it->second; w != kInvalidIndex; w = next[w]) {
-            if (w < best && (out->positions[w] - p).squaredNorm() <= tol2) best = w;
-          }
-        }
+    for (int m = 0; m < 8; ++m) {
+      const CellKey q{k.x + ((m & 1) ? sx : 0), k.y + ((m & 2) ? sy : 0), k.z + ((m & 4) ? sz : 0)};
+      for (uint32_t w = table.Find(q); w != kInvalidIndex; w = next[w]) {
+        if (w < best && (out->positions[w] - p).squaredNorm() <= tol2) best = w;
       }
     }
     if (best != kInvalidIndex) {
@@ -119,9 +154,7 @@ void Weld(const std::vector<Vec3>& pos, double tol, CleanMesh* out) {
       continue;
     }
     const uint32_t w = add(i);
-    auto [it, inserted] = head.emplace(k, w);
-    next.push_back(inserted ? kInvalidIndex : it->second);
-    it->second = w;
+    next.push_back(table.Insert(k, w));
   }
 }
 
@@ -191,20 +224,36 @@ StatusOr<CleanMesh> CleanFrame(const Frame& frame, const CleanOptions& options) 
     tri_area.push_back(area);
   }
 
-  // 4. Duplicate faces: sort by the sorted triple, keep the earliest of each run.
+  // 4. Duplicate faces: faces bucketed by their lowest vertex (counting sort,
+  // stable, so each bucket lists faces in order); equal sorted triples within
+  // a bucket are duplicates of the first one.
+  std::vector<uint32_t> start(nw + 1, 0);
+  std::vector<uint32_t> bucket;
+  auto fill_buckets = [&](size_t count, auto&& key_of) {
+    std::fill(start.begin(), start.end(), 0u);
+    for (size_t i = 0; i < count; ++i) ++start[key_of(i) + 1];
+    for (size_t v = 0; v < nw; ++v) start[v + 1] += start[v];
+    bucket.resize(count);
+    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+    for (size_t i = 0; i < count; ++i) bucket[fill[key_of(i)]++] = static_cast<uint32_t>(i);
+  };
   {
-    std::vector<std::array<uint32_t, 4>> keys(tris.size());
-    for (uint32_t i = 0; i < tris.size(); ++i) {
-      Triangle s = tris[i];
-      std::sort(s.begin(), s.end());
-      keys[i] = {s[0], s[1], s[2], i};
+    std::vector<Triangle> sorted(tris.size());
+    for (size_t i = 0; i < tris.size(); ++i) {
+      sorted[i] = tris[i];
+      std::sort(sorted[i].begin(), sorted[i].end());
     }
-    std::sort(keys.begin(), keys.end());
+    fill_buckets(tris.size(), [&](size_t i) { return sorted[i][0]; });
     std::vector<char> drop(tris.size(), 0);
-    for (size_t i = 1; i < keys.size(); ++i) {
-      if (keys[i][0] == keys[i - 1][0] && keys[i][1] == keys[i - 1][1] && keys[i][2] == keys[i - 1][2]) {
-        drop[keys[i][3]] = 1;  // keys within a run are in face order: the first one stays
-        ++rep.duplicate_faces;
+    for (size_t v = 0; v < nw; ++v) {
+      for (uint32_t a = start[v]; a < start[v + 1]; ++a) {
+        if (drop[bucket[a]]) continue;
+        for (uint32_t b = a + 1; b < start[v + 1]; ++b) {
+          if (!drop[bucket[b]] && sorted[bucket[a]] == sorted[bucket[b]]) {
+            drop[bucket[b]] = 1;
+            ++rep.duplicate_faces;
+          }
+        }
       }
     }
     size_t k = 0;
@@ -222,23 +271,30 @@ StatusOr<CleanMesh> CleanFrame(const Frame& frame, const CleanOptions& options) 
   if (tris.empty()) return InvalidData("CleanFrame: no face left after dropping degenerate/non-finite faces");
   rep.kept_faces = tris.size();
 
-  // 5. Edge counts.
+  // 5. Edge counts: edges bucketed by their lower vertex, runs of the higher one.
   {
-    std::vector<uint64_t> edges;
-    edges.reserve(tris.size() * 3);
-    for (const Triangle& t : tris) {
-      for (int c = 0; c < 3; ++c) {
-        const uint32_t a = t[c], b = t[(c + 1) % 3];
-        edges.push_back((uint64_t(std::min(a, b)) << 32) | std::max(a, b));
+    const size_t ne = tris.size() * 3;
+    auto lo_of = [&](size_t e) {
+      const Triangle& t = tris[e / 3];
+      return std::min(t[e % 3], t[(e % 3 + 1) % 3]);
+    };
+    auto hi_of = [&](size_t e) {
+      const Triangle& t = tris[e / 3];
+      return std::max(t[e % 3], t[(e % 3 + 1) % 3]);
+    };
+    fill_buckets(ne, lo_of);
+    std::vector<uint32_t> his;
+    for (size_t v = 0; v < nw; ++v) {
+      his.clear();
+      for (uint32_t a = start[v]; a < start[v + 1]; ++a) his.push_back(hi_of(bucket[a]));
+      std::sort(his.begin(), his.end());
+      for (size_t i = 0; i < his.size();) {
+        size_t j = i;
+        while (j < his.size() && his[j] == his[i]) ++j;
+        if (j - i == 1) ++rep.boundary_edges;
+        else if (j - i > 2) ++rep.nonmanifold_edges;
+        i = j;
       }
-    }
-    std::sort(edges.begin(), edges.end());
-    for (size_t i = 0; i < edges.size();) {
-      size_t j = i;
-      while (j < edges.size() && edges[j] == edges[i]) ++j;
-      if (j - i == 1) ++rep.boundary_edges;
-      else if (j - i > 2) ++rep.nonmanifold_edges;
-      i = j;
     }
   }
 

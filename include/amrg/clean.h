@@ -20,8 +20,8 @@ namespace amrg {
 //     vertex within weld_tolerance x bounding-box diagonal of it (Euclidean
 //     distance to that welded vertex's position, which is the position of its
 //     lowest frame vertex), else starts a new one. Exactly equal positions
-//     always weld (also with tolerance 0). Spatial hash with cells of the
-//     tolerance: O(#V) expected, deterministic.
+//     always weld (also with tolerance 0). Spatial hash with cells of twice
+//     the tolerance: O(#V) expected, deterministic.
 //  3. A face is degenerate (dropped) when two of its corners weld together or
 //     its area is <= 1e-14 x diagonal^2 (zero up to rounding).
 //  4. A face with the same three welded vertices as an earlier face (either
