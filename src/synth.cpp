@@ -935,17 +935,17 @@ StatusOr<FigureGenerator> FigureGenerator::Create(const SynthOptions& options) {
     Frame& f = impl->rest_frame;
     f.positions = impl->rest.positions;
     f.triangles = impl->rest.triangles;
-    if (options.texture && !options.vertex_colors) {
+    if (options.texture) {
       AssignUvs(impl->rest.positions, impl->rest.triangles, &f);
     }
-    if (options.texture && options.vertex_colors) {
+    if (options.vertex_colors) {
       f.colors.resize(f.positions.size());
       for (size_t v = 0; v < f.positions.size(); ++v) {
         const Rgb c = VertexColour(impl->skin.dominant[v], f.positions[v]);
         f.colors[v] = Rgb8{ToByte(c.r), ToByte(c.g), ToByte(c.b)};
       }
     }
-    if (options.texture && !options.vertex_colors) {
+    if (options.texture) {
       f.texture_path = kFigureTextureFile;
       f.material_name = kFigureMaterial;
     }
@@ -1002,12 +1002,12 @@ StatusOr<FigureFrame> FigureGenerator::MakeFrame(int t) const {
     truth.vertex_bone[v] = static_cast<FigureBone>(best);
     rest[v] = pr.pose[best].ApplyInverse(mesh.positions[v]);
   }
-  if (tex && !m.options.vertex_colors) {
+  if (tex) {
     AssignUvs(rest, mesh.triangles, &f);
     f.texture_path = kFigureTextureFile;
     f.material_name = kFigureMaterial;
   }
-  if (tex && m.options.vertex_colors) {
+  if (m.options.vertex_colors) {
     f.colors.resize(nv);
     for (size_t v = 0; v < nv; ++v) {
       const Rgb c = VertexColour(truth.vertex_bone[v], rest[v]);

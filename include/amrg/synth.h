@@ -23,8 +23,9 @@
 //    in consistent mode the hand slightly penetrates the hip.
 //  - Texture: box-projected UVs in the rest pose (six tiles, one per axis
 //    direction), per corner; the image is procedural (body-part colours and a
-//    5 cm checker). PLY cannot hold per-corner UVs: for PLY output the
-//    texture colour at each vertex is stored as a vertex colour instead.
+//    5 cm checker, grid lines every 10 cm). UVs follow the body in remesh
+//    mode too (computed from each vertex's rest-pose position).
+//  - Vertex colours: the same body-part colours and a 3D checker, per vertex.
 //
 // Everything is deterministic from the options (same options → identical
 // frames, bit for bit; no dependence on thread count).
@@ -69,8 +70,8 @@ struct SynthOptions {
   size_t triangles = 20000;
   bool remesh = false;
   bool contact = false;
-  bool texture = false;    // UVs (+ image) or, for PLY, vertex colours
-  bool vertex_colors = false;  // set by PLY output with texture; see above
+  bool texture = false;        // per-corner UVs + texture image
+  bool vertex_colors = false;  // per-vertex colours
   double fps = 25.0;
   uint64_t seed = 1;       // gait variation, phase and remesh grid offsets
   int texture_size = 1024; // square texture image, pixels

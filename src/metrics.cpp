@@ -1,0 +1,668 @@
+// Stage 8: metrics. The only translation unit that includes CGAL (slow to
+// compile): everything CGAL stays behind SurfaceDistance. See
+// include/amrg/metrics.h and docs/METRICS.md.
+#include "amrg/metrics.h"
+
+#include <CGAL/AABB_traits.h>
+#include <CGAL/AABB_tree.h>
+#include <CGAL/AABB_triangle_primitive.h>
+#include <CGAL/Simple_cartesian.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <limits>
+#include <map>
+#include <numeric>
+#include <set>
+#include <utility>
+
+#include "amrg/io.h"
+
+namespace amrg {
+namespace {
+
+namespace fs = std::filesystem;
+
+uint64_t SplitMix64(uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+double ToUnit(uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0); }
+
+double TriangleArea(const Vec3& a, const Vec3& b, const Vec3& c) {
+  return 0.5 * (b - a).cross(c - a).norm();
+}
+
+// Static kd-tree over points for nearest-neighbour queries (median split on
+// the widest axis; implicit: node = the median of its index range).
+class KdTree {
+ public:
+  explicit KdTree(const std::vector<SurfaceSample>& samples) : samples_(samples) {
+    order_.resize(samples.size());
+    std::iota(order_.begin(), order_.end(), 0u);
+    axis_.assign(samples.size(), 0);
+    Build(0, order_.size());
+  }
+
+  // Index (into the samples) of the nearest point; ties go to the first found,
+  // which depends only on the data.
+  uint32_t Nearest(const Vec3& q) const {
+    double best = std::numeric_limits<double>::infinity();
+    uint32_t best_i = 0;
+    Search(0, order_.size(), q, &best, &best_i);
+    return best_i;
+  }
+
+ private:
+  static constexpr size_t kLeaf = 8;
+  const Vec3& P(uint32_t i) const { return samples_[i].position; }
+
+  void Build(size_t lo, size_t hi) {
+    if (hi - lo <= kLeaf) return;
+    Vec3 mn = P(order_[lo]), mx = mn;
+    for (size_t k = lo + 1; k < hi; ++k) {
+      mn = mn.cwiseMin(P(order_[k]));
+      mx = mx.cwiseMax(P(order_[k]));
+    }
+    int axis = 0;
+    const Vec3 ext = mx - mn;
+    if (ext.y() > ext[axis]) axis = 1;
+    if (ext.z() > ext[axis]) axis = 2;
+    const size_t mid = lo + (hi - lo) / 2;
+    std::nth_element(order_.begin() + lo, order_.begin() + mid, order_.begin() + hi,
+                     [&](uint32_t a, uint32_t b) {
+                       const double pa = P(a)[axis], pb = P(b)[axis];
+                       return pa < pb || (pa == pb && a < b);
+                     });
+    axis_[mid] = static_cast<uint8_t>(axis);
+    Build(lo, mid);
+    Build(mid + 1, hi);
+  }
+
+  void Consider(uint32_t i, const Vec3& q, double* best, uint32_t* best_i) const {
+    const double d = (P(i) - q).squaredNorm();
+    if (d < *best || (d == *best && i < *best_i)) {
+      *best = d;
+      *best_i = i;
+    }
+  }
+
+  void Search(size_t lo, size_t hi, const Vec3& q, double* best, uint32_t* best_i) const {
+    if (hi - lo <= kLeaf) {
+      for (size_t k = lo; k < hi; ++k) Consider(order_[k], q, best, best_i);
+      return;
+    }
+    const size_t mid = lo + (hi - lo) / 2;
+    const uint32_t m = order_[mid];
+    Consider(m, q, best, best_i);
+    const int axis = axis_[mid];
+    const double diff = q[axis] - P(m)[axis];
+    if (diff < 0) {
+      Search(lo, mid, q, best, best_i);
+      if (diff * diff <= *best) Search(mid + 1, hi, q, best, best_i);
+    } else {
+      Search(mid + 1, hi, q, best, best_i);
+      if (diff * diff <= *best) Search(lo, mid, q, best, best_i);
+    }
+  }
+
+  const std::vector<SurfaceSample>& samples_;
+  std::vector<uint32_t> order_;
+  std::vector<uint8_t> axis_;
+};
+
+template <typename F>
+void ParallelIndices(size_t n, F&& f) {
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t i = r.begin(); i != r.end(); ++i) f(i);
+  });
+}
+
+Status CheckMesh(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles,
+                 const char* what) {
+  for (size_t v = 0; v < positions.size(); ++v)
+    if (!positions[v].allFinite())
+      return InvalidData(std::string(what) + ": vertex " + std::to_string(v) + " is not finite");
+  for (size_t f = 0; f < triangles.size(); ++f)
+    for (uint32_t i : triangles[f])
+      if (i >= positions.size())
+        return InvalidData(std::string(what) + ": triangle " + std::to_string(f) +
+                           " names vertex " + std::to_string(i) + " of " +
+                           std::to_string(positions.size()));
+  return Status::Ok();
+}
+
+}  // namespace
+
+// ------------------------------------------------------------------ sampling
+
+double SurfaceArea(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles) {
+  double area = 0;
+  for (const Triangle& t : triangles)
+    area += TriangleArea(positions[t[0]], positions[t[1]], positions[t[2]]);
+  return area;
+}
+
+std::vector<SurfaceSample> SampleSurface(const std::vector<Vec3>& positions,
+                                         const std::vector<Triangle>& triangles, size_t count,
+                                         uint64_t seed) {
+  std::vector<double> cumulative(triangles.size());
+  double total = 0;
+  for (size_t f = 0; f < triangles.size(); ++f) {
+    const Triangle& t = triangles[f];
+    total += TriangleArea(positions[t[0]], positions[t[1]], positions[t[2]]);
+    cumulative[f] = total;
+  }
+  std::vector<SurfaceSample> out;
+  if (!(total > 0) || !std::isfinite(total) || count == 0) return out;
+  out.resize(count);
+  const uint64_t key = SplitMix64(seed);
+  ParallelIndices(count, [&](size_t k) {
+    const uint64_t h0 = SplitMix64(key ^ (3 * static_cast<uint64_t>(k)));
+    const uint64_t h1 = SplitMix64(h0 + 1);
+    const uint64_t h2 = SplitMix64(h0 + 2);
+    const double target = (static_cast<double>(k) + ToUnit(h0)) / static_cast<double>(count) * total;
+    size_t f = static_cast<size_t>(std::upper_bound(cumulative.begin(), cumulative.end(), target) -
+                                   cumulative.begin());
+    if (f >= triangles.size()) {  // target rounded up to the total
+      f = triangles.size() - 1;
+      while (f > 0 && cumulative[f] == cumulative[f - 1]) --f;  // last with area
+    }
+    const Triangle& t = triangles[f];
+    const Vec3& a = positions[t[0]];
+    const Vec3& b = positions[t[1]];
+    const Vec3& c = positions[t[2]];
+    const double s = std::sqrt(ToUnit(h1)), r = ToUnit(h2);
+    SurfaceSample& smp = out[k];
+    smp.position = (1.0 - s) * a + s * (1.0 - r) * b + s * r * c;
+    const Vec3 n = (b - a).cross(c - a);
+    const double len = n.norm();
+    smp.normal = len > 0 ? Vec3(n / len) : Vec3::Zero();
+    smp.triangle = static_cast<uint32_t>(f);
+  });
+  return out;
+}
+
+// ------------------------------------------------------------------ distance
+
+Vec3 ClosestPointOnTriangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+  // Voronoi regions of the triangle's vertices, edges and face, in turn.
+  const Vec3 ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return a;
+  const Vec3 bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return b;
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + (d1 / (d1 - d3)) * ab;
+  const Vec3 cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return c;
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + (d2 / (d2 - d6)) * ac;
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+    return b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
+  const double denom = 1.0 / (va + vb + vc);
+  return a + (vb * denom) * ab + (vc * denom) * ac;
+}
+
+struct SurfaceDistance::Impl {
+  using K = CGAL::Simple_cartesian<double>;
+  using Tri = K::Triangle_3;
+  using Iterator = std::vector<Tri>::const_iterator;
+  using Primitive = CGAL::AABB_triangle_primitive<K, Iterator>;
+  using Traits = CGAL::AABB_traits<K, Primitive>;
+  using Tree = CGAL::AABB_tree<Traits>;
+
+  std::vector<Tri> triangles;
+  std::vector<uint32_t> index;  // triangles[i] is the mesh's triangle index[i]
+  Tree tree;
+};
+
+SurfaceDistance::SurfaceDistance(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+SurfaceDistance::~SurfaceDistance() = default;
+SurfaceDistance::SurfaceDistance(SurfaceDistance&&) noexcept = default;
+SurfaceDistance& SurfaceDistance::operator=(SurfaceDistance&&) noexcept = default;
+
+StatusOr<SurfaceDistance> SurfaceDistance::Build(const std::vector<Vec3>& positions,
+                                                 const std::vector<Triangle>& triangles) {
+  AMRG_RETURN_IF_ERROR(CheckMesh(positions, triangles, "mesh"));
+  auto impl = std::make_unique<Impl>();
+  using P3 = Impl::K::Point_3;
+  impl->triangles.reserve(triangles.size());
+  for (size_t f = 0; f < triangles.size(); ++f) {
+    const Vec3& a = positions[triangles[f][0]];
+    const Vec3& b = positions[triangles[f][1]];
+    const Vec3& c = positions[triangles[f][2]];
+    const double longest =
+        std::max({(b - a).squaredNorm(), (c - b).squaredNorm(), (a - c).squaredNorm()});
+    if (!((b - a).cross(c - a).norm() > 1e-12 * longest)) continue;
+    impl->triangles.emplace_back(P3(a.x(), a.y(), a.z()), P3(b.x(), b.y(), b.z()),
+                                 P3(c.x(), c.y(), c.z()));
+    impl->index.push_back(static_cast<uint32_t>(f));
+  }
+  if (impl->triangles.empty()) return InvalidData("mesh has no triangle with non-zero area");
+  impl->tree.insert(impl->triangles.cbegin(), impl->triangles.cend());
+  impl->tree.build();
+  impl->tree.accelerate_distance_queries();
+  return SurfaceDistance(std::move(impl));
+}
+
+SurfaceDistance::Closest SurfaceDistance::Query(const Vec3& p) const {
+  const auto hit = impl_->tree.closest_point_and_primitive(Impl::K::Point_3(p.x(), p.y(), p.z()));
+  Closest out;
+  out.point = Vec3(hit.first.x(), hit.first.y(), hit.first.z());
+  out.squared_distance = (out.point - p).squaredNorm();
+  out.triangle = impl_->index[static_cast<size_t>(hit.second - impl_->triangles.cbegin())];
+  return out;
+}
+
+double SurfaceDistance::Distance(const Vec3& p) const { return std::sqrt(Query(p).squared_distance); }
+
+StatusOr<std::vector<double>> DistancesToSurface(const std::vector<Vec3>& points,
+                                                 const std::vector<Vec3>& positions,
+                                                 const std::vector<Triangle>& triangles) {
+  AMRG_ASSIGN_OR_RETURN(SurfaceDistance tree, SurfaceDistance::Build(positions, triangles));
+  std::vector<double> d(points.size());
+  ParallelIndices(points.size(), [&](size_t i) { d[i] = tree.Distance(points[i]); });
+  return d;
+}
+
+// ------------------------------------------------------------------ one frame
+
+double Psnr(double mse, double peak) {
+  if (!(mse > 0)) return kPsnrCapDb;
+  const double v = 10.0 * std::log10(peak * peak / mse);
+  return std::isnan(v) ? 0.0 : std::min(v, kPsnrCapDb);
+}
+
+namespace {
+
+// One direction: samples of `from` against the surface and samples of `to`.
+// Distances below this fraction of the diagonal are rounding noise of the
+// closest-point computation (a point on a shared triangle comes back ~1e-17
+// away): they are reported as 0.
+constexpr double kRoundingFloor = 1e-12;
+
+OneSidedError OneSided(const std::vector<SurfaceSample>& from, const SurfaceDistance& to_surface,
+                       const std::vector<SurfaceSample>& to_samples, const KdTree& to_tree,
+                       double tau_abs, double diagonal) {
+  const size_t n = from.size();
+  const double floor = kRoundingFloor * diagonal;
+  std::vector<double> dist(n), d1(n), d2(n);
+  ParallelIndices(n, [&](size_t k) {
+    const Vec3& p = from[k].position;
+    const double d = to_surface.Distance(p);
+    dist[k] = d <= floor ? 0.0 : d;
+    const SurfaceSample& q = to_samples[to_tree.Nearest(p)];
+    const Vec3 e = p - q.position;
+    d1[k] = e.squaredNorm();
+    const double proj = e.dot(q.normal);
+    d2[k] = proj * proj;
+  });
+  OneSidedError r;
+  r.samples = n;
+  double s1 = 0, s2 = 0, sd1 = 0, sd2 = 0;
+  for (size_t k = 0; k < n; ++k) {  // fixed order: deterministic sums
+    r.hausdorff = std::max(r.hausdorff, dist[k]);
+    s1 += dist[k];
+    s2 += dist[k] * dist[k];
+    sd1 += d1[k];
+    sd2 += d2[k];
+    if (dist[k] > tau_abs) ++r.beyond_tau;
+  }
+  if (n > 0) {
+    r.mean = s1 / n;
+    r.rms = std::sqrt(s2 / n);
+    r.d1_mse = sd1 / n;
+    r.d2_mse = sd2 / n;
+  }
+  return r;
+}
+
+}  // namespace
+
+StatusOr<FrameError> CompareFrames(const Frame& original, const Frame& decoded,
+                                   const EvalOptions& options) {
+  if (!(options.tau >= 0) || !std::isfinite(options.tau))
+    return InvalidArgument("tau must be a finite non-negative number");
+  if (options.samples == 0) return InvalidArgument("samples must be positive");
+  AMRG_RETURN_IF_ERROR(CheckMesh(original.positions, original.triangles, "original"));
+  AMRG_RETURN_IF_ERROR(CheckMesh(decoded.positions, decoded.triangles, "decoded"));
+  FrameError fe;
+  fe.vertices = original.vertex_count();
+  fe.triangles = original.triangle_count();
+  fe.decoded_vertices = decoded.vertex_count();
+  fe.decoded_triangles = decoded.triangle_count();
+  fe.diagonal = BoundingBoxDiagonal(original.positions);
+  if (!(fe.diagonal > 0)) return InvalidData("original frame has an empty bounding box");
+
+  StatusOr<SurfaceDistance> sa = SurfaceDistance::Build(original.positions, original.triangles);
+  if (!sa.ok()) return InvalidData("original: " + sa.status().message());
+  StatusOr<SurfaceDistance> sb = SurfaceDistance::Build(decoded.positions, decoded.triangles);
+  if (!sb.ok()) return InvalidData("decoded: " + sb.status().message());
+  const std::vector<SurfaceSample> pa =
+      SampleSurface(original.positions, original.triangles, options.samples, options.seed);
+  const std::vector<SurfaceSample> pb =
+      SampleSurface(decoded.positions, decoded.triangles, options.samples, options.seed);
+  if (pa.empty() || pb.empty()) return InvalidData("a surface has no area to sample");
+  const KdTree ta(pa), tb(pb);
+  const double tau_abs = options.tau * fe.diagonal;
+  fe.original_to_decoded = OneSided(pa, *sb, pb, tb, tau_abs, fe.diagonal);
+  fe.decoded_to_original = OneSided(pb, *sa, pa, ta, tau_abs, fe.diagonal);
+
+  const OneSidedError& ab = fe.original_to_decoded;
+  const OneSidedError& ba = fe.decoded_to_original;
+  const double pct = 100.0 / fe.diagonal;
+  fe.hausdorff_pct = std::max(ab.hausdorff, ba.hausdorff) * pct;
+  fe.rms_pct = std::max(ab.rms, ba.rms) * pct;
+  fe.mean_pct = std::max(ab.mean, ba.mean) * pct;
+  fe.overlap = static_cast<double>(ab.beyond_tau + ba.beyond_tau) /
+               static_cast<double>(ab.samples + ba.samples);
+  fe.d1_psnr_db = std::min(Psnr(ab.d1_mse, fe.diagonal), Psnr(ba.d1_mse, fe.diagonal));
+  fe.d2_psnr_db = std::min(Psnr(ab.d2_mse, fe.diagonal), Psnr(ba.d2_mse, fe.diagonal));
+  return fe;
+}
+
+// ------------------------------------------------------------------ seams, jitter
+
+std::vector<std::vector<uint32_t>> CoincidentVertexGroups(const std::vector<Vec3>& positions) {
+  std::vector<uint32_t> order(positions.size());
+  std::iota(order.begin(), order.end(), 0u);
+  auto less = [&](uint32_t a, uint32_t b) {
+    const Vec3& p = positions[a];
+    const Vec3& q = positions[b];
+    if (p.x() != q.x()) return p.x() < q.x();
+    if (p.y() != q.y()) return p.y() < q.y();
+    if (p.z() != q.z()) return p.z() < q.z();
+    return a < b;
+  };
+  std::sort(order.begin(), order.end(), less);
+  std::vector<std::vector<uint32_t>> groups;
+  for (size_t i = 0; i < order.size();) {
+    size_t j = i + 1;
+    while (j < order.size() && positions[order[j]] == positions[order[i]]) ++j;
+    if (j - i >= 2) groups.emplace_back(order.begin() + i, order.begin() + j);
+    i = j;
+  }
+  std::sort(groups.begin(), groups.end(),
+            [](const std::vector<uint32_t>& a, const std::vector<uint32_t>& b) { return a[0] < b[0]; });
+  return groups;
+}
+
+double SeamGap(const std::vector<std::vector<uint32_t>>& groups, const std::vector<Vec3>& positions) {
+  double gap2 = 0;
+  for (const auto& g : groups)
+    for (size_t i = 0; i < g.size(); ++i)
+      for (size_t j = i + 1; j < g.size(); ++j)
+        gap2 = std::max(gap2, (positions[g[i]] - positions[g[j]]).squaredNorm());
+  return std::sqrt(gap2);
+}
+
+double AccelerationErrorSquaredSum(const std::vector<Vec3>& orig_prev,
+                                   const std::vector<Vec3>& orig_cur,
+                                   const std::vector<Vec3>& orig_next,
+                                   const std::vector<Vec3>& dec_prev,
+                                   const std::vector<Vec3>& dec_cur,
+                                   const std::vector<Vec3>& dec_next) {
+  double sum = 0;
+  for (size_t i = 0; i < orig_cur.size(); ++i) {
+    const Vec3 ao = orig_next[i] - 2.0 * orig_cur[i] + orig_prev[i];
+    const Vec3 ad = dec_next[i] - 2.0 * dec_cur[i] + dec_prev[i];
+    sum += (ad - ao).squaredNorm();
+  }
+  return sum;
+}
+
+// ------------------------------------------------------------------ sources
+
+namespace {
+
+class DirectorySource : public FrameSource {
+ public:
+  DirectorySource(std::vector<std::string> paths, std::vector<uint64_t> sizes, uint64_t all_bytes)
+      : paths_(std::move(paths)), sizes_(std::move(sizes)), all_bytes_(all_bytes) {}
+  size_t frame_count() const override { return paths_.size(); }
+  StatusOr<Frame> Load(size_t index) override { return ReadFrame(paths_[index]); }
+  std::string frame_name(size_t index) const override { return paths_[index]; }
+  uint64_t frame_file_bytes(size_t index) const override { return sizes_[index]; }
+  std::optional<uint64_t> total_bytes() const override { return all_bytes_; }
+  std::optional<uint64_t> geometry_bytes() const override {
+    return std::accumulate(sizes_.begin(), sizes_.end(), uint64_t{0});
+  }
+
+ private:
+  std::vector<std::string> paths_;
+  std::vector<uint64_t> sizes_;
+  uint64_t all_bytes_;
+};
+
+class VectorSource : public FrameSource {
+ public:
+  VectorSource(std::vector<Frame> frames, std::optional<uint64_t> total,
+               std::optional<uint64_t> geometry)
+      : frames_(std::move(frames)), total_(total), geometry_(geometry) {}
+  size_t frame_count() const override { return frames_.size(); }
+  StatusOr<Frame> Load(size_t index) override { return frames_[index]; }
+  std::optional<uint64_t> total_bytes() const override { return total_; }
+  std::optional<uint64_t> geometry_bytes() const override { return geometry_; }
+
+ private:
+  std::vector<Frame> frames_;
+  std::optional<uint64_t> total_, geometry_;
+};
+
+}  // namespace
+
+StatusOr<std::unique_ptr<FrameSource>> OpenFrameDirectory(const std::string& directory) {
+  AMRG_ASSIGN_OR_RETURN(std::vector<std::string> paths, ListFrames(directory));
+  std::vector<uint64_t> sizes;
+  for (const std::string& p : paths) {
+    std::error_code ec;
+    const auto s = fs::file_size(p, ec);
+    if (ec) return IoError(p + ": cannot stat (" + ec.message() + ")");
+    sizes.push_back(static_cast<uint64_t>(s));
+  }
+  uint64_t all = 0;
+  std::error_code ec;
+  for (const fs::directory_entry& e : fs::directory_iterator(directory, ec)) {
+    std::error_code fec;
+    if (e.is_regular_file(fec)) all += static_cast<uint64_t>(e.file_size(fec));
+  }
+  if (ec) return IoError(directory + ": cannot list (" + ec.message() + ")");
+  return std::unique_ptr<FrameSource>(
+      std::make_unique<DirectorySource>(std::move(paths), std::move(sizes), all));
+}
+
+std::unique_ptr<FrameSource> MakeVectorFrameSource(std::vector<Frame> frames,
+                                                   std::optional<uint64_t> total_bytes,
+                                                   std::optional<uint64_t> geometry_bytes) {
+  return std::make_unique<VectorSource>(std::move(frames), total_bytes, geometry_bytes);
+}
+
+// The decoder's author replaces this definition (see metrics.h).
+StatusOr<std::unique_ptr<FrameSource>> OpenAmrgFrameSource(const std::string& path) {
+  return Unsupported(path + ": .amrg input needs the decoder");
+}
+
+// ------------------------------------------------------------------ sequences
+
+SequenceError SummarizeFrames(const std::vector<FrameError>& frames) {
+  SequenceError s;
+  s.frames = frames.size();
+  if (frames.empty()) return s;
+  double rms2 = 0, mean = 0, overlap = 0, d1 = 0, d2 = 0;
+  double seam_max = -1, jit2 = 0;
+  size_t jit_n = 0;
+  double jit_max = -1;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const FrameError& f = frames[i];
+    if (f.hausdorff_pct > frames[s.hausdorff_worst_frame].hausdorff_pct) s.hausdorff_worst_frame = i;
+    if (f.rms_pct > frames[s.rms_worst_frame].rms_pct) s.rms_worst_frame = i;
+    if (f.mean_pct > frames[s.mean_worst_frame].mean_pct) s.mean_worst_frame = i;
+    if (f.overlap > frames[s.overlap_worst_frame].overlap) s.overlap_worst_frame = i;
+    if (f.d1_psnr_db < frames[s.d1_worst_frame].d1_psnr_db) s.d1_worst_frame = i;
+    if (f.d2_psnr_db < frames[s.d2_worst_frame].d2_psnr_db) s.d2_worst_frame = i;
+    rms2 += f.rms_pct * f.rms_pct;
+    mean += f.mean_pct;
+    overlap += f.overlap;
+    d1 += f.d1_psnr_db;
+    d2 += f.d2_psnr_db;
+    if (f.seam_gap_pct && *f.seam_gap_pct > seam_max) {
+      seam_max = *f.seam_gap_pct;
+      s.seam_gap_worst_frame = i;
+    }
+    if (f.jitter_pct) {
+      jit2 += *f.jitter_pct * *f.jitter_pct;
+      ++jit_n;
+      if (*f.jitter_pct > jit_max) {
+        jit_max = *f.jitter_pct;
+        s.jitter_worst_frame = i;
+      }
+    }
+  }
+  const double n = static_cast<double>(frames.size());
+  s.hausdorff_pct = frames[s.hausdorff_worst_frame].hausdorff_pct;
+  s.rms_pct = std::sqrt(rms2 / n);
+  s.mean_pct = mean / n;
+  s.overlap = overlap / n;
+  s.d1_psnr_db = d1 / n;
+  s.d2_psnr_db = d2 / n;
+  if (s.seam_gap_worst_frame) s.seam_gap_pct = seam_max;
+  if (jit_n > 0) s.jitter_pct = std::sqrt(jit2 / static_cast<double>(jit_n));
+  return s;
+}
+
+void ComputeRatios(SizeReport* s) {
+  auto ratio = [](uint64_t num, std::optional<uint64_t> den) -> std::optional<double> {
+    if (!den || *den == 0) return std::nullopt;
+    return static_cast<double>(num) / static_cast<double>(*den);
+  };
+  auto bpvf = [&](std::optional<uint64_t> bytes) -> std::optional<double> {
+    if (!bytes || s->vertex_frames == 0) return std::nullopt;
+    return 8.0 * static_cast<double>(*bytes) / static_cast<double>(s->vertex_frames);
+  };
+  s->ratio_input = ratio(s->input_bytes, s->bytes);
+  s->ratio_canonical = ratio(s->canonical_bytes, s->bytes);
+  s->bpvf = bpvf(s->bytes);
+  s->ratio_input_geometry = ratio(s->input_bytes, s->bytes_geometry);
+  s->ratio_canonical_geometry = ratio(s->canonical_bytes, s->bytes_geometry);
+  s->bpvf_geometry = bpvf(s->bytes_geometry);
+}
+
+StatusOr<SequenceReport> EvaluateSequence(FrameSource& original, FrameSource& decoded,
+                                          const EvalOptions& options,
+                                          const EvalProgress& progress) {
+  const size_t T = original.frame_count();
+  if (T == 0) return InvalidData("original sequence has no frames");
+  if (decoded.frame_count() != T)
+    return InvalidData("frame counts differ: original " + std::to_string(T) + ", decoded " +
+                       std::to_string(decoded.frame_count()));
+  SequenceReport report;
+  report.options = options;
+  report.frames.resize(T);
+  SizeReport& sizes = report.sizes;
+  std::set<std::string> textures;
+
+  tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::task_arena::automatic);
+  const size_t block = std::max<size_t>(4, 2 * static_cast<size_t>(arena.max_concurrency()));
+
+  // Sliding state for seams and jitter.
+  std::vector<Triangle> run_triangles;
+  size_t run_vertices = 0;
+  bool have_run = false;
+  std::vector<std::vector<uint32_t>> groups;
+  std::vector<Vec3> orig_win[3], dec_win[3];  // t-2, t-1, t (positions)
+  bool consistent = true;
+  size_t consistent_vertices = 0;
+
+  for (size_t begin = 0; begin < T; begin += block) {
+    const size_t end = std::min(T, begin + block);
+    std::vector<Frame> orig(end - begin), dec(end - begin);
+    for (size_t t = begin; t < end; ++t) {
+      StatusOr<Frame> a = original.Load(t);
+      if (!a.ok()) return Status(a.status().code(), "original " + original.frame_name(t) + ": " + a.status().message());
+      StatusOr<Frame> b = decoded.Load(t);
+      if (!b.ok()) return Status(b.status().code(), "decoded " + decoded.frame_name(t) + ": " + b.status().message());
+      orig[t - begin] = std::move(a).value();
+      dec[t - begin] = std::move(b).value();
+    }
+    std::vector<Status> status(end - begin);
+    arena.execute([&] {
+      tbb::parallel_for(size_t{0}, end - begin, [&](size_t i) {
+        StatusOr<FrameError> fe = CompareFrames(orig[i], dec[i], options);
+        if (!fe.ok()) {
+          status[i] = fe.status();
+          return;
+        }
+        report.frames[begin + i] = std::move(fe).value();
+      });
+    });
+    for (size_t i = 0; i < end - begin; ++i)
+      if (!status[i].ok())
+        return Status(status[i].code(),
+                      "frame " + std::to_string(begin + i) + " (" + decoded.frame_name(begin + i) +
+                          "): " + status[i].message());
+
+    for (size_t t = begin; t < end; ++t) {
+      const Frame& o = orig[t - begin];
+      const Frame& d = dec[t - begin];
+      FrameError& fe = report.frames[t];
+      fe.frame = t;
+      // Sizes.
+      sizes.input_bytes += original.frame_file_bytes(t);
+      sizes.vertex_frames += o.vertex_count();
+      sizes.canonical_bytes += 12 * o.vertex_count() + 12 * o.triangle_count() +
+                               (o.has_uvs() ? 8 * o.uvs.size() : 0);
+      if (!o.texture_path.empty()) textures.insert(o.texture_path);
+      // Seams.
+      if (!have_run || d.vertex_count() != run_vertices || d.triangles != run_triangles) {
+        run_triangles = d.triangles;
+        run_vertices = d.vertex_count();
+        groups = CoincidentVertexGroups(d.positions);
+        have_run = true;
+      }
+      fe.seam_gap_pct = SeamGap(groups, d.positions) * 100.0 / fe.diagonal;
+      // Jitter (needs frames t-2, t-1, t: evaluated for t-1).
+      if (t == 0) consistent_vertices = o.vertex_count();
+      if (o.vertex_count() != consistent_vertices || d.vertex_count() != consistent_vertices)
+        consistent = false;
+      for (int k = 0; k < 2; ++k) {
+        orig_win[k].swap(orig_win[k + 1]);
+        dec_win[k].swap(dec_win[k + 1]);
+      }
+      orig_win[2] = o.positions;
+      dec_win[2] = d.positions;
+      if (consistent && t >= 2) {
+        const double sum = AccelerationErrorSquaredSum(orig_win[0], orig_win[1], orig_win[2],
+                                                       dec_win[0], dec_win[1], dec_win[2]);
+        FrameError& mid = report.frames[t - 1];
+        mid.jitter_pct = std::sqrt(sum / static_cast<double>(consistent_vertices)) * 100.0 /
+                         mid.diagonal;
+      }
+    }
+    if (progress) progress(end, T);
+  }
+  if (!consistent)
+    for (FrameError& fe : report.frames) fe.jitter_pct.reset();
+
+  for (const std::string& tex : textures) {
+    std::error_code ec;
+    const auto s = fs::file_size(tex, ec);
+    if (!ec) sizes.input_texture_bytes += static_cast<uint64_t>(s);
+  }
+  sizes.bytes = decoded.total_bytes();
+  sizes.bytes_geometry = decoded.geometry_bytes();
+  ComputeRatios(&sizes);
+  report.sequence = SummarizeFrames(report.frames);
+  return report;
+}
+
+}  // namespace amrg

@@ -1,0 +1,415 @@
+// Stage 8 metrics: analytic cases, agreement with brute force, determinism,
+// sequence aggregates, seams and jitter.
+#include "amrg/metrics.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "amrg/shapes.h"
+
+namespace amrg {
+namespace {
+
+// An n x n grid of the unit square in the plane z = z0, normal +Z.
+Frame MakeSquare(int n, double z0 = 0.0) {
+  Frame f;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) f.positions.emplace_back(double(i) / n, double(j) / n, z0);
+  auto id = [n](int i, int j) { return static_cast<uint32_t>(j * (n + 1) + i); };
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      f.triangles.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      f.triangles.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+  return f;
+}
+
+Frame Translated(Frame f, const Vec3& d) {
+  for (Vec3& p : f.positions) p += d;
+  return f;
+}
+
+// Random small triangle soup in the unit cube.
+Frame RandomSoup(int triangles, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  Frame f;
+  for (int t = 0; t < triangles; ++t) {
+    const Vec3 c(u(rng), u(rng), u(rng));
+    for (int k = 0; k < 3; ++k)
+      f.positions.push_back(c + 0.2 * Vec3(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5));
+    const uint32_t b = static_cast<uint32_t>(3 * t);
+    f.triangles.push_back({b, b + 1, b + 2});
+  }
+  return f;
+}
+
+EvalOptions Options(size_t samples = 20000) {
+  EvalOptions o;
+  o.samples = samples;
+  return o;
+}
+
+TEST(ClosestPointOnTriangle, IsInTriangleAndNoGridPointIsCloser) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int it = 0; it < 200; ++it) {
+    const Vec3 a(u(rng), u(rng), u(rng)), b(u(rng), u(rng), u(rng)), c(u(rng), u(rng), u(rng));
+    const Vec3 p = 2.0 * Vec3(u(rng), u(rng), u(rng));
+    const Vec3 q = ClosestPointOnTriangle(p, a, b, c);
+    const double dq = (q - p).squaredNorm();
+    // q lies in the triangle: its barycentric coordinates are in [0, 1].
+    const Vec3 n = (b - a).cross(c - a);
+    EXPECT_NEAR((q - a).dot(n), 0.0, 1e-12);
+    const double wa = (b - q).cross(c - q).dot(n) / n.squaredNorm();
+    const double wb = (c - q).cross(a - q).dot(n) / n.squaredNorm();
+    EXPECT_GE(wa, -1e-9);
+    EXPECT_GE(wb, -1e-9);
+    EXPECT_GE(1.0 - wa - wb, -1e-9);
+    for (int i = 0; i <= 40; ++i)
+      for (int j = 0; i + j <= 40; ++j) {
+        const Vec3 g = a + (b - a) * (i / 40.0) + (c - a) * (j / 40.0);
+        EXPECT_LE(dq, (g - p).squaredNorm() + 1e-12);
+      }
+  }
+}
+
+TEST(SurfaceDistance, AgreesWithBruteForceToRoundoff) {
+  for (uint32_t seed = 1; seed <= 3; ++seed) {
+    const Frame soup = RandomSoup(60, seed);
+    auto tree = SurfaceDistance::Build(soup.positions, soup.triangles);
+    ASSERT_TRUE(tree.ok()) << tree.status().ToString();
+    std::mt19937 rng(seed + 100);
+    std::uniform_real_distribution<double> u(-0.5, 1.5);
+    for (int q = 0; q < 2000; ++q) {
+      const Vec3 p(u(rng), u(rng), u(rng));
+      double best = std::numeric_limits<double>::infinity();
+      for (const Triangle& t : soup.triangles) {
+        const Vec3 c = ClosestPointOnTriangle(p, soup.positions[t[0]], soup.positions[t[1]],
+                                              soup.positions[t[2]]);
+        best = std::min(best, (c - p).squaredNorm());
+      }
+      const SurfaceDistance::Closest got = tree->Query(p);
+      EXPECT_NEAR(got.squared_distance, best, 1e-12 * std::max(best, 1e-3));
+      ASSERT_LT(got.triangle, soup.triangles.size());
+      const Triangle& t = soup.triangles[got.triangle];
+      const Vec3 c = ClosestPointOnTriangle(p, soup.positions[t[0]], soup.positions[t[1]],
+                                            soup.positions[t[2]]);
+      EXPECT_NEAR((c - p).squaredNorm(), best, 1e-12 * std::max(best, 1e-3));
+    }
+  }
+}
+
+TEST(SurfaceDistance, RejectsMeshWithoutArea) {
+  Frame f;
+  f.positions = {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(2, 0, 0)};
+  f.triangles = {{0, 1, 2}};
+  EXPECT_FALSE(SurfaceDistance::Build(f.positions, f.triangles).ok());
+  f.positions[1].x() = std::nan("");
+  EXPECT_EQ(SurfaceDistance::Build(f.positions, f.triangles).status().code(),
+            StatusCode::kInvalidData);
+}
+
+TEST(SampleSurface, DeterministicFromSeed) {
+  const Frame sphere = MakeIcosphere(2);
+  const auto a = SampleSurface(sphere.positions, sphere.triangles, 5000, 42);
+  const auto b = SampleSurface(sphere.positions, sphere.triangles, 5000, 42);
+  const auto c = SampleSurface(sphere.positions, sphere.triangles, 5000, 43);
+  ASSERT_EQ(a.size(), 5000u);
+  size_t differ = 0;
+  for (size_t k = 0; k < a.size(); ++k) {
+    EXPECT_EQ(a[k].position, b[k].position);
+    EXPECT_EQ(a[k].triangle, b[k].triangle);
+    if (a[k].position != c[k].position) ++differ;
+  }
+  EXPECT_GT(differ, 4900u);
+}
+
+TEST(SampleSurface, CountsFollowAreaAndPointsLieOnTheirTriangle) {
+  Frame f;
+  // Two triangles with areas 1 and 3 (stratified: counts within 1 of N·A/ΣA).
+  f.positions = {Vec3(0, 0, 0), Vec3(2, 0, 0), Vec3(0, 1, 0), Vec3(0, 0, 5), Vec3(6, 0, 5),
+                 Vec3(0, 1, 5)};
+  f.triangles = {{0, 1, 2}, {3, 4, 5}};
+  const size_t n = 10001;
+  const auto s = SampleSurface(f.positions, f.triangles, n, 1);
+  size_t first = 0;
+  for (const SurfaceSample& p : s) {
+    if (p.triangle == 0) {
+      ++first;
+      EXPECT_DOUBLE_EQ(p.position.z(), 0.0);
+      EXPECT_LE(p.position.x() / 2.0 + p.position.y(), 1.0 + 1e-12);
+    } else {
+      EXPECT_DOUBLE_EQ(p.position.z(), 5.0);
+      EXPECT_LE(p.position.x() / 6.0 + p.position.y(), 1.0 + 1e-12);
+    }
+    EXPECT_GE(p.position.x(), 0.0);
+    EXPECT_GE(p.position.y(), 0.0);
+    EXPECT_EQ(p.normal, Vec3(0, 0, 1));
+  }
+  EXPECT_NEAR(static_cast<double>(first), n / 4.0, 1.0);
+}
+
+TEST(CompareFrames, IdenticalMeshesHaveZeroErrorAndCappedPsnr) {
+  const Frame sphere = MakeIcosphere(3);
+  auto fe = CompareFrames(sphere, sphere, Options());
+  ASSERT_TRUE(fe.ok()) << fe.status().ToString();
+  EXPECT_EQ(fe->hausdorff_pct, 0.0);
+  EXPECT_EQ(fe->rms_pct, 0.0);
+  EXPECT_EQ(fe->mean_pct, 0.0);
+  EXPECT_EQ(fe->overlap, 0.0);
+  EXPECT_EQ(fe->d1_psnr_db, kPsnrCapDb);
+  EXPECT_EQ(fe->d2_psnr_db, kPsnrCapDb);
+}
+
+TEST(CompareFrames, SquareTranslatedAlongItsNormal) {
+  const Frame a = MakeSquare(8);
+  const double d = 0.02;
+  const Frame b = Translated(a, Vec3(0, 0, d));
+  const double diag = std::sqrt(2.0);
+  auto fe = CompareFrames(a, b, Options());
+  ASSERT_TRUE(fe.ok()) << fe.status().ToString();
+  EXPECT_NEAR(fe->diagonal, diag, 1e-15);
+  const double pct = 100.0 * d / diag;
+  EXPECT_NEAR(fe->hausdorff_pct, pct, 1e-9);
+  EXPECT_NEAR(fe->rms_pct, pct, 1e-9);
+  EXPECT_NEAR(fe->mean_pct, pct, 1e-9);
+  EXPECT_NEAR(fe->original_to_decoded.hausdorff, d, 1e-12);
+  EXPECT_NEAR(fe->decoded_to_original.hausdorff, d, 1e-12);
+  // Same sampling pattern, shifted: each sample's nearest is its twin.
+  EXPECT_NEAR(fe->d1_psnr_db, 10 * std::log10(diag * diag / (d * d)), 1e-6);
+  EXPECT_NEAR(fe->d2_psnr_db, fe->d1_psnr_db, 1e-6);
+  // Overlap: every sample is beyond tau when tau·diag < d, none when > d.
+  EvalOptions lo = Options(), hi = Options();
+  lo.tau = 0.9 * d / diag;
+  hi.tau = 1.1 * d / diag;
+  EXPECT_EQ(CompareFrames(a, b, lo)->overlap, 1.0);
+  EXPECT_EQ(CompareFrames(a, b, hi)->overlap, 0.0);
+}
+
+TEST(CompareFrames, SphereOffsetRadially) {
+  const Frame a = MakeIcosphere(4);  // radius 1
+  const double d = 0.01;
+  Frame b = a;
+  for (Vec3& p : b.positions) p *= 1.0 + d;
+  auto fe = CompareFrames(a, b, Options(50000));
+  ASSERT_TRUE(fe.ok()) << fe.status().ToString();
+  // Faces of the scaled polyhedron are parallel, at d · (plane distance of the
+  // face) ∈ [0.99 d, d] for this subdivision.
+  const double diag = fe->diagonal;
+  EXPECT_LE(fe->hausdorff_pct, 100.0 * d * (1.0 + 1e-6) / diag);
+  EXPECT_GE(fe->hausdorff_pct, 100.0 * 0.99 * d / diag);
+  EXPECT_GE(fe->rms_pct, 100.0 * 0.99 * d / diag);
+  EvalOptions lo = Options(50000), hi = Options(50000);
+  lo.tau = 0.98 * d / diag;
+  hi.tau = 1.02 * d / diag;
+  EXPECT_EQ(CompareFrames(a, b, lo)->overlap, 1.0);
+  EXPECT_EQ(CompareFrames(a, b, hi)->overlap, 0.0);
+}
+
+TEST(CompareFrames, OneSidedDefectIsSymmetrisedByTheLargerSide) {
+  // Decoded = original plus a far-away extra triangle: only the decoded →
+  // original direction sees it, and the symmetric Hausdorff is that side's.
+  Frame a = MakeSquare(4);
+  Frame b = a;
+  const uint32_t n = static_cast<uint32_t>(b.positions.size());
+  b.positions.push_back(Vec3(0.5, 0.5, 0.3));
+  b.positions.push_back(Vec3(0.6, 0.5, 0.3));
+  b.positions.push_back(Vec3(0.5, 0.6, 0.3));
+  b.triangles.push_back({n, n + 1, n + 2});
+  auto fe = CompareFrames(a, b, Options());
+  ASSERT_TRUE(fe.ok());
+  EXPECT_EQ(fe->original_to_decoded.hausdorff, 0.0);  // below the rounding floor
+  EXPECT_NEAR(fe->decoded_to_original.hausdorff, 0.3, 1e-12);
+  EXPECT_NEAR(fe->hausdorff_pct, 100.0 * 0.3 / std::sqrt(2.0), 1e-9);
+  EXPECT_GT(fe->overlap, 0.0);
+  EXPECT_LT(fe->overlap, 0.01);
+}
+
+TEST(CompareFrames, DeterministicAcrossRuns) {
+  const Frame a = MakeIcosphere(3);
+  Frame b = MakeIcosphere(3);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> g(0.0, 0.003);
+  for (Vec3& p : b.positions) p += Vec3(g(rng), g(rng), g(rng));
+  auto x = CompareFrames(a, b, Options());
+  auto y = CompareFrames(a, b, Options());
+  ASSERT_TRUE(x.ok() && y.ok());
+  EXPECT_EQ(x->hausdorff_pct, y->hausdorff_pct);
+  EXPECT_EQ(x->rms_pct, y->rms_pct);
+  EXPECT_EQ(x->d1_psnr_db, y->d1_psnr_db);
+  EXPECT_EQ(x->d2_psnr_db, y->d2_psnr_db);
+  EXPECT_GT(x->d1_psnr_db, 0.0);
+  EXPECT_LT(x->d2_psnr_db, kPsnrCapDb);
+  // Point-to-plane removes the tangential part of the error.
+  EXPECT_GE(x->d2_psnr_db, x->d1_psnr_db);
+}
+
+TEST(Psnr, PeakOverMseAndCap) {
+  EXPECT_NEAR(Psnr(0.01, 1.0), 20.0, 1e-12);
+  EXPECT_EQ(Psnr(0.0, 1.0), kPsnrCapDb);
+  EXPECT_EQ(Psnr(1e-40, 1.0), kPsnrCapDb);
+}
+
+TEST(Seams, CoincidentGroupsAndGap) {
+  const std::vector<Vec3> p = {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 0, 0), Vec3(1, 0, 0),
+                               Vec3(2, 0, 0), Vec3(1, 0, 0)};
+  const auto groups = CoincidentVertexGroups(p);
+  ASSERT_EQ(groups.size(), 2u);
+  EXPECT_EQ(groups[0], (std::vector<uint32_t>{0, 2}));
+  EXPECT_EQ(groups[1], (std::vector<uint32_t>{1, 3, 5}));
+  std::vector<Vec3> moved = p;
+  moved[5] += Vec3(0, 0.25, 0);
+  moved[2] += Vec3(0.1, 0, 0);
+  EXPECT_DOUBLE_EQ(SeamGap(groups, moved), 0.25);
+  EXPECT_EQ(SeamGap(groups, p), 0.0);
+}
+
+// A sequence of `frames` spheres moving along x with constant acceleration.
+std::vector<Frame> MovingSpheres(int frames) {
+  std::vector<Frame> seq;
+  for (int t = 0; t < frames; ++t) {
+    Frame f = MakeIcosphere(2);
+    for (Vec3& p : f.positions) p += Vec3(0.01 * t * t, 0, 0);
+    seq.push_back(f);
+  }
+  return seq;
+}
+
+TEST(EvaluateSequence, IdenticalSequencesHaveZeroErrorJitterAndSeams) {
+  auto orig = MakeVectorFrameSource(MovingSpheres(6));
+  auto dec = MakeVectorFrameSource(MovingSpheres(6), 1000, 800);
+  auto r = EvaluateSequence(*orig, *dec, Options(5000));
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  ASSERT_EQ(r->frames.size(), 6u);
+  EXPECT_EQ(r->sequence.hausdorff_pct, 0.0);
+  EXPECT_EQ(r->sequence.d1_psnr_db, kPsnrCapDb);
+  ASSERT_TRUE(r->sequence.jitter_pct.has_value());
+  EXPECT_EQ(*r->sequence.jitter_pct, 0.0);
+  EXPECT_FALSE(r->frames[0].jitter_pct.has_value());
+  EXPECT_TRUE(r->frames[1].jitter_pct.has_value());
+  EXPECT_FALSE(r->frames[5].jitter_pct.has_value());
+  ASSERT_TRUE(r->sequence.seam_gap_pct.has_value());
+  EXPECT_EQ(*r->sequence.seam_gap_pct, 0.0);
+  // Sizes: canonical = Σ 12 V + 12 F; bpvf from the decoded bytes.
+  const Frame s = MakeIcosphere(2);
+  EXPECT_EQ(r->sizes.canonical_bytes, 6 * (12 * s.vertex_count() + 12 * s.triangle_count()));
+  EXPECT_EQ(r->sizes.vertex_frames, 6 * s.vertex_count());
+  ASSERT_TRUE(r->sizes.bpvf.has_value());
+  EXPECT_DOUBLE_EQ(*r->sizes.bpvf, 8.0 * 1000 / (6.0 * s.vertex_count()));
+  EXPECT_DOUBLE_EQ(*r->sizes.ratio_canonical_geometry, r->sizes.canonical_bytes / 800.0);
+}
+
+TEST(EvaluateSequence, JitterMeasuresAccelerationError) {
+  std::vector<Frame> orig = MovingSpheres(5), dec = MovingSpheres(5);
+  const double e = 0.001;
+  for (Vec3& p : dec[2].positions) p.y() += e;  // one frame pushed sideways
+  auto so = MakeVectorFrameSource(orig), sd = MakeVectorFrameSource(dec);
+  auto r = EvaluateSequence(*so, *sd, Options(5000));
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  // a_dec − a_orig at t = 1, 2, 3 is e, −2e, e (in y) for every vertex.
+  const double diag = r->frames[2].diagonal;
+  EXPECT_NEAR(*r->frames[1].jitter_pct, 100.0 * e / diag, 1e-9);
+  EXPECT_NEAR(*r->frames[2].jitter_pct, 100.0 * 2 * e / diag, 1e-9);
+  EXPECT_NEAR(*r->frames[3].jitter_pct, 100.0 * e / r->frames[3].diagonal, 1e-9);
+  EXPECT_EQ(*r->sequence.jitter_worst_frame, 2u);
+}
+
+TEST(EvaluateSequence, JitterIsNullWithoutConsistentConnectivity) {
+  std::vector<Frame> orig = MovingSpheres(4), dec = MovingSpheres(4);
+  dec[2] = MakeIcosphere(3);
+  auto so = MakeVectorFrameSource(orig), sd = MakeVectorFrameSource(dec);
+  auto r = EvaluateSequence(*so, *sd, Options(2000));
+  ASSERT_TRUE(r.ok());
+  EXPECT_FALSE(r->sequence.jitter_pct.has_value());
+  for (const FrameError& f : r->frames) EXPECT_FALSE(f.jitter_pct.has_value());
+}
+
+TEST(EvaluateSequence, SeamGapOfSplitVertices) {
+  // Decoded: the square with its middle column of vertices duplicated (a
+  // seam); in frame 1 one side of the seam moves up by 0.05.
+  std::vector<Frame> orig(2, MakeSquare(2));
+  Frame split = MakeSquare(2);
+  const uint32_t dup = static_cast<uint32_t>(split.positions.size());
+  for (int j = 0; j <= 2; ++j) split.positions.push_back(split.positions[j * 3 + 1]);
+  for (Triangle& t : split.triangles) {
+    const Vec3 c = (split.positions[t[0]] + split.positions[t[1]] + split.positions[t[2]]) / 3.0;
+    if (c.x() > 0.5)
+      for (uint32_t& v : t)
+        if (v % 3 == 1 && v < dup) v = dup + v / 3;
+  }
+  std::vector<Frame> dec = {split, split};
+  for (int j = 0; j <= 2; ++j) dec[1].positions[dup + j].z() += 0.05;
+  auto so = MakeVectorFrameSource(orig), sd = MakeVectorFrameSource(dec);
+  auto r = EvaluateSequence(*so, *sd, Options(2000));
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ(*r->frames[0].seam_gap_pct, 0.0);
+  EXPECT_NEAR(*r->frames[1].seam_gap_pct, 100.0 * 0.05 / std::sqrt(2.0), 1e-9);
+  EXPECT_EQ(*r->sequence.seam_gap_worst_frame, 1u);
+}
+
+TEST(EvaluateSequence, AggregatesFollowDesign) {
+  std::vector<FrameError> f(3);
+  const double h[3] = {1, 3, 2}, rms[3] = {1, 2, 2}, psnr[3] = {50, 40, 60};
+  for (int i = 0; i < 3; ++i) {
+    f[i].frame = i;
+    f[i].hausdorff_pct = h[i];
+    f[i].rms_pct = rms[i];
+    f[i].mean_pct = rms[i] / 2;
+    f[i].overlap = 0.1 * i;
+    f[i].d1_psnr_db = psnr[i];
+    f[i].d2_psnr_db = psnr[i] + 1;
+  }
+  const SequenceError s = SummarizeFrames(f);
+  EXPECT_EQ(s.hausdorff_pct, 3.0);
+  EXPECT_EQ(s.hausdorff_worst_frame, 1u);
+  EXPECT_NEAR(s.rms_pct, std::sqrt((1.0 + 4.0 + 4.0) / 3.0), 1e-15);
+  EXPECT_EQ(s.rms_worst_frame, 1u);
+  EXPECT_NEAR(s.mean_pct, 5.0 / 6.0, 1e-15);
+  EXPECT_NEAR(s.overlap, 0.1, 1e-15);
+  EXPECT_EQ(s.overlap_worst_frame, 2u);
+  EXPECT_NEAR(s.d1_psnr_db, 50.0, 1e-12);
+  EXPECT_EQ(s.d1_worst_frame, 1u);
+  EXPECT_FALSE(s.jitter_pct.has_value());
+}
+
+TEST(EvaluateSequence, SameNumbersForAnyThreadCount) {
+  std::vector<Frame> orig = MovingSpheres(5), dec = MovingSpheres(5);
+  std::mt19937 rng(5);
+  std::normal_distribution<double> g(0.0, 0.002);
+  for (Frame& f : dec)
+    for (Vec3& p : f.positions) p += Vec3(g(rng), g(rng), g(rng));
+  EvalOptions one = Options(8000), many = Options(8000);
+  one.threads = 1;
+  many.threads = 4;
+  auto a1 = MakeVectorFrameSource(orig), d1 = MakeVectorFrameSource(dec);
+  auto a2 = MakeVectorFrameSource(orig), d2 = MakeVectorFrameSource(dec);
+  auto r1 = EvaluateSequence(*a1, *d1, one);
+  auto r2 = EvaluateSequence(*a2, *d2, many);
+  ASSERT_TRUE(r1.ok() && r2.ok());
+  for (size_t t = 0; t < r1->frames.size(); ++t) {
+    EXPECT_EQ(r1->frames[t].hausdorff_pct, r2->frames[t].hausdorff_pct);
+    EXPECT_EQ(r1->frames[t].rms_pct, r2->frames[t].rms_pct);
+    EXPECT_EQ(r1->frames[t].overlap, r2->frames[t].overlap);
+    EXPECT_EQ(r1->frames[t].d1_psnr_db, r2->frames[t].d1_psnr_db);
+    EXPECT_EQ(r1->frames[t].d2_psnr_db, r2->frames[t].d2_psnr_db);
+    EXPECT_EQ(r1->frames[t].jitter_pct, r2->frames[t].jitter_pct);
+  }
+}
+
+TEST(EvaluateSequence, RejectsFrameCountMismatch) {
+  auto a = MakeVectorFrameSource(MovingSpheres(3));
+  auto b = MakeVectorFrameSource(MovingSpheres(2));
+  auto r = EvaluateSequence(*a, *b, Options(1000));
+  EXPECT_EQ(r.status().code(), StatusCode::kInvalidData);
+}
+
+TEST(OpenAmrgFrameSource, FailsOnAMissingFile) {
+  auto s = OpenAmrgFrameSource("/nonexistent/x.amrg");
+  EXPECT_FALSE(s.ok());
+}
+
+}  // namespace
+}  // namespace amrg
