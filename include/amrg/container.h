@@ -1,0 +1,264 @@
+// Stage 7: the .amrg container and the coders of its parts.
+//
+// The in-memory contract between the encoder and the decoder is the plain
+// struct EncodedSequence below: the encoder fills it, WriteContainer turns it
+// into bytes, ReadContainer turns bytes back into an identical struct (every
+// field bit-exact, see "Canonical values" below). docs/FORMAT.md specifies the
+// bytes.
+//
+// Canonical values. Some parts are lossy (the base mesh is quantised by
+// Draco, track positions and rotations are quantised). The encoder must work
+// with what the decoder will see, so that both sides agree bit-exactly:
+// - Base mesh: call EncodeBaseMeshCanonical(source) and use its `.mesh` (the
+//   decode of its own bytes) for binding, graph and residuals. Draco reorders
+//   vertices; the canonical mesh's vertex order is the one every later stage
+//   (binding, vertex_node, decoder output) refers to.
+// - Tracks: call QuantizeTracks(tracks) and use its result; writing it is
+//   then lossless.
+//
+// Safety: ReadContainer and every Decode* function are safe on untrusted
+// input: they return an error (never crash, never allocate more than the
+// limits in docs/FORMAT.md §"Limits") on any truncated or corrupted input.
+// Writers validate their input against the same limits, so a file written
+// by WriteContainer is always accepted by ReadContainer.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "amrg/mesh.h"
+#include "amrg/status.h"
+#include "amrg/types.h"
+
+namespace amrg {
+
+// ---------------------------------------------------------------------------
+// Limits on every count read from a file (docs/FORMAT.md §"Limits").
+// ---------------------------------------------------------------------------
+struct ContainerLimits {
+  static constexpr uint32_t kMaxFrames = 1u << 20;             // per sequence
+  static constexpr uint32_t kMaxSegments = 1u << 20;           // per sequence
+  static constexpr uint32_t kMaxVertices = 1u << 24;           // per base mesh
+  static constexpr uint32_t kMaxTriangles = 1u << 25;          // per base mesh
+  static constexpr uint32_t kMaxUvs = 1u << 25;                // per base mesh
+  static constexpr uint32_t kMaxNodes = 1u << 16;              // per segment
+  static constexpr uint32_t kMaxNodeFrames = 1u << 22;         // nodes × frames, per segment
+  static constexpr uint32_t kMaxLowerNeighbors = 1024;         // per node
+  static constexpr uint32_t kMaxLevel = 30;                    // Reeb graph level
+  static constexpr uint32_t kMaxNameBytes = 255;               // frame / texture file name
+  static constexpr uint32_t kMaxTextBytes = 255;               // encoder string, media type
+  static constexpr uint64_t kMaxTextureBytes = 1ull << 30;     // texture file
+  static constexpr uint64_t kMaxChunkBytes = (1ull << 31) - 1; // one chunk payload
+  static constexpr uint32_t kMaxExtraChunks = 1024;            // unknown chunks kept per scope
+  static constexpr int kMaxQuantizedCoordinate = 1 << 30;      // |position / step|
+};
+
+// ---------------------------------------------------------------------------
+// Data model (plain structs).
+// ---------------------------------------------------------------------------
+
+// Per node-frame track status. On-disk values: must not change.
+enum class TrackStatus : uint8_t {
+  kMatched = 0,    // the node was matched in this frame
+  kPredicted = 1,  // the node lost its match; position predicted (tracking stage)
+};
+
+// The texture image as given (or transcoded by the encoder).
+struct EncodedTexture {
+  std::string file_name;   // base name to write it under, e.g. "tex_Image_0.jpg"
+  std::string media_type;  // e.g. "image/jpeg"; may be empty
+  std::string bytes;       // the image file's bytes
+};
+
+// Draco base mesh options. Quantisation is over the mesh's bounding box:
+// the position step is (largest bbox side) / (2^position_bits - 1).
+struct BaseMeshOptions {
+  int position_bits = 14;   // 1..30
+  int uv_bits = 12;         // 1..30
+  bool keep_uvs = true;     // encode the frame's UVs (when it has them)
+  bool keep_colors = true;  // encode the frame's per-vertex colours (when it has them)
+  // Draco encoding speed 0 (smallest) .. 5. Speeds 6..10 are refused: Draco
+  // then stores one position per UV-seam corner, which would tear the mesh.
+  int encoding_speed = 0;
+};
+
+// A base mesh as stored: the BMSH chunk payload and its decode.
+struct EncodedBaseMesh {
+  std::string bytes;  // EncodeBaseMesh output; written verbatim
+  Frame mesh;         // DecodeBaseMesh(bytes): the canonical base mesh
+};
+
+// One node of the segment's base graph, as the decoder needs it.
+struct GraphNode {
+  uint8_t level = 0;        // resolution level r of the multiresolution graph (0 = coarsest)
+  uint32_t interval = 0;    // μ interval index at that level, < 2^level
+  uint32_t parent = kInvalidIndex;  // node index of the parent at level r-1, or kInvalidIndex
+  // Indices of the nodes of the same level, one interval lower in μ, whose
+  // regions touch this node's (the "lower-μ neighbours"). Every graph edge
+  // is stored once, at its upper end.
+  std::vector<uint32_t> lower_neighbors;
+};
+
+struct GraphDescription {
+  std::vector<GraphNode> nodes;
+  // Per canonical base vertex: index of the node whose region holds it (the
+  // paper §4.2 reconstruction moves each node's submesh), or kInvalidIndex.
+  // Empty when not stored.
+  std::vector<uint32_t> vertex_node;
+};
+
+struct SkinInfluence {
+  uint32_t node = 0;    // node index
+  uint16_t weight = 0;  // in units of 1 / SkinBinding::weight_one
+};
+
+// Per canonical base vertex, up to kMaxInfluences (node, weight) pairs.
+// Used entries come first and have weight > 0; unused entries are {0, 0}.
+// The weights of a vertex with any influence sum to exactly weight_one; a
+// vertex with none does not move. Empty `vertices` = no binding stored.
+struct SkinBinding {
+  static constexpr int kMaxInfluences = 4;
+  uint16_t weight_one = 65535;  // the integer meaning weight 1.0 (1..65535)
+  std::vector<std::array<SkinInfluence, kMaxInfluences>> vertices;
+};
+
+// Trajectories of the segment's graph nodes, frame-major: element
+// [t * node_count + n] is node n in frame t of the segment.
+struct NodeTracks {
+  uint32_t node_count = 0;
+  uint32_t frame_count = 0;
+  // Quantisation step of positions (absolute units, > 0): positions are
+  // stored as round(p / step). DefaultTrackStep() gives the default.
+  double step = 0;
+  // Bits per smallest-three component of rotations (8..24).
+  int rotation_bits = 14;
+  std::vector<Vec3> positions;                  // node_count × frame_count
+  std::vector<Eigen::Quaterniond> rotations;    // node_count × frame_count, or empty
+  std::vector<TrackStatus> status;              // node_count × frame_count
+
+  size_t index(uint32_t frame, uint32_t node) const {
+    return static_cast<size_t>(frame) * node_count + node;
+  }
+  const Vec3& position(uint32_t frame, uint32_t node) const { return positions[index(frame, node)]; }
+};
+
+// A chunk this library does not interpret, kept verbatim (type + payload).
+// Writers use it to carry future parts (e.g. per-frame residual corrections)
+// without a format break; readers put every unknown chunk here.
+struct ExtraChunk {
+  std::string type;     // exactly 4 bytes, printable ASCII, not a known type
+  std::string payload;
+};
+
+struct EncodedSegment {
+  uint32_t first_frame = 0;   // index of the segment's first frame in the sequence
+  uint32_t frame_count = 0;   // ≥ 1
+  EncodedBaseMesh base_mesh;  // the base mesh: the segment's first frame, canonical
+  GraphDescription graph;     // node_count = graph.nodes.size() = tracks.node_count
+  SkinBinding binding;        // empty or one entry per canonical base vertex
+  NodeTracks tracks;          // frame_count = this->frame_count
+  std::vector<ExtraChunk> extra_chunks;  // written after the segment's chunks
+};
+
+struct EncodedSequence {
+  uint32_t frame_count = 0;              // total; segments cover [0, frame_count) in order
+  double fps = 0;                        // 0 = unknown
+  std::vector<std::string> frame_names;  // empty, or one base name per frame (no directory)
+  uint64_t source_bytes = 0;             // sum of the input files' sizes (0 = unknown)
+  std::string encoder;                   // e.g. "amrg 0.1.0"
+  std::optional<EncodedTexture> texture;
+  std::vector<EncodedSegment> segments;
+  std::vector<ExtraChunk> extra_chunks;  // sequence-level, written before the first segment
+};
+
+// ---------------------------------------------------------------------------
+// Container.
+// ---------------------------------------------------------------------------
+
+struct ContainerOptions {
+  // Re-read the written bytes and compare with the input (costs one decode).
+  bool verify = false;
+};
+
+// Serialises `sequence`. Fails (InvalidArgument, naming the field) on input
+// the reader would reject: a count over its limit, inconsistent sizes,
+// segments not covering the frames in order, a bad name, a base mesh that
+// was not encoded, an extra chunk with a known or malformed type.
+StatusOr<std::string> WriteContainer(const EncodedSequence& sequence,
+                                     const ContainerOptions& options = {});
+
+// Parses a whole .amrg file. Errors: kUnsupported for another major version,
+// kInvalidData for anything malformed; one line naming chunk type, chunk
+// index and byte offset.
+StatusOr<EncodedSequence> ReadContainer(std::string_view bytes);
+
+struct ContainerHeader {
+  uint8_t format_major = 0;
+  uint8_t format_minor = 0;
+};
+// Reads and checks the 12-byte file header only.
+StatusOr<ContainerHeader> ReadContainerHeader(std::string_view bytes);
+
+struct ChunkInfo {
+  std::string type;       // 4 characters (non-printable bytes shown as '?')
+  uint64_t offset = 0;    // offset of the chunk's type field
+  uint32_t length = 0;    // payload length
+  bool crc_ok = false;
+  bool known = false;     // a type this library interprets
+  int32_t segment = -1;   // segment index the chunk belongs to, -1 = sequence level
+};
+// The chunk framing only (no payload is interpreted): header checked, then
+// every chunk up to END. CRC mismatches are reported in crc_ok, not as
+// errors; a chunk running past the end of the file is an error.
+// On an error, `partial` (if given) receives the chunks listed before it.
+StatusOr<std::vector<ChunkInfo>> ListChunks(std::string_view bytes,
+                                            std::vector<ChunkInfo>* partial = nullptr);
+
+// Field-by-field, bit-exact comparison (doubles compared by value, NaN never
+// equal). On a difference, `difference` (if given) names the first differing
+// field, e.g. "segments[0].tracks.positions[17]".
+bool Equal(const EncodedSequence& a, const EncodedSequence& b, std::string* difference = nullptr);
+
+// ---------------------------------------------------------------------------
+// Part coders (the payloads of single chunks).
+// ---------------------------------------------------------------------------
+
+// Base mesh (BMSH payload): Draco edgebreaker with POSITION, TEX_COORD and
+// COLOR attributes. Triangles referencing no vertex twice are kept; Draco
+// drops unreferenced vertices and splits non-manifold vertices.
+StatusOr<std::string> EncodeBaseMesh(const Frame& mesh, const BaseMeshOptions& options = {});
+// Decodes a BMSH payload into the canonical base mesh: one position per
+// Draco position value (welded across UV seams), per-corner UVs, per-vertex
+// colours; texture_path and material_name are empty.
+StatusOr<Frame> DecodeBaseMesh(std::string_view bytes);
+// EncodeBaseMesh, then DecodeBaseMesh of its own bytes.
+StatusOr<EncodedBaseMesh> EncodeBaseMeshCanonical(const Frame& mesh,
+                                                  const BaseMeshOptions& options = {});
+
+// 1e-4 × diagonal (0.01 % of the bounding-box diagonal); 1e-6 if diagonal ≤ 0.
+double DefaultTrackStep(double bbox_diagonal);
+
+// Tracks (TRCK payload): positions quantised with tracks.step, predicted
+// from earlier frames (and from an earlier node's motion), residuals
+// arithmetic-coded; rotations as smallest-three with tracks.rotation_bits.
+StatusOr<std::string> EncodeTracks(const NodeTracks& tracks);
+StatusOr<NodeTracks> DecodeTracks(std::string_view bytes);
+// What the decoder will return for `tracks`: DecodeTracks(EncodeTracks()).
+// Positions within step/2 per coordinate; rotations normalised, sign chosen
+// with the largest component ≥ 0.
+StatusOr<NodeTracks> QuantizeTracks(const NodeTracks& tracks);
+
+// Graph description (GRPH payload).
+StatusOr<std::string> EncodeGraph(const GraphDescription& graph);
+StatusOr<GraphDescription> DecodeGraph(std::string_view bytes);
+
+// Skin binding (SKIN payload). `node_count` bounds the node indices.
+StatusOr<std::string> EncodeSkinBinding(const SkinBinding& binding, uint32_t node_count);
+StatusOr<SkinBinding> DecodeSkinBinding(std::string_view bytes, uint32_t node_count);
+
+}  // namespace amrg

@@ -1,0 +1,734 @@
+// The .amrg container (docs/FORMAT.md): file header, chunk framing with
+// CRC-32, the sequence/segment chunk grammar, and the cross-chunk checks.
+#include <zlib.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <functional>
+#include <utility>
+
+#include "amrg/container.h"
+#include "amrg/version.h"
+#include "bitstream.h"
+#include "codecs.h"
+
+namespace amrg {
+namespace {
+
+using internal::ByteReader;
+using internal::ByteWriter;
+
+constexpr char kMagic[8] = {'\x89', 'A', 'M', 'R', 'G', '\r', '\n', '\x1a'};
+constexpr size_t kHeaderBytes = 12;      // magic, major, minor, u16 reserved
+constexpr size_t kChunkOverhead = 12;    // type, length, CRC
+
+constexpr uint32_t FourCc(const char (&s)[5]) {
+  return static_cast<uint32_t>(static_cast<uint8_t>(s[0])) |
+         static_cast<uint32_t>(static_cast<uint8_t>(s[1])) << 8 |
+         static_cast<uint32_t>(static_cast<uint8_t>(s[2])) << 16 |
+         static_cast<uint32_t>(static_cast<uint8_t>(s[3])) << 24;
+}
+
+// Chunk types: the four ASCII bytes as a little-endian u32.
+// On-disk values: must not change; new types are appended.
+enum ChunkType : uint32_t {
+  kChunkHead = FourCc("HEAD"),     // sequence header (first chunk)
+  kChunkTexture = FourCc("TEXR"),  // texture image (optional, before the first SEGM)
+  kChunkSegment = FourCc("SEGM"),  // starts a segment
+  kChunkBaseMesh = FourCc("BMSH"), // segment: base mesh (Draco)
+  kChunkGraph = FourCc("GRPH"),    // segment: graph description
+  kChunkSkin = FourCc("SKIN"),     // segment: skin binding (optional)
+  kChunkTracks = FourCc("TRCK"),   // segment: node tracks
+  kChunkEnd = FourCc("END "),      // last chunk, empty
+};
+
+// HEAD flag bits. On-disk values: must not change.
+constexpr uint8_t kHeadHasFrameNames = 1u << 0;
+constexpr uint8_t kHeadKnownFlags = kHeadHasFrameNames;
+
+constexpr double kMaxFps = 1e6;
+
+bool IsKnownType(uint32_t t) {
+  switch (t) {
+    case kChunkHead: case kChunkTexture: case kChunkSegment: case kChunkBaseMesh:
+    case kChunkGraph: case kChunkSkin: case kChunkTracks: case kChunkEnd:
+      return true;
+    default:
+      return false;
+  }
+}
+
+uint32_t TypeOf(std::string_view four) {
+  uint32_t t = 0;
+  for (int i = 0; i < 4; ++i) t |= static_cast<uint32_t>(static_cast<uint8_t>(four[i])) << (8 * i);
+  return t;
+}
+
+std::string PrintableType(std::string_view four) {
+  std::string s;
+  for (char c : four) s.push_back(c >= 0x20 && c <= 0x7E ? c : '?');
+  return s;
+}
+
+bool PrintableAscii(std::string_view s) {
+  return std::all_of(s.begin(), s.end(), [](char c) { return c >= 0x20 && c <= 0x7E; });
+}
+
+// A file name the decoder may create inside its output directory.
+bool ValidFileName(std::string_view s) {
+  if (s.empty() || s.size() > ContainerLimits::kMaxNameBytes || s == "." || s == "..") return false;
+  for (char c : s) {
+    const auto u = static_cast<unsigned char>(c);
+    if (u < 0x20 || u == 0x7F || c == '/' || c == '\\' || c == ':') return false;
+  }
+  return true;
+}
+
+uint32_t Crc(std::string_view type, std::string_view payload) {
+  uLong crc = crc32_z(0L, Z_NULL, 0);
+  crc = crc32_z(crc, reinterpret_cast<const Bytef*>(type.data()), type.size());
+  // (zlib treats a null buffer as "return the initial value": skip empty payloads.)
+  if (!payload.empty()) crc = crc32_z(crc, reinterpret_cast<const Bytef*>(payload.data()), payload.size());
+  return static_cast<uint32_t>(crc);
+}
+
+// ---------------------------------------------------------------------------
+// Framing
+// ---------------------------------------------------------------------------
+
+struct RawChunk {
+  std::string_view type;     // 4 bytes
+  std::string_view payload;
+  uint64_t offset = 0;       // of the type field
+  uint32_t index = 0;        // ordinal in the file
+  uint32_t stored_crc = 0;
+  uint32_t computed_crc = 0;
+};
+
+std::string ChunkWhere(const RawChunk& c) {
+  return "chunk " + PrintableType(c.type) + " #" + std::to_string(c.index) + " at offset " +
+         std::to_string(c.offset);
+}
+
+Status ChunkError(const RawChunk& c, const Status& s) {
+  return Status(s.code(), ChunkWhere(c) + ": " + s.message());
+}
+
+Status ChunkError(const RawChunk& c, const std::string& message) {
+  return InvalidData(ChunkWhere(c) + ": " + message);
+}
+
+Status CheckHeader(std::string_view bytes, ContainerHeader* header) {
+  if (bytes.size() < sizeof kMagic || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0) {
+    if (bytes.size() < sizeof kMagic && std::memcmp(bytes.data(), kMagic, bytes.size()) == 0) {
+      return InvalidData("truncated: file of " + std::to_string(bytes.size()) + " bytes ends inside the magic");
+    }
+    return InvalidData("not an .amrg file: bad magic at offset 0");
+  }
+  if (bytes.size() < kHeaderBytes) {
+    return InvalidData("truncated: file of " + std::to_string(bytes.size()) + " bytes ends inside the header");
+  }
+  header->format_major = static_cast<uint8_t>(bytes[8]);
+  header->format_minor = static_cast<uint8_t>(bytes[9]);
+  if (header->format_major != kFormatMajor) {
+    return Unsupported("unsupported .amrg format version " + std::to_string(header->format_major) + "." +
+                       std::to_string(header->format_minor) + " (this reader reads " +
+                       std::to_string(kFormatMajor) + ".x)");
+  }
+  if (bytes[10] != 0 || bytes[11] != 0) return InvalidData("header: reserved bytes at offset 10 are not zero");
+  return Status::Ok();
+}
+
+// Reads the chunk at `pos` (framing and CRC value only, no CRC check).
+Status NextChunk(std::string_view bytes, size_t pos, uint32_t index, RawChunk* c) {
+  c->offset = pos;
+  c->index = index;
+  const size_t left = bytes.size() - pos;
+  const std::string where = "chunk #" + std::to_string(index) + " at offset " + std::to_string(pos);
+  if (left < 8) {
+    return InvalidData("truncated: " + where + ": chunk header needs 8 bytes, " + std::to_string(left) + " left");
+  }
+  c->type = bytes.substr(pos, 4);
+  ByteReader r(bytes.substr(pos + 4, 4), pos + 4);
+  uint32_t length;
+  AMRG_RETURN_IF_ERROR(r.ReadU32(&length));
+  if (length > ContainerLimits::kMaxChunkBytes || uint64_t{length} + kChunkOverhead > left) {
+    return InvalidData("truncated: " + ChunkWhere(*c) + ": length " + std::to_string(length) +
+                       " runs past the end of the file (" + std::to_string(left - std::min<size_t>(left, 12)) +
+                       " payload bytes left)");
+  }
+  c->payload = bytes.substr(pos + 8, length);
+  ByteReader crc_reader(bytes.substr(pos + 8 + length, 4), pos + 8 + length);
+  AMRG_RETURN_IF_ERROR(crc_reader.ReadU32(&c->stored_crc));
+  c->computed_crc = Crc(c->type, c->payload);
+  return Status::Ok();
+}
+
+void PutChunk(std::string* out, uint32_t type, std::string_view payload) {
+  ByteWriter w(out);
+  char four[4];
+  for (int i = 0; i < 4; ++i) four[i] = static_cast<char>((type >> (8 * i)) & 0xFF);
+  w.PutBytes(std::string_view(four, 4));
+  w.PutU32(static_cast<uint32_t>(payload.size()));
+  w.PutBytes(payload);
+  w.PutU32(Crc(std::string_view(four, 4), payload));
+}
+
+// ---------------------------------------------------------------------------
+// Writer validation
+// ---------------------------------------------------------------------------
+
+Status ValidateExtra(const std::vector<ExtraChunk>& extras, const std::string& where) {
+  if (extras.size() > ContainerLimits::kMaxExtraChunks) {
+    return InvalidArgument(where + ": more than 1024 extra chunks");
+  }
+  for (size_t i = 0; i < extras.size(); ++i) {
+    const ExtraChunk& e = extras[i];
+    const std::string w = where + ".extra_chunks[" + std::to_string(i) + "]: ";
+    if (e.type.size() != 4 || !PrintableAscii(e.type)) return InvalidArgument(w + "type must be 4 printable ASCII bytes");
+    if (IsKnownType(TypeOf(e.type))) return InvalidArgument(w + "type " + e.type + " is a known chunk type");
+    if (e.payload.size() > ContainerLimits::kMaxChunkBytes) return InvalidArgument(w + "payload too large");
+  }
+  return Status::Ok();
+}
+
+Status ValidateSequence(const EncodedSequence& s) {
+  if (s.frame_count > ContainerLimits::kMaxFrames) {
+    return InvalidArgument("frame_count " + std::to_string(s.frame_count) + " exceeds the limit " +
+                           std::to_string(ContainerLimits::kMaxFrames));
+  }
+  if (!(std::isfinite(s.fps) && s.fps >= 0 && s.fps <= kMaxFps)) return InvalidArgument("fps must be in [0, 1e6]");
+  if (s.encoder.size() > ContainerLimits::kMaxTextBytes) return InvalidArgument("encoder string longer than 255 bytes");
+  if (!s.frame_names.empty()) {
+    if (s.frame_names.size() != s.frame_count) {
+      return InvalidArgument(std::to_string(s.frame_names.size()) + " frame names for " +
+                             std::to_string(s.frame_count) + " frames");
+    }
+    for (size_t i = 0; i < s.frame_names.size(); ++i) {
+      if (!ValidFileName(s.frame_names[i])) {
+        return InvalidArgument("frame_names[" + std::to_string(i) + "] is not a valid file name (1..255 bytes, "
+                               "no '/', '\\\\', ':' or control characters, not . or ..)");
+      }
+    }
+  }
+  if (s.texture) {
+    if (!ValidFileName(s.texture->file_name)) return InvalidArgument("texture.file_name is not a valid file name");
+    if (s.texture->media_type.size() > ContainerLimits::kMaxTextBytes || !PrintableAscii(s.texture->media_type)) {
+      return InvalidArgument("texture.media_type must be printable ASCII, at most 255 bytes");
+    }
+    if (s.texture->bytes.size() > ContainerLimits::kMaxTextureBytes) return InvalidArgument("texture larger than 1 GiB");
+  }
+  AMRG_RETURN_IF_ERROR(ValidateExtra(s.extra_chunks, "sequence"));
+  if (s.segments.size() > ContainerLimits::kMaxSegments) return InvalidArgument("too many segments");
+  if (s.frame_count > 0 && s.segments.empty()) return InvalidArgument("frames but no segment");
+  uint64_t next = 0;
+  for (size_t i = 0; i < s.segments.size(); ++i) {
+    const EncodedSegment& g = s.segments[i];
+    const std::string w = "segments[" + std::to_string(i) + "]";
+    if (g.first_frame != next) {
+      return InvalidArgument(w + ".first_frame is " + std::to_string(g.first_frame) + ", expected " +
+                             std::to_string(next) + " (segments cover the frames in order)");
+    }
+    if (g.frame_count == 0) return InvalidArgument(w + ".frame_count is 0");
+    next += g.frame_count;
+    if (next > s.frame_count) return InvalidArgument(w + " runs past frame_count");
+    if (g.base_mesh.bytes.empty()) {
+      return InvalidArgument(w + ".base_mesh.bytes is empty: encode it with EncodeBaseMeshCanonical");
+    }
+    auto vertices = internal::BaseMeshVertexCount(g.base_mesh.bytes);
+    if (!vertices.ok()) return InvalidArgument(w + ".base_mesh.bytes: " + vertices.status().message());
+    if (g.tracks.frame_count != g.frame_count) {
+      return InvalidArgument(w + ".tracks.frame_count " + std::to_string(g.tracks.frame_count) +
+                             " differs from the segment's " + std::to_string(g.frame_count));
+    }
+    if (g.tracks.node_count != g.graph.nodes.size()) {
+      return InvalidArgument(w + ".tracks.node_count " + std::to_string(g.tracks.node_count) + " differs from " +
+                             std::to_string(g.graph.nodes.size()) + " graph nodes");
+    }
+    if (!g.binding.vertices.empty() && g.binding.vertices.size() != *vertices) {
+      return InvalidArgument(w + ".binding has " + std::to_string(g.binding.vertices.size()) +
+                             " vertices, the base mesh " + std::to_string(*vertices));
+    }
+    if (!g.graph.vertex_node.empty() && g.graph.vertex_node.size() != *vertices) {
+      return InvalidArgument(w + ".graph.vertex_node has " + std::to_string(g.graph.vertex_node.size()) +
+                             " entries, the base mesh " + std::to_string(*vertices) + " vertices");
+    }
+    AMRG_RETURN_IF_ERROR(ValidateExtra(g.extra_chunks, w));
+  }
+  if (next != s.frame_count) {
+    return InvalidArgument("segments cover " + std::to_string(next) + " of " + std::to_string(s.frame_count) + " frames");
+  }
+  return Status::Ok();
+}
+
+std::string EncodeHead(const EncodedSequence& s) {
+  std::string out;
+  ByteWriter w(&out);
+  w.PutVarint(s.frame_count);
+  w.PutVarint(s.segments.size());
+  w.PutF64(s.fps);
+  w.PutVarint(s.source_bytes);
+  w.PutString(s.encoder);
+  w.PutU8(s.frame_names.empty() ? 0 : kHeadHasFrameNames);
+  // Front coding: bytes shared with the previous name, then the rest.
+  std::string_view prev;
+  for (const std::string& name : s.frame_names) {
+    size_t shared = 0;
+    while (shared < prev.size() && shared < name.size() && prev[shared] == name[shared]) ++shared;
+    w.PutVarint(shared);
+    w.PutString(std::string_view(name).substr(shared));
+    prev = name;
+  }
+  return out;
+}
+
+std::string EncodeTexture(const EncodedTexture& t) {
+  std::string out;
+  ByteWriter w(&out);
+  w.PutString(t.file_name);
+  w.PutString(t.media_type);
+  w.PutBytes(t.bytes);
+  return out;
+}
+
+std::string EncodeSegmentHeader(uint32_t index, const EncodedSegment& g) {
+  std::string out;
+  ByteWriter w(&out);
+  w.PutVarint(index);
+  w.PutVarint(g.first_frame);
+  w.PutVarint(g.frame_count);
+  return out;
+}
+
+// ---------------------------------------------------------------------------
+// Reader
+// ---------------------------------------------------------------------------
+
+struct HeadInfo {
+  uint32_t segment_count = 0;
+};
+
+Status DecodeHead(const RawChunk& c, EncodedSequence* s, HeadInfo* info) {
+  ByteReader r(c.payload, c.offset + 8);
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxFrames, "frame count", &s->frame_count));
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxSegments, "segment count", &info->segment_count));
+  if (info->segment_count > s->frame_count) return r.Invalid("more segments than frames");
+  if (s->frame_count > 0 && info->segment_count == 0) return r.Invalid("frames but no segment");
+  AMRG_RETURN_IF_ERROR(r.ReadF64(&s->fps));
+  if (!(std::isfinite(s->fps) && s->fps >= 0 && s->fps <= kMaxFps)) return r.Invalid("fps out of [0, 1e6]");
+  AMRG_RETURN_IF_ERROR(r.ReadVarint(&s->source_bytes));
+  AMRG_RETURN_IF_ERROR(r.ReadString(ContainerLimits::kMaxTextBytes, "encoder string length", &s->encoder));
+  uint8_t flags;
+  AMRG_RETURN_IF_ERROR(r.ReadU8(&flags));
+  if (flags & ~kHeadKnownFlags) return r.Invalid("unknown flag bits " + std::to_string(flags));
+  if (flags & kHeadHasFrameNames) {
+    // Each name takes at least 2 bytes: no allocation beyond the payload.
+    if (uint64_t{s->frame_count} * 2 > r.remaining()) {
+      return r.Truncated("frame names", uint64_t{s->frame_count} * 2);
+    }
+    s->frame_names.resize(s->frame_count);
+    std::string prev;
+    for (uint32_t i = 0; i < s->frame_count; ++i) {
+      uint64_t shared;
+      AMRG_RETURN_IF_ERROR(r.ReadVarintMax(prev.size(), "shared name prefix", &shared));
+      std::string suffix;
+      AMRG_RETURN_IF_ERROR(r.ReadString(ContainerLimits::kMaxNameBytes, "name length", &suffix));
+      std::string name = prev.substr(0, static_cast<size_t>(shared)) + suffix;
+      if (!ValidFileName(name)) return r.Invalid("frame name " + std::to_string(i) + " is not a valid file name");
+      s->frame_names[i] = name;
+      prev = std::move(name);
+    }
+  }
+  if (!r.at_end()) return r.Invalid(std::to_string(r.remaining()) + " trailing byte(s)");
+  return Status::Ok();
+}
+
+Status DecodeTexture(const RawChunk& c, EncodedTexture* t) {
+  ByteReader r(c.payload, c.offset + 8);
+  AMRG_RETURN_IF_ERROR(r.ReadString(ContainerLimits::kMaxNameBytes, "file name length", &t->file_name));
+  if (!ValidFileName(t->file_name)) return r.Invalid("texture file name is not a valid file name");
+  AMRG_RETURN_IF_ERROR(r.ReadString(ContainerLimits::kMaxTextBytes, "media type length", &t->media_type));
+  if (!PrintableAscii(t->media_type)) return r.Invalid("media type is not printable ASCII");
+  if (r.remaining() > ContainerLimits::kMaxTextureBytes) return r.Invalid("texture larger than 1 GiB");
+  t->bytes.assign(r.rest().data(), r.remaining());
+  return Status::Ok();
+}
+
+// The chunks of the segment being read.
+struct OpenSegment {
+  RawChunk segm;
+  EncodedSegment seg;
+  std::optional<RawChunk> bmsh, grph, skin, trck;
+};
+
+Status CloseSegment(OpenSegment* open, EncodedSequence* s) {
+  EncodedSegment& g = open->seg;
+  const char* missing = !open->bmsh ? "BMSH" : (!open->grph ? "GRPH" : (!open->trck ? "TRCK" : nullptr));
+  if (missing) return ChunkError(open->segm, std::string("segment has no ") + missing + " chunk");
+
+  auto mesh = DecodeBaseMesh(open->bmsh->payload);
+  if (!mesh.ok()) return ChunkError(*open->bmsh, mesh.status());
+  g.base_mesh.mesh = std::move(mesh).value();
+  g.base_mesh.bytes.assign(open->bmsh->payload.data(), open->bmsh->payload.size());
+  const size_t vertices = g.base_mesh.mesh.positions.size();
+
+  auto graph = DecodeGraph(open->grph->payload);
+  if (!graph.ok()) return ChunkError(*open->grph, graph.status());
+  g.graph = std::move(graph).value();
+  if (!g.graph.vertex_node.empty() && g.graph.vertex_node.size() != vertices) {
+    return ChunkError(*open->grph, "vertex_node has " + std::to_string(g.graph.vertex_node.size()) +
+                                       " entries for a base mesh of " + std::to_string(vertices) + " vertices");
+  }
+  const uint32_t nodes = static_cast<uint32_t>(g.graph.nodes.size());
+
+  auto tracks = DecodeTracks(open->trck->payload);
+  if (!tracks.ok()) return ChunkError(*open->trck, tracks.status());
+  g.tracks = std::move(tracks).value();
+  if (g.tracks.node_count != nodes || g.tracks.frame_count != g.frame_count) {
+    return ChunkError(*open->trck, "tracks of " + std::to_string(g.tracks.node_count) + " nodes x " +
+                                       std::to_string(g.tracks.frame_count) + " frames for a segment of " +
+                                       std::to_string(nodes) + " nodes x " + std::to_string(g.frame_count) +
+                                       " frames");
+  }
+
+  if (open->skin) {
+    auto binding = DecodeSkinBinding(open->skin->payload, nodes);
+    if (!binding.ok()) return ChunkError(*open->skin, binding.status());
+    g.binding = std::move(binding).value();
+    if (!g.binding.vertices.empty() && g.binding.vertices.size() != vertices) {
+      return ChunkError(*open->skin, "binding of " + std::to_string(g.binding.vertices.size()) +
+                                         " vertices for a base mesh of " + std::to_string(vertices));
+    }
+  }
+  s->segments.push_back(std::move(g));
+  return Status::Ok();
+}
+
+Status ReadInto(std::string_view bytes, EncodedSequence* s) {
+  ContainerHeader header;
+  AMRG_RETURN_IF_ERROR(CheckHeader(bytes, &header));
+  size_t pos = kHeaderBytes;
+  uint32_t index = 0;
+  HeadInfo head;
+  bool have_texture = false;
+  std::optional<OpenSegment> open;
+  uint64_t next_frame = 0;
+
+  for (;; ++index) {
+    if (pos == bytes.size()) {
+      return InvalidData("truncated: the file ends at offset " + std::to_string(pos) + " after chunk #" +
+                         std::to_string(index == 0 ? 0 : index - 1) + " without an END chunk");
+    }
+    RawChunk c;
+    AMRG_RETURN_IF_ERROR(NextChunk(bytes, pos, index, &c));
+    pos += kChunkOverhead + c.payload.size();
+    if (c.stored_crc != c.computed_crc) {
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "CRC mismatch (stored %08x, computed %08x)", c.stored_crc, c.computed_crc);
+      return ChunkError(c, buf);
+    }
+    const uint32_t type = TypeOf(c.type);
+    if (index == 0) {
+      if (type != kChunkHead) return ChunkError(c, "the first chunk must be HEAD");
+      AMRG_RETURN_IF_ERROR([&]() -> Status {
+        Status st = DecodeHead(c, s, &head);
+        return st.ok() ? st : ChunkError(c, st);
+      }());
+      continue;
+    }
+    switch (type) {
+      case kChunkHead:
+        return ChunkError(c, "a second HEAD chunk");
+      case kChunkTexture: {
+        if (open || !s->segments.empty()) return ChunkError(c, "TEXR must come before the first SEGM");
+        if (have_texture) return ChunkError(c, "a second TEXR chunk");
+        EncodedTexture t;
+        Status st = DecodeTexture(c, &t);
+        if (!st.ok()) return ChunkError(c, st);
+        s->texture = std::move(t);
+        have_texture = true;
+        break;
+      }
+      case kChunkSegment: {
+        if (open) {
+          AMRG_RETURN_IF_ERROR(CloseSegment(&*open, s));
+          open.reset();
+        }
+        ByteReader r(c.payload, c.offset + 8);
+        uint32_t seg_index, first, count;
+        Status st = r.ReadVarintMax32(ContainerLimits::kMaxSegments, "segment index", &seg_index);
+        if (st.ok()) st = r.ReadVarintMax32(ContainerLimits::kMaxFrames, "first frame", &first);
+        if (st.ok()) st = r.ReadVarintMax32(ContainerLimits::kMaxFrames, "frame count", &count);
+        if (st.ok() && !r.at_end()) st = r.Invalid(std::to_string(r.remaining()) + " trailing byte(s)");
+        if (!st.ok()) return ChunkError(c, st);
+        if (seg_index != s->segments.size() || seg_index >= head.segment_count) {
+          return ChunkError(c, "segment index " + std::to_string(seg_index) + ", expected " +
+                                   std::to_string(s->segments.size()) + " of " + std::to_string(head.segment_count));
+        }
+        if (first != next_frame || count == 0 || uint64_t{first} + count > s->frame_count) {
+          return ChunkError(c, "segment frames [" + std::to_string(first) + ", +" + std::to_string(count) +
+                                   ") do not continue at frame " + std::to_string(next_frame) + " of " +
+                                   std::to_string(s->frame_count));
+        }
+        next_frame = uint64_t{first} + count;
+        open.emplace();
+        open->segm = c;
+        open->seg.first_frame = first;
+        open->seg.frame_count = count;
+        break;
+      }
+      case kChunkBaseMesh:
+      case kChunkGraph:
+      case kChunkSkin:
+      case kChunkTracks: {
+        if (!open) return ChunkError(c, "segment chunk outside a segment (no SEGM before it)");
+        std::optional<RawChunk>& slot = type == kChunkBaseMesh ? open->bmsh
+                                        : type == kChunkGraph  ? open->grph
+                                        : type == kChunkSkin   ? open->skin
+                                                               : open->trck;
+        if (slot) return ChunkError(c, "a second " + PrintableType(c.type) + " chunk in segment " +
+                                           std::to_string(s->segments.size()));
+        slot = c;
+        break;
+      }
+      case kChunkEnd: {
+        if (!c.payload.empty()) return ChunkError(c, "END chunk is not empty");
+        if (open) {
+          AMRG_RETURN_IF_ERROR(CloseSegment(&*open, s));
+          open.reset();
+        }
+        if (s->segments.size() != head.segment_count || next_frame != s->frame_count) {
+          return ChunkError(c, "file ends after " + std::to_string(s->segments.size()) + " of " +
+                                   std::to_string(head.segment_count) + " segments, " + std::to_string(next_frame) +
+                                   " of " + std::to_string(s->frame_count) + " frames");
+        }
+        if (pos != bytes.size()) {
+          return InvalidData(std::to_string(bytes.size() - pos) + " trailing byte(s) after the END chunk at offset " +
+                             std::to_string(pos));
+        }
+        return Status::Ok();
+      }
+      default: {
+        // Unknown chunk: not interpreted, kept verbatim in its scope.
+        std::vector<ExtraChunk>& extras = open ? open->seg.extra_chunks : s->extra_chunks;
+        if (extras.size() >= ContainerLimits::kMaxExtraChunks) return ChunkError(c, "more than 1024 unknown chunks");
+        extras.push_back(ExtraChunk{std::string(c.type), std::string(c.payload)});
+        break;
+      }
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------
+// Equality
+// ---------------------------------------------------------------------------
+
+class Diff {
+ public:
+  explicit Diff(std::string* out) : out_(out) {}
+  template <typename T>
+  bool Field(const std::string& name, const T& a, const T& b) {
+    if (a == b) return true;
+    if (out_) *out_ = name;
+    return false;
+  }
+  template <typename T, typename Eq>
+  bool List(const std::string& name, const std::vector<T>& a, const std::vector<T>& b, Eq eq) {
+    if (a.size() != b.size()) {
+      if (out_) *out_ = name + ".size()";
+      return false;
+    }
+    for (size_t i = 0; i < a.size(); ++i) {
+      if (!eq(name + "[" + std::to_string(i) + "]", a[i], b[i])) return false;
+    }
+    return true;
+  }
+  template <typename T>
+  bool List(const std::string& name, const std::vector<T>& a, const std::vector<T>& b) {
+    return List(name, a, b, [this](const std::string& n, const T& x, const T& y) { return Field(n, x, y); });
+  }
+
+ private:
+  std::string* out_;
+};
+
+bool SameFrame(Diff& d, const std::string& n, const Frame& a, const Frame& b) {
+  return d.List(n + ".positions", a.positions, b.positions) && d.List(n + ".triangles", a.triangles, b.triangles) &&
+         d.List(n + ".uvs", a.uvs, b.uvs) && d.List(n + ".uv_triangles", a.uv_triangles, b.uv_triangles) &&
+         d.List(n + ".colors", a.colors, b.colors) && d.Field(n + ".texture_path", a.texture_path, b.texture_path) &&
+         d.Field(n + ".material_name", a.material_name, b.material_name);
+}
+
+bool SameExtras(Diff& d, const std::string& n, const std::vector<ExtraChunk>& a, const std::vector<ExtraChunk>& b) {
+  return d.List(n, a, b, [&d](const std::string& m, const ExtraChunk& x, const ExtraChunk& y) {
+    return d.Field(m + ".type", x.type, y.type) && d.Field(m + ".payload", x.payload, y.payload);
+  });
+}
+
+bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const EncodedSegment& b) {
+  if (!d.Field(n + ".first_frame", a.first_frame, b.first_frame) ||
+      !d.Field(n + ".frame_count", a.frame_count, b.frame_count) ||
+      !d.Field(n + ".base_mesh.bytes", a.base_mesh.bytes, b.base_mesh.bytes) ||
+      !SameFrame(d, n + ".base_mesh.mesh", a.base_mesh.mesh, b.base_mesh.mesh)) {
+    return false;
+  }
+  auto same_node = [&d](const std::string& m, const GraphNode& x, const GraphNode& y) {
+    return d.Field(m + ".level", x.level, y.level) && d.Field(m + ".interval", x.interval, y.interval) &&
+           d.Field(m + ".parent", x.parent, y.parent) &&
+           d.List(m + ".lower_neighbors", x.lower_neighbors, y.lower_neighbors);
+  };
+  if (!d.List(n + ".graph.nodes", a.graph.nodes, b.graph.nodes, same_node) ||
+      !d.List(n + ".graph.vertex_node", a.graph.vertex_node, b.graph.vertex_node)) {
+    return false;
+  }
+  auto same_influences = [&d](const std::string& m, const std::array<SkinInfluence, 4>& x,
+                              const std::array<SkinInfluence, 4>& y) {
+    for (int i = 0; i < 4; ++i) {
+      if (!d.Field(m + "[" + std::to_string(i) + "].node", x[i].node, y[i].node) ||
+          !d.Field(m + "[" + std::to_string(i) + "].weight", x[i].weight, y[i].weight)) {
+        return false;
+      }
+    }
+    return true;
+  };
+  if (!d.Field(n + ".binding.weight_one", a.binding.weight_one, b.binding.weight_one) ||
+      !d.List(n + ".binding.vertices", a.binding.vertices, b.binding.vertices, same_influences)) {
+    return false;
+  }
+  const NodeTracks& s = a.tracks;
+  const NodeTracks& t = b.tracks;
+  auto same_quat = [&d](const std::string& m, const Eigen::Quaterniond& x, const Eigen::Quaterniond& y) {
+    return d.Field(m, x.coeffs(), y.coeffs());
+  };
+  return d.Field(n + ".tracks.node_count", s.node_count, t.node_count) &&
+         d.Field(n + ".tracks.frame_count", s.frame_count, t.frame_count) &&
+         d.Field(n + ".tracks.step", s.step, t.step) &&
+         d.Field(n + ".tracks.rotation_bits", s.rotation_bits, t.rotation_bits) &&
+         d.List(n + ".tracks.positions", s.positions, t.positions) &&
+         d.List(n + ".tracks.rotations", s.rotations, t.rotations, same_quat) &&
+         d.List(n + ".tracks.status", s.status, t.status) && SameExtras(d, n + ".extra_chunks", a.extra_chunks, b.extra_chunks);
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+// Public API
+// ---------------------------------------------------------------------------
+
+StatusOr<std::string> WriteContainer(const EncodedSequence& sequence, const ContainerOptions& options) {
+  AMRG_RETURN_IF_ERROR(ValidateSequence(sequence));
+  std::string out(kMagic, sizeof kMagic);
+  out.push_back(static_cast<char>(kFormatMajor));
+  out.push_back(static_cast<char>(kFormatMinor));
+  out.push_back(0);
+  out.push_back(0);
+  PutChunk(&out, kChunkHead, EncodeHead(sequence));
+  if (sequence.texture) PutChunk(&out, kChunkTexture, EncodeTexture(*sequence.texture));
+  for (const ExtraChunk& e : sequence.extra_chunks) PutChunk(&out, TypeOf(e.type), e.payload);
+  for (size_t i = 0; i < sequence.segments.size(); ++i) {
+    const EncodedSegment& g = sequence.segments[i];
+    const std::string w = "segments[" + std::to_string(i) + "]";
+    PutChunk(&out, kChunkSegment, EncodeSegmentHeader(static_cast<uint32_t>(i), g));
+    PutChunk(&out, kChunkBaseMesh, g.base_mesh.bytes);
+    auto graph = EncodeGraph(g.graph);
+    if (!graph.ok()) return Status(graph.status().code(), w + "." + graph.status().message());
+    PutChunk(&out, kChunkGraph, *graph);
+    if (!g.binding.vertices.empty()) {
+      auto skin = EncodeSkinBinding(g.binding, static_cast<uint32_t>(g.graph.nodes.size()));
+      if (!skin.ok()) return Status(skin.status().code(), w + "." + skin.status().message());
+      PutChunk(&out, kChunkSkin, *skin);
+    }
+    auto tracks = EncodeTracks(g.tracks);
+    if (!tracks.ok()) return Status(tracks.status().code(), w + "." + tracks.status().message());
+    PutChunk(&out, kChunkTracks, *tracks);
+    for (const ExtraChunk& e : g.extra_chunks) PutChunk(&out, TypeOf(e.type), e.payload);
+  }
+  PutChunk(&out, kChunkEnd, {});
+  if (options.verify) {
+    auto back = ReadContainer(out);
+    if (!back.ok()) return Internal("verify: the written file does not read back: " + back.status().message());
+    std::string diff;
+    if (!Equal(sequence, *back, &diff)) {
+      return InvalidArgument("verify: " + diff + " does not survive the round trip (use the canonical base mesh "
+                             "from EncodeBaseMeshCanonical and tracks from QuantizeTracks)");
+    }
+  }
+  return out;
+}
+
+StatusOr<EncodedSequence> ReadContainer(std::string_view bytes) {
+  EncodedSequence s;
+  AMRG_RETURN_IF_ERROR(ReadInto(bytes, &s));
+  return s;
+}
+
+StatusOr<ContainerHeader> ReadContainerHeader(std::string_view bytes) {
+  ContainerHeader h;
+  AMRG_RETURN_IF_ERROR(CheckHeader(bytes, &h));
+  return h;
+}
+
+StatusOr<std::vector<ChunkInfo>> ListChunks(std::string_view bytes, std::vector<ChunkInfo>* partial) {
+  std::vector<ChunkInfo> chunks;
+  auto fail = [&](Status s) -> Status {
+    if (partial) *partial = chunks;
+    return s;
+  };
+  ContainerHeader header;
+  Status st = CheckHeader(bytes, &header);
+  if (!st.ok()) return fail(st);
+  size_t pos = kHeaderBytes;
+  int32_t segment = -1;
+  for (uint32_t index = 0;; ++index) {
+    if (pos == bytes.size()) {
+      return fail(InvalidData("truncated: the file ends at offset " + std::to_string(pos) + " without an END chunk"));
+    }
+    RawChunk c;
+    st = NextChunk(bytes, pos, index, &c);
+    if (!st.ok()) return fail(st);
+    pos += kChunkOverhead + c.payload.size();
+    const uint32_t type = TypeOf(c.type);
+    if (type == kChunkSegment) ++segment;
+    ChunkInfo info;
+    info.type = PrintableType(c.type);
+    info.offset = c.offset;
+    info.length = static_cast<uint32_t>(c.payload.size());
+    info.crc_ok = c.stored_crc == c.computed_crc;
+    info.known = IsKnownType(type);
+    info.segment = (type == kChunkHead || type == kChunkTexture || type == kChunkEnd) ? -1 : segment;
+    chunks.push_back(info);
+    if (type == kChunkEnd) {
+      if (pos != bytes.size()) {
+        return fail(InvalidData(std::to_string(bytes.size() - pos) + " trailing byte(s) after the END chunk at offset " +
+                                std::to_string(pos)));
+      }
+      return chunks;
+    }
+  }
+}
+
+bool Equal(const EncodedSequence& a, const EncodedSequence& b, std::string* difference) {
+  Diff d(difference);
+  const bool tex = a.texture.has_value() == b.texture.has_value();
+  if (!tex) {
+    if (difference) *difference = "texture";
+    return false;
+  }
+  if (a.texture && (!d.Field("texture.file_name", a.texture->file_name, b.texture->file_name) ||
+                    !d.Field("texture.media_type", a.texture->media_type, b.texture->media_type) ||
+                    !d.Field("texture.bytes", a.texture->bytes, b.texture->bytes))) {
+    return false;
+  }
+  return d.Field("frame_count", a.frame_count, b.frame_count) && d.Field("fps", a.fps, b.fps) &&
+         d.List("frame_names", a.frame_names, b.frame_names) &&
+         d.Field("source_bytes", a.source_bytes, b.source_bytes) && d.Field("encoder", a.encoder, b.encoder) &&
+         SameExtras(d, "extra_chunks", a.extra_chunks, b.extra_chunks) &&
+         d.List("segments", a.segments, b.segments,
+                [&d](const std::string& n, const EncodedSegment& x, const EncodedSegment& y) {
+                  return SameSegment(d, n, x, y);
+                });
+}
+
+}  // namespace amrg
