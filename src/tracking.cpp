@@ -1,0 +1,813 @@
+// Stage 5b: node tracks from topology matching and rigid registration of the
+// base regions. See include/amrg/tracking.h and docs/TRACKING.md.
+#include "amrg/tracking.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cmath>
+#include <numeric>
+#include <string>
+#include <utility>
+
+namespace amrg {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double MillisSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+// --- A static 4-d kd-tree (x, y, z, weighted μ) with a filtered
+// nearest-neighbour query: only points whose tag passes the filter count.
+class KdTree4 {
+ public:
+  using Point = std::array<float, 4>;
+
+  void Build(std::vector<Point> points, std::vector<uint32_t> tags) {
+    points_ = std::move(points);
+    tags_ = std::move(tags);
+    order_.resize(points_.size());
+    std::iota(order_.begin(), order_.end(), 0u);
+    split_.assign(points_.size(), 0);
+    BuildRange(0, order_.size());
+    // Store points in tree order for locality.
+    sorted_.resize(points_.size());
+    sorted_tags_.resize(points_.size());
+    for (size_t i = 0; i < order_.size(); ++i) sorted_[i] = points_[order_[i]], sorted_tags_[i] = tags_[order_[i]];
+  }
+
+  // Nearest point to q whose tag t has stamp[t] == value; returns the original
+  // point index (or kInvalidIndex) and its squared distance.
+  uint32_t Nearest(const Point& q, const std::vector<uint32_t>& stamp, uint32_t value, float max_d2,
+                   float* out_d2) const {
+    Query query{q, &stamp, value, max_d2, kInvalidIndex};
+    if (!order_.empty()) Search(query, 0, order_.size());
+    *out_d2 = query.best_d2;
+    return query.best == kInvalidIndex ? kInvalidIndex : order_[query.best];
+  }
+
+  size_t size() const { return points_.size(); }
+
+ private:
+  static constexpr size_t kLeaf = 8;
+  struct Query {
+    Point q;
+    const std::vector<uint32_t>* stamp;
+    uint32_t value;
+    float best_d2;
+    uint32_t best;
+  };
+
+  void BuildRange(size_t lo, size_t hi) {
+    if (hi - lo <= kLeaf) return;
+    Point mn, mx;
+    mn.fill(std::numeric_limits<float>::max());
+    mx.fill(std::numeric_limits<float>::lowest());
+    for (size_t i = lo; i < hi; ++i)
+      for (int d = 0; d < 4; ++d) mn[d] = std::min(mn[d], points_[order_[i]][d]), mx[d] = std::max(mx[d], points_[order_[i]][d]);
+    int dim = 0;
+    for (int d = 1; d < 4; ++d)
+      if (mx[d] - mn[d] > mx[dim] - mn[dim]) dim = d;
+    const size_t mid = (lo + hi) / 2;
+    std::nth_element(order_.begin() + lo, order_.begin() + mid, order_.begin() + hi,
+                     [&](uint32_t a, uint32_t b) { return points_[a][dim] < points_[b][dim]; });
+    split_[mid] = static_cast<uint8_t>(dim);
+    BuildRange(lo, mid);
+    BuildRange(mid + 1, hi);
+  }
+
+  static float Dist2(const Point& a, const Point& b) {
+    float s = 0;
+    for (int d = 0; d < 4; ++d) s += (a[d] - b[d]) * (a[d] - b[d]);
+    return s;
+  }
+
+  void Visit(Query& query, size_t i) const {
+    if ((*query.stamp)[sorted_tags_[i]] != query.value) return;
+    const float d2 = Dist2(query.q, sorted_[i]);
+    if (d2 < query.best_d2) query.best_d2 = d2, query.best = static_cast<uint32_t>(i);
+  }
+
+  void Search(Query& query, size_t lo, size_t hi) const {
+    if (hi - lo <= kLeaf) {
+      for (size_t i = lo; i < hi; ++i) Visit(query, i);
+      return;
+    }
+    const size_t mid = (lo + hi) / 2;
+    const int dim = split_[mid];
+    const float diff = query.q[dim] - sorted_[mid][dim];
+    Visit(query, mid);
+    if (diff < 0) {
+      Search(query, lo, mid);
+      if (diff * diff < query.best_d2) Search(query, mid + 1, hi);
+    } else {
+      Search(query, mid + 1, hi);
+      if (diff * diff < query.best_d2) Search(query, lo, mid);
+    }
+  }
+
+  std::vector<Point> points_, sorted_;
+  std::vector<uint32_t> tags_, sorted_tags_, order_;
+  std::vector<uint8_t> split_;
+};
+
+// Area-weighted vertex normals of the welded mesh.
+std::vector<Vec3> VertexNormals(const CleanMesh& mesh) {
+  std::vector<Vec3> normals(mesh.positions.size(), Vec3::Zero());
+  for (const Triangle& t : mesh.triangles) {
+    const Vec3 n = (mesh.positions[t[1]] - mesh.positions[t[0]]).cross(mesh.positions[t[2]] - mesh.positions[t[0]]);
+    for (int c = 0; c < 3; ++c) normals[t[c]] += n;
+  }
+  for (Vec3& n : normals) {
+    const double len = n.norm();
+    n = len > 0 ? Vec3(n / len) : Vec3::Zero();
+  }
+  return normals;
+}
+
+double Diagonal(const std::vector<Vec3>& positions) {
+  Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  for (const Vec3& p : positions)
+    if (p.allFinite()) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  return positions.empty() || !(hi.x() >= lo.x()) ? 1.0 : std::max((hi - lo).norm(), 1e-12);
+}
+
+// A rigid motion x -> R x + t.
+struct Rigid {
+  Mat3 R = Mat3::Identity();
+  Vec3 t = Vec3::Zero();
+  Vec3 Apply(const Vec3& x) const { return R * x + t; }
+};
+
+Mat3 Skew(const Vec3& v) {
+  Mat3 m;
+  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return m;
+}
+
+// Adds weight·|r + [-[d]x, I] δ|² to the normal equations (H, g).
+void AddPointTerm(const Vec3& d, const Vec3& r, double weight, Eigen::Matrix<double, 6, 6>& H,
+                  Eigen::Matrix<double, 6, 1>& g) {
+  Eigen::Matrix<double, 3, 6> J;
+  J.leftCols<3>() = -Skew(d);
+  J.rightCols<3>().setIdentity();
+  H.noalias() += weight * J.transpose() * J;
+  g.noalias() += weight * J.transpose() * r;
+}
+
+Mat3 ExpSo3(const Vec3& w) {
+  const double angle = w.norm();
+  if (angle < 1e-12) return Mat3::Identity();
+  return Eigen::AngleAxisd(angle, w / angle).toRotationMatrix();
+}
+
+// Constant-velocity prediction, damped: the motion from `before` to `last`,
+// scaled by `damping` (on the rotation angle and translation), applied once more.
+Rigid Extrapolate(const Rigid& before, const Rigid& last, const Vec3& centre, double damping) {
+  const Mat3 dR = last.R * before.R.transpose();
+  Eigen::AngleAxisd aa(dR);
+  const Mat3 dRs = Eigen::AngleAxisd(aa.angle() * damping, aa.axis()).toRotationMatrix();
+  const Vec3 c_last = last.Apply(centre), c_before = before.Apply(centre);
+  Rigid out;
+  out.R = dRs * last.R;
+  // The centre moves on by the damped velocity; the rotation turns about it.
+  const Vec3 c_next = c_last + damping * (c_last - c_before);
+  out.t = c_next - out.R * centre;
+  return out;
+}
+
+struct Sample {
+  Vec3 position;  // base frame
+  Vec3 normal;
+  double mu = 0;
+};
+
+struct Joint {
+  uint32_t other = 0;   // neighbouring node
+  Vec3 point;           // on the border, base frame
+};
+
+struct BaseNode {
+  std::vector<Sample> samples;
+  std::vector<Joint> joints;
+  Vec3 centre = Vec3::Zero();   // = track base_position
+  // Current state.
+  Rigid pose, prev_pose;        // base -> frame t (after Push), and t-1
+  std::vector<int> on_nodes;    // finest nodes of the last frame the region lies on
+  bool matched = true;
+};
+
+// A copy of a graph's levels (the per-vertex maps are not needed later).
+ReebGraph GraphSkeleton(const ReebGraph& g) {
+  ReebGraph out;
+  out.levels = g.levels;
+  out.level = g.level;
+  out.total_area = g.total_area;
+  out.has_color = g.has_color;
+  return out;
+}
+
+// Farthest-point sample of `count` of the given vertices (deterministic: the
+// first pick is the vertex nearest the centroid).
+std::vector<uint32_t> FarthestPoints(const std::vector<uint32_t>& vertices, const std::vector<Vec3>& positions,
+                                     int count) {
+  if (vertices.size() <= static_cast<size_t>(count)) return vertices;
+  Vec3 centroid = Vec3::Zero();
+  for (uint32_t v : vertices) centroid += positions[v];
+  centroid /= static_cast<double>(vertices.size());
+  std::vector<double> d(vertices.size());
+  size_t first = 0;
+  for (size_t i = 0; i < vertices.size(); ++i) {
+    d[i] = (positions[vertices[i]] - centroid).squaredNorm();
+    if (d[i] < d[first]) first = i;
+  }
+  std::vector<uint32_t> out;
+  out.reserve(count);
+  for (size_t i = 0; i < vertices.size(); ++i) d[i] = std::numeric_limits<double>::infinity();
+  size_t pick = first;
+  for (int s = 0; s < count; ++s) {
+    out.push_back(vertices[pick]);
+    const Vec3 p = positions[vertices[pick]];
+    size_t next = 0;
+    for (size_t i = 0; i < vertices.size(); ++i) {
+      d[i] = std::min(d[i], (positions[vertices[i]] - p).squaredNorm());
+      if (d[i] > d[next]) next = i;
+    }
+    pick = next;
+  }
+  return out;
+}
+
+}  // namespace
+
+const char* TrackStatusName(TrackStatus status) {
+  return status == TrackStatus::kMatched ? "matched" : "predicted";
+}
+
+size_t TrackSegment::predicted_node_frames() const {
+  size_t n = 0;
+  for (const NodeTrack& node : nodes)
+    for (const NodePose& p : node.poses) n += p.status == TrackStatus::kPredicted;
+  return n;
+}
+
+struct Tracker::Impl {
+  TrackerOptions o;
+  TrackerStats stats;
+  std::vector<TrackSegment> done;
+  TrackSegment segment;
+  bool started = false;
+  int last_frame = 0;
+  int bad_frames = 0;
+  double diagonal = 1.0;            // of the base frame
+  std::vector<BaseNode> nodes;      // per tracked node
+  ReebGraph prev;                   // frame t-1's graph (levels only)
+  std::vector<Vec3> prev_velocity;  // per finest node of prev
+
+  // Scratch, reused across frames.
+  KdTree4 tree;
+  std::vector<uint32_t> stamp;
+  uint32_t stamp_value = 0;
+
+  void StartSegment(int frame, const CleanMesh& mesh, const MuField& mu, const ReebGraph& graph);
+  void Track(int frame, const CleanMesh& mesh, const MuField& mu, const ReebGraph& graph);
+  void Record(const std::vector<float>& confidence);
+};
+
+void Tracker::Impl::StartSegment(int frame, const CleanMesh& mesh, const MuField& mu, const ReebGraph& graph) {
+  if (started) {
+    done.push_back(std::move(segment));
+    segment = TrackSegment();
+  }
+  started = true;
+  bad_frames = 0;
+  diagonal = Diagonal(mesh.positions);
+  const auto& fine = graph.finest().nodes;
+  const size_t n = fine.size();
+  segment.first_frame = segment.base_frame = segment.last_frame = frame;
+  segment.levels = graph.levels;
+  segment.nodes.assign(n, NodeTrack());
+  nodes.assign(n, BaseNode());
+  ++stats.segments;
+
+  // Region vertices: frame vertices whose welded vertex lies in the node.
+  std::vector<std::vector<uint32_t>> welded(n);
+  for (uint32_t w = 0; w < graph.vertex_node.size(); ++w)
+    if (graph.vertex_node[w] != kInvalidIndex) welded[graph.vertex_node[w]].push_back(w);
+  for (uint32_t f = 0; f < mesh.frame_to_welded.size(); ++f) {
+    const uint32_t w = mesh.frame_to_welded[f];
+    if (w == kInvalidIndex || w >= graph.vertex_node.size() || graph.vertex_node[w] == kInvalidIndex) continue;
+    segment.nodes[graph.vertex_node[w]].region_vertices.push_back(f);
+  }
+  const std::vector<Vec3> normals = VertexNormals(mesh);
+  for (size_t k = 0; k < n; ++k) {
+    NodeTrack& track = segment.nodes[k];
+    track.id = static_cast<uint32_t>(k);
+    track.interval = fine[k].interval;
+    for (int m : fine[k].neighbors) track.neighbors.push_back(static_cast<uint32_t>(m));
+    Vec3 centre = fine[k].position;
+    if (!track.region_vertices.empty()) {
+      centre = Vec3::Zero();
+      for (uint32_t f : track.region_vertices) centre += mesh.positions[mesh.frame_to_welded[f]];
+      centre /= static_cast<double>(track.region_vertices.size());
+    }
+    track.base_position = centre;
+    BaseNode& node = nodes[k];
+    node.centre = centre;
+    node.on_nodes = {static_cast<int>(k)};
+    for (uint32_t w : FarthestPoints(welded[k], mesh.positions, o.samples_per_node))
+      node.samples.push_back({mesh.positions[w], normals[w], mu.mu[w]});
+  }
+  // Joints: the mean of the vertices of triangles spanning two nodes.
+  {
+    std::vector<std::pair<uint64_t, Vec3>> sums;
+    std::vector<std::pair<uint64_t, int>> counts;
+    std::vector<std::tuple<uint32_t, uint32_t, uint32_t>> spans;  // (min node, max node, triangle)
+    for (uint32_t t = 0; t < mesh.triangles.size(); ++t) {
+      const Triangle& tri = mesh.triangles[t];
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t na = graph.vertex_node[tri[c]], nb = graph.vertex_node[tri[(c + 1) % 3]];
+        if (na == kInvalidIndex || nb == kInvalidIndex || na == nb) continue;
+        spans.emplace_back(std::min(na, nb), std::max(na, nb), t);
+      }
+    }
+    std::sort(spans.begin(), spans.end());
+    spans.erase(std::unique(spans.begin(), spans.end()), spans.end());
+    for (size_t i = 0; i < spans.size();) {
+      size_t j = i;
+      Vec3 sum = Vec3::Zero();
+      int count = 0;
+      while (j < spans.size() && std::get<0>(spans[j]) == std::get<0>(spans[i]) &&
+             std::get<1>(spans[j]) == std::get<1>(spans[i])) {
+        const Triangle& tri = mesh.triangles[std::get<2>(spans[j])];
+        for (int c = 0; c < 3; ++c) sum += mesh.positions[tri[c]];
+        count += 3;
+        ++j;
+      }
+      const uint32_t a = std::get<0>(spans[i]), b = std::get<1>(spans[i]);
+      const Vec3 point = sum / count;
+      nodes[a].joints.push_back({b, point});
+      nodes[b].joints.push_back({a, point});
+      i = j;
+    }
+    // Graph edges with no spanning triangle (regions touching only inside a
+    // triangle): tie at the midpoint of the two centres.
+    for (size_t k = 0; k < n; ++k)
+      for (uint32_t m : segment.nodes[k].neighbors) {
+        auto& js = nodes[k].joints;
+        if (std::none_of(js.begin(), js.end(), [&](const Joint& j) { return j.other == m; }))
+          js.push_back({m, 0.5 * (nodes[k].centre + nodes[m].centre)});
+      }
+  }
+  prev = GraphSkeleton(graph);
+  prev_velocity.assign(n, Vec3::Zero());
+  Record(std::vector<float>(n, 1.0f));
+}
+
+void Tracker::Impl::Record(const std::vector<float>& confidence) {
+  for (size_t k = 0; k < nodes.size(); ++k) {
+    NodePose pose;
+    const BaseNode& node = nodes[k];
+    pose.position = node.pose.Apply(node.centre);
+    pose.rotation = Eigen::Quaterniond(node.pose.R).normalized();
+    pose.rotation_confidence = confidence[k];
+    pose.status = node.matched ? TrackStatus::kMatched : TrackStatus::kPredicted;
+    segment.nodes[k].poses.push_back(pose);
+    ++stats.node_frames;
+    stats.predicted_node_frames += !node.matched;
+  }
+  ++stats.frames;
+}
+
+void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, const ReebGraph& graph) {
+  const auto t0 = Clock::now();
+  const size_t n = nodes.size();
+  const auto& cur_nodes = graph.finest().nodes;
+  const size_t nc = cur_nodes.size();
+
+  // 1. Topology matching, frame t-1 predicted by its velocity.
+  std::vector<Vec3> predicted(prev.finest().nodes.size());
+  for (size_t j = 0; j < predicted.size(); ++j)
+    predicted[j] = prev.finest().nodes[j].position + o.velocity_damping * prev_velocity[j];
+  const GraphMatch match = MatchGraphs(prev, graph, o.match, predicted);
+  const LevelMatch& fm = match.finest();
+  stats.match_ms += MillisSince(t0);
+  const auto t1 = Clock::now();
+
+  // 2. Candidates of every base node.
+  std::vector<std::vector<int>> candidates(n);
+  for (size_t k = 0; k < n; ++k) {
+    for (int j : nodes[k].on_nodes)
+      for (int b : fm.a_to_b[j]) candidates[k].push_back(b);
+    std::sort(candidates[k].begin(), candidates[k].end());
+    candidates[k].erase(std::unique(candidates[k].begin(), candidates[k].end()), candidates[k].end());
+  }
+
+  // Predicted poses (constant velocity).
+  std::vector<Rigid> start(n);
+  for (size_t k = 0; k < n; ++k)
+    start[k] = Extrapolate(nodes[k].prev_pose, nodes[k].pose, nodes[k].centre, o.velocity_damping);
+  for (size_t k = 0; k < n; ++k) nodes[k].prev_pose = nodes[k].pose;
+
+  std::vector<bool> fitted(n, false);
+  std::vector<float> confidence(n, 0.0f);
+  std::vector<std::vector<int>> hit_nodes(n);
+
+  if (o.refine) {
+    // 3. Registration onto frame t's surface.
+    const std::vector<Vec3> normals = VertexNormals(mesh);
+    const double mu_scale = o.mu_weight * diagonal;
+    std::vector<uint32_t> point_vertex;  // kd-tree point -> welded vertex
+    {
+      std::vector<KdTree4::Point> pts;
+      std::vector<uint32_t> tags;  // the vertex's finest node: the search filters by node
+      pts.reserve(mesh.positions.size());
+      tags.reserve(mesh.positions.size());
+      point_vertex.reserve(mesh.positions.size());
+      for (uint32_t v = 0; v < mesh.positions.size(); ++v) {
+        if (graph.vertex_node[v] == kInvalidIndex) continue;
+        const Vec3& p = mesh.positions[v];
+        pts.push_back({static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()),
+                       static_cast<float>(mu_scale * mu.mu[v])});
+        tags.push_back(graph.vertex_node[v]);
+        point_vertex.push_back(v);
+      }
+      tree.Build(std::move(pts), std::move(tags));
+    }
+    stamp.assign(nc, 0);
+    stamp_value = 0;
+
+    std::vector<Rigid> pose = start;
+    std::vector<bool> active(n, false);
+    for (size_t k = 0; k < n; ++k) active[k] = !candidates[k].empty() && nodes[k].samples.size() >= 3;
+    std::vector<double> rms(n, 0.0), inlier_share(n, 0.0);
+    std::vector<std::vector<std::pair<int, uint32_t>>> corr(n);  // (sample, welded vertex) of the last iteration
+
+    const int na = static_cast<int>(std::count(active.begin(), active.end(), true));
+    std::vector<int> block(n, -1);
+    {
+      int next = 0;
+      for (size_t k = 0; k < n; ++k)
+        if (active[k]) block[k] = next++;
+    }
+    std::vector<Eigen::Matrix<double, 6, 6>> Hk(n);
+    std::vector<Eigen::Matrix<double, 6, 1>> gk(n);
+    std::vector<Vec3> ck(n);
+    std::vector<int> inliers(n, 0);
+    std::vector<double> residuals;
+    for (int it = 0; it < o.icp_iterations; ++it) {
+      const bool last = it + 1 == o.icp_iterations;
+      // Correspondences and the data term of every node.
+      for (size_t k = 0; k < n; ++k) {
+        if (!active[k]) continue;
+        const BaseNode& node = nodes[k];
+        // Allowed vertices: those of the candidates and their neighbours.
+        ++stamp_value;
+        for (int b : candidates[k]) {
+          stamp[b] = stamp_value;
+          for (int m : cur_nodes[b].neighbors) stamp[m] = stamp_value;
+        }
+        const Rigid& T = pose[k];
+        const Vec3 c = T.Apply(node.centre);
+        ck[k] = c;
+        const double gate = o.max_distance * diagonal;
+        residuals.clear();
+        corr[k].clear();
+        for (size_t s = 0; s < node.samples.size(); ++s) {
+          const Sample& smp = node.samples[s];
+          const Vec3 y = T.Apply(smp.position);
+          const KdTree4::Point q{static_cast<float>(y.x()), static_cast<float>(y.y()), static_cast<float>(y.z()),
+                                 static_cast<float>(mu_scale * smp.mu)};
+          float d2 = 0;
+          const uint32_t hit = tree.Nearest(q, stamp, stamp_value, static_cast<float>(gate * gate), &d2);
+          if (hit == kInvalidIndex) continue;
+          const uint32_t v = point_vertex[hit];
+          if ((T.R * smp.normal).dot(normals[v]) < o.min_normal_dot) continue;
+          if ((y - mesh.positions[v]).norm() > gate) continue;
+          residuals.push_back(std::abs((y - mesh.positions[v]).dot(normals[v])));
+          corr[k].emplace_back(static_cast<int>(s), v);
+        }
+        inliers[k] = static_cast<int>(corr[k].size());
+        inlier_share[k] = static_cast<double>(inliers[k]) / node.samples.size();
+        Hk[k].setZero();
+        gk[k].setZero();
+        if (inliers[k] < 3) {
+          rms[k] = std::numeric_limits<double>::infinity();
+          continue;
+        }
+        std::nth_element(residuals.begin(), residuals.begin() + residuals.size() / 2, residuals.end());
+        const double sigma = std::max(1.5 * residuals[residuals.size() / 2], 0.002 * diagonal);
+        double sum_sq = 0;
+        Eigen::Matrix<double, 6, 6>& H = Hk[k];
+        Eigen::Matrix<double, 6, 1>& g = gk[k];
+        for (const auto& [si, v] : corr[k]) {
+          const Vec3 y = T.Apply(node.samples[si].position);
+          const Vec3& target = mesh.positions[v];
+          const Vec3& nt = normals[v];
+          const Vec3 d = y - c;
+          const double e = (y - target).dot(nt);
+          const double w = 1.0 / (1.0 + (e / sigma) * (e / sigma));
+          sum_sq += e * e;
+          Eigen::Matrix<double, 6, 1> J;
+          J.head<3>() = d.cross(nt);
+          J.tail<3>() = nt;
+          H.selfadjointView<Eigen::Upper>().rankUpdate(J, w);
+          g += (w * e) * J;
+          // Point-to-point part: residual y - target, Jacobian [-[d]x, I].
+          if (o.point_weight > 0) AddPointTerm(d, y - target, o.point_weight * w, H, g);
+        }
+        H = H.selfadjointView<Eigen::Upper>();
+        rms[k] = std::sqrt(sum_sq / inliers[k]);
+      }
+      if (last || na == 0) break;
+      // One joint solve: data + prior per node, ties between neighbours.
+      std::vector<Eigen::Triplet<double>> triplets;
+      triplets.reserve(static_cast<size_t>(na) * 36 * 3);
+      Eigen::VectorXd rhs = Eigen::VectorXd::Zero(6 * na);
+      auto add_block = [&](int bi, int bj, const Eigen::Matrix<double, 6, 6>& m) {
+        for (int i = 0; i < 6; ++i)
+          for (int j = 0; j < 6; ++j)
+            if (m(i, j) != 0) triplets.emplace_back(6 * bi + i, 6 * bj + j, m(i, j));
+      };
+      const double scale2 = diagonal * diagonal * 1e-4;
+      for (size_t k = 0; k < n; ++k) {
+        if (!active[k]) continue;
+        Eigen::Matrix<double, 6, 6> H = Hk[k];
+        const double prior = o.prior_weight * std::max(inliers[k], 3);
+        for (int i = 0; i < 3; ++i) H(i, i) += prior * scale2;
+        for (int i = 3; i < 6; ++i) H(i, i) += prior;
+        add_block(block[k], block[k], H);
+        rhs.segment<6>(6 * block[k]) -= gk[k];
+      }
+      for (size_t k = 0; k < n; ++k) {
+        if (!active[k] || o.joint_weight <= 0) continue;
+        for (const Joint& joint : nodes[k].joints) {
+          const uint32_t m = joint.other;
+          if (m <= k || !active[m]) continue;
+          const double jw = o.joint_weight * std::max(std::min(inliers[k], inliers[m]), 1) / 4.0;
+          const Vec3 pa = pose[k].Apply(joint.point), pb = pose[m].Apply(joint.point);
+          Eigen::Matrix<double, 3, 6> Ja, Jb;
+          Ja.leftCols<3>() = -Skew(pa - ck[k]);
+          Ja.rightCols<3>().setIdentity();
+          Jb.leftCols<3>() = -Skew(pb - ck[m]);
+          Jb.rightCols<3>().setIdentity();
+          const Vec3 r = pa - pb;  // r + Ja δa - Jb δb -> 0
+          add_block(block[k], block[k], jw * Ja.transpose() * Ja);
+          add_block(block[m], block[m], jw * Jb.transpose() * Jb);
+          const Eigen::Matrix<double, 6, 6> cross = -jw * Ja.transpose() * Jb;
+          add_block(block[k], block[m], cross);
+          add_block(block[m], block[k], cross.transpose());
+          rhs.segment<6>(6 * block[k]) -= jw * Ja.transpose() * r;
+          rhs.segment<6>(6 * block[m]) += jw * Jb.transpose() * r;
+        }
+      }
+      Eigen::SparseMatrix<double> A(6 * na, 6 * na);
+      A.setFromTriplets(triplets.begin(), triplets.end());
+      Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(A);
+      if (solver.info() != Eigen::Success) break;
+      const Eigen::VectorXd delta = solver.solve(rhs);
+      if (!delta.allFinite()) break;
+      for (size_t k = 0; k < n; ++k) {
+        if (!active[k]) continue;
+        const Eigen::Matrix<double, 6, 1> dk = delta.segment<6>(6 * block[k]);
+        const Mat3 dR = ExpSo3(dk.head<3>());
+        Rigid& T = pose[k];
+        T.R = dR * T.R;
+        T.t = dR * (T.t - ck[k]) + ck[k] + dk.tail<3>();
+      }
+    }
+    // Rotation confidence from the conditioning of the rotational data block.
+    for (size_t k = 0; k < n; ++k) {
+      if (!active[k] || inliers[k] < 3) continue;
+      Eigen::SelfAdjointEigenSolver<Mat3> eig(Hk[k].topLeftCorner<3, 3>());
+      const double ratio = eig.eigenvalues()[2] > 0 ? eig.eigenvalues()[0] / eig.eigenvalues()[2] : 0.0;
+      confidence[k] = static_cast<float>(std::clamp(ratio / 0.05, 0.0, 1.0) * inlier_share[k]);
+    }
+    static const bool debug = std::getenv("AMRG_TRACK_DEBUG") != nullptr;
+    for (size_t k = 0; k < n; ++k) {
+      if (debug && (!active[k] || inlier_share[k] < o.min_inlier_share || rms[k] > o.max_rms * diagonal))
+        std::fprintf(stderr, "t=%d node %zu: %s cand %zu inliers %.2f rms %.4f\n", frame, k,
+                     active[k] ? "rejected" : "inactive", candidates[k].size(), inlier_share[k], rms[k] / diagonal);
+      if (!active[k]) continue;
+      if (inlier_share[k] < o.min_inlier_share || rms[k] > o.max_rms * diagonal) continue;
+      fitted[k] = true;
+      nodes[k].pose = pose[k];
+      // The nodes of frame t the region now lies on.
+      // The nodes of frame t the region now lies on: those holding at least
+      // a fifth of its correspondences (at least the most voted one).
+      std::vector<std::pair<int, int>> votes;  // (node, count)
+      for (const auto& sv : corr[k]) votes.emplace_back(static_cast<int>(graph.vertex_node[sv.second]), 1);
+      std::sort(votes.begin(), votes.end());
+      std::vector<std::pair<int, int>> tally;
+      for (const auto& v : votes) {
+        if (!tally.empty() && tally.back().first == v.first) ++tally.back().second;
+        else tally.push_back(v);
+      }
+      int top = 0;
+      for (const auto& t : tally) top = std::max(top, t.second);
+      for (const auto& t : tally)
+        if (t.second == top || t.second * 5 >= static_cast<int>(corr[k].size())) hit_nodes[k].push_back(t.first);
+    }
+  } else {
+    // Plain node-to-node copy: the region moves with the barycentre of the
+    // nodes it matched.
+    for (size_t k = 0; k < n; ++k) {
+      if (candidates[k].empty()) continue;
+      Vec3 before = Vec3::Zero(), after = Vec3::Zero();
+      double wa = 0, wb = 0;
+      for (int j : nodes[k].on_nodes) before += prev.finest().nodes[j].area * prev.finest().nodes[j].position, wb += prev.finest().nodes[j].area;
+      for (int b : candidates[k]) after += cur_nodes[b].area * cur_nodes[b].position, wa += cur_nodes[b].area;
+      if (wa <= 0 || wb <= 0) continue;
+      nodes[k].pose.t += after / wa - before / wb;
+      fitted[k] = true;
+      hit_nodes[k] = candidates[k];
+    }
+  }
+
+  // 4. Lost nodes: predicted from the nearest fitted graph neighbours.
+  for (size_t k = 0; k < n; ++k) {
+    nodes[k].matched = fitted[k];
+    if (fitted[k]) continue;
+    std::vector<int> dist(n, -1);
+    std::vector<uint32_t> queue{static_cast<uint32_t>(k)};
+    dist[k] = 0;
+    std::vector<uint32_t> found;
+    for (size_t qi = 0; qi < queue.size(); ++qi) {
+      const uint32_t u = queue[qi];
+      if (!found.empty() && dist[u] > dist[found[0]]) break;
+      if (fitted[u]) {
+        found.push_back(u);
+        continue;
+      }
+      for (uint32_t m : segment.nodes[u].neighbors)
+        if (dist[m] < 0) dist[m] = dist[u] + 1, queue.push_back(m);
+    }
+    if (found.empty()) {
+      nodes[k].pose = start[k];
+    } else {
+      Vec3 pos = Vec3::Zero();
+      Eigen::Vector4d q = Eigen::Vector4d::Zero();
+      const Eigen::Quaterniond q0(nodes[found[0]].pose.R);
+      for (uint32_t m : found) {
+        pos += nodes[m].pose.Apply(nodes[k].centre);
+        Eigen::Quaterniond qm(nodes[m].pose.R);
+        if (qm.dot(q0) < 0) qm.coeffs() = -qm.coeffs();
+        q += qm.coeffs();
+      }
+      pos /= static_cast<double>(found.size());
+      Eigen::Quaterniond qa;
+      qa.coeffs() = q.normalized();
+      nodes[k].pose.R = qa.toRotationMatrix();
+      nodes[k].pose.t = pos - nodes[k].pose.R * nodes[k].centre;
+    }
+    // Its stand-in node of frame t: the nearest by position.
+    const Vec3 p = nodes[k].pose.Apply(nodes[k].centre);
+    int best = -1;
+    double best_d = std::numeric_limits<double>::infinity();
+    for (size_t j = 0; j < nc; ++j) {
+      const double d = (cur_nodes[j].position - p).squaredNorm();
+      if (d < best_d) best_d = d, best = static_cast<int>(j);
+    }
+    hit_nodes[k] = best >= 0 ? std::vector<int>{best} : std::vector<int>{};
+  }
+
+  // Velocities of frame t's nodes from the base nodes lying on them.
+  std::vector<Vec3> velocity(nc, Vec3::Zero());
+  std::vector<int> count(nc, 0);
+  for (size_t k = 0; k < n; ++k) {
+    nodes[k].on_nodes = hit_nodes[k];
+    const Vec3 v = nodes[k].pose.Apply(nodes[k].centre) - nodes[k].prev_pose.Apply(nodes[k].centre);
+    for (int j : hit_nodes[k]) velocity[j] += v, ++count[j];
+  }
+  for (size_t j = 0; j < nc; ++j)
+    if (count[j]) velocity[j] /= count[j];
+  prev = GraphSkeleton(graph);
+  prev_velocity = std::move(velocity);
+  segment.last_frame = frame;
+  Record(confidence);
+  stats.refine_ms += MillisSince(t1);
+}
+
+Tracker::Tracker(const TrackerOptions& options) : impl_(std::make_unique<Impl>()) { impl_->o = options; }
+Tracker::~Tracker() = default;
+Tracker::Tracker(Tracker&&) noexcept = default;
+Tracker& Tracker::operator=(Tracker&&) noexcept = default;
+
+const TrackSegment& Tracker::current() const { return impl_->segment; }
+const TrackerStats& Tracker::stats() const { return impl_->stats; }
+
+Status Tracker::Push(int frame_index, const CleanMesh& mesh, const MuField& mu, const ReebGraph& graph) {
+  Impl& s = *impl_;
+  if (graph.level.empty() || graph.finest().nodes.empty()) return InvalidArgument("tracker: empty graph");
+  if (mu.mu.size() != mesh.positions.size() || graph.vertex_node.size() != mesh.positions.size())
+    return InvalidArgument("tracker: frame " + std::to_string(frame_index) + ": graph and μ do not match the mesh");
+  if (!s.started) {
+    s.StartSegment(frame_index, mesh, mu, graph);
+    s.last_frame = frame_index;
+    return Status::Ok();
+  }
+  if (frame_index != s.last_frame + 1)
+    return InvalidArgument("tracker: frame " + std::to_string(frame_index) + " pushed after frame " +
+                           std::to_string(s.last_frame) + " (frames must come in order)");
+  if (graph.levels != s.prev.levels)
+    return InvalidArgument("tracker: frame " + std::to_string(frame_index) + " has " + std::to_string(graph.levels) +
+                           " levels, the segment " + std::to_string(s.prev.levels));
+  s.last_frame = frame_index;
+  s.Track(frame_index, mesh, mu, graph);
+  // 5. Segment rule.
+  size_t predicted = 0;
+  for (const BaseNode& node : s.nodes) predicted += !node.matched;
+  if (static_cast<double>(predicted) > s.o.segment_predicted_share * static_cast<double>(s.nodes.size())) {
+    if (++s.bad_frames > s.o.segment_bad_frames) {
+      // The frame just tracked becomes the base of a new segment.
+      for (NodeTrack& node : s.segment.nodes) node.poses.pop_back();
+      s.stats.node_frames -= s.nodes.size();
+      s.stats.predicted_node_frames -= predicted;
+      --s.stats.frames;
+      s.segment.last_frame = frame_index - 1;
+      s.StartSegment(frame_index, mesh, mu, graph);
+    }
+  } else {
+    s.bad_frames = 0;
+  }
+  return Status::Ok();
+}
+
+std::vector<TrackSegment> Tracker::Finish() {
+  Impl& s = *impl_;
+  std::vector<TrackSegment> out = std::move(s.done);
+  if (s.started) out.push_back(std::move(s.segment));
+  s.done.clear();
+  s.segment = TrackSegment();
+  s.started = false;
+  return out;
+}
+
+TrackingError MeasureTrackingError(const TrackSegment& segment, const std::vector<Vec3>& tracked_base,
+                                   const std::vector<std::vector<Vec3>>& truth) {
+  TrackingError out;
+  if (truth.empty()) return out;
+  const std::vector<Vec3>& truth_base = truth[0];
+  // Region vertex -> truth vertex (identity, or nearest of the truth's base).
+  std::vector<uint32_t> map;
+  if (!tracked_base.empty()) {
+    std::vector<KdTree4::Point> pts;
+    std::vector<uint32_t> tags;
+    for (uint32_t i = 0; i < truth_base.size(); ++i) {
+      pts.push_back({static_cast<float>(truth_base[i].x()), static_cast<float>(truth_base[i].y()),
+                     static_cast<float>(truth_base[i].z()), 0.0f});
+      tags.push_back(0);
+    }
+    KdTree4 tree;
+    tree.Build(std::move(pts), std::move(tags));
+    const std::vector<uint32_t> stamp{0};
+    map.resize(tracked_base.size());
+    for (uint32_t i = 0; i < tracked_base.size(); ++i) {
+      float d2 = 0;
+      map[i] = tree.Nearest({static_cast<float>(tracked_base[i].x()), static_cast<float>(tracked_base[i].y()),
+                             static_cast<float>(tracked_base[i].z()), 0.0f},
+                            stamp, 0, std::numeric_limits<float>::max(), &d2);
+    }
+  }
+  const int frames = std::min<int>(segment.frame_count(), static_cast<int>(truth.size()));
+  std::vector<double> diag(frames);
+  for (int t = 0; t < frames; ++t) diag[t] = Diagonal(truth[t]);
+  for (const NodeTrack& node : segment.nodes) {
+    std::vector<uint32_t> verts;
+    for (uint32_t f : node.region_vertices) {
+      const uint32_t v = map.empty() ? f : (f < map.size() ? map[f] : kInvalidIndex);
+      if (v < truth_base.size()) verts.push_back(v);
+    }
+    for (int t = 1; t < frames && t < static_cast<int>(node.poses.size()); ++t) {
+      ++out.total;
+      out.predicted += node.poses[t].status == TrackStatus::kPredicted;
+      if (verts.empty()) continue;
+      Vec3 c0 = Vec3::Zero(), ct = Vec3::Zero();
+      for (uint32_t v : verts) c0 += truth_base[v], ct += truth[t][v];
+      c0 /= static_cast<double>(verts.size());
+      ct /= static_cast<double>(verts.size());
+      const Vec3 err = (node.poses[t].position - node.poses[0].position) - (ct - c0);
+      out.errors.push_back(100.0 * err.norm() / diag[t]);
+    }
+  }
+  out.node_frames = out.errors.size();
+  if (!out.errors.empty()) {
+    std::vector<double> sorted = out.errors;
+    std::sort(sorted.begin(), sorted.end());
+    out.mean = std::accumulate(sorted.begin(), sorted.end(), 0.0) / sorted.size();
+    out.p95 = sorted[std::min(sorted.size() - 1, static_cast<size_t>(std::ceil(0.95 * sorted.size())) - 1)];
+    out.max = sorted.back();
+  }
+  return out;
+}
+
+}  // namespace amrg
