@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
 # The main job on a sequence the project generates itself: builds amrg,
-# generates an articulated figure and runs the pipeline on it.
+# generates an articulated figure, encodes it, decodes it, and prints the
+# compression ratio and the error of the decoded frames.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/build.sh
 OUT=out/demo
 rm -rf "$OUT"
 mkdir -p "$OUT"
-build/amrg-synth "$OUT/frames" --frames 30 --seed 1
-build/amrg-graph "$OUT/frames/frame_0000.obj" --levels 4 --json "$OUT/graph.json" --ply "$OUT/graph.ply"
+build/amrg-synth "$OUT/frames" --frames 30 --triangles 20000 --seed 1
+build/amrg-encode "$OUT/frames" -o "$OUT/figure.amrg" --report "$OUT/encode.json"
+build/amrg-decode "$OUT/figure.amrg" -o "$OUT/decoded"
+build/amrg-eval "$OUT/frames" "$OUT/decoded" --bytes "$(stat -c %s "$OUT/figure.amrg")" --json "$OUT/eval.json"

@@ -42,6 +42,10 @@ std::vector<RigidTransform> NodeTransforms(const NodeTracks& tracks, const Graph
     T.from = tracks.position(0, k);
     T.to = tracks.position(frame, k);
     if (frame == 0 || k >= adj.size()) continue;
+    if (!tracks.rotations.empty()) {  // observed by the tracker and stored
+      T.rotation = tracks.rotations[tracks.index(frame, k)].normalized().toRotationMatrix();
+      continue;
+    }
     // Neighbours within kHops hops (breadth first), in a fixed order.
     ring.assign(1, k);
     size_t begin = 0;

@@ -12,8 +12,9 @@
 //   diffused along the welded mesh, four largest kept), so no crack can open:
 //   coincident points have one welded vertex and one weight vector.
 //
-// Node rotations R_j(t) are derived from the tracks themselves, identically
-// at encode and decode (see NodeTransforms), so none are stored.
+// Node rotations R_j(t) are the tracker's, when the segment stores them;
+// otherwise they are derived from the node positions, identically at encode
+// and decode (see NodeTransforms).
 #pragma once
 
 #include <vector>
@@ -37,7 +38,7 @@ struct RigidTransform {
 std::vector<std::vector<uint32_t>> NodeNeighbors(const GraphDescription& graph);
 
 // Per-node rigid transforms from the base frame (segment frame 0) to segment
-// frame t. The rotation of node k is the best rotation (Kabsch, weighted by
+// frame t. Stored rotations are used as they are. Otherwise the rotation of node k is the best rotation (Kabsch, weighted by
 // 1/|a|) taking the vectors from k to the nodes within three graph hops in frame 0 onto the same vectors in frame t; a small bias
 // toward the identity resolves the twist that collinear neighbours (a limb)
 // leave undetermined. Deterministic.

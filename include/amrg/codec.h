@@ -1,0 +1,71 @@
+// The codec end to end: frames directory → EncodedSequence → .amrg bytes, and
+// back to frames. Stages 1–7 in order; see README "Pipeline".
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "amrg/container.h"
+#include "amrg/geodesic.h"
+#include "amrg/reconstruct.h"
+#include "amrg/reeb_graph.h"
+#include "amrg/status.h"
+#include "amrg/tracking.h"
+
+namespace amrg {
+
+struct EncoderOptions {
+  ReebOptions reeb;                // levels R (default 4)
+  MuOptions mu;                    // base points K, threads
+  TrackerOptions tracker;          // matching, refinement, segment rule
+  BaseMeshOptions base_mesh;       // Draco quantisation
+  SkinOptions skin;                // weight spread
+  // Track quantisation step as a share of the base frame's bounding-box
+  // diagonal (default 1e-4 = 0.01 %).
+  double track_step_share = 1e-4;
+  bool store_rotations = true;     // the tracker's node rotations (else derived at decode)
+  double fps = 0;                  // 0 = unknown
+  // Called after each frame is analysed (frame index, frame count).
+  std::function<void(size_t, size_t)> progress;
+};
+
+struct EncodeReport {
+  size_t frames = 0, segments = 0, nodes = 0;
+  uint64_t input_bytes = 0;
+  uint64_t canonical_bytes = 0;    // 12 B/vertex + 12 B/triangle + 8 B/uv, all frames
+  size_t predicted_node_frames = 0, node_frames = 0;
+  // Bytes per part (payloads, summed over segments).
+  size_t bytes_total = 0, bytes_base_mesh = 0, bytes_texture = 0, bytes_binding = 0,
+         bytes_tracks = 0, bytes_graph = 0, bytes_colors = 0;
+  // Seconds per stage, summed over frames.
+  double t_read = 0, t_clean = 0, t_mu = 0, t_graph = 0, t_track = 0, t_pack = 0;
+  // Per-frame repairs reported by the reader and the cleaner.
+  size_t duplicated_vertices = 0, degenerate_faces = 0, nonfinite_vertices = 0, tiny_components = 0;
+};
+
+// Runs the whole encoder on a frames directory. The returned sequence is
+// canonical: WriteContainer of it, read back, decodes to the same frames.
+StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const EncoderOptions& options,
+                                       EncodeReport* report = nullptr);
+
+// Convenience: EncodeFrames + WriteContainer.
+StatusOr<std::string> EncodeToBytes(const std::string& frames_dir, const EncoderOptions& options,
+                                    EncodeReport* report = nullptr);
+
+// Derives the skin binding of every segment that stores none (the encoder
+// stores none: see encoder.cpp), from the canonical base mesh and the node of
+// each base vertex. Deterministic; run once after ReadContainer.
+Status BindSegments(EncodedSequence& sequence, const SkinOptions& options = {});
+
+// Frame `index` of the sequence (0-based over all segments): the segment's
+// base mesh (connectivity, UVs, colours) with reconstructed positions.
+StatusOr<Frame> DecodeFrame(const EncodedSequence& sequence, uint32_t index, ReconstructMethod method);
+
+// Bytes of the sequence's parts as stored (payload sizes).
+struct PartSizes {
+  size_t base_mesh = 0, texture = 0, binding = 0, tracks = 0, graph = 0, total = 0;
+};
+StatusOr<PartSizes> MeasureParts(const EncodedSequence& sequence);
+
+}  // namespace amrg

@@ -1,0 +1,84 @@
+// amrg-encode FRAMES_DIR -o OUT.amrg [--levels R] [--base-points K] [--report FILE.json]
+//             [--threads N] [--force] [-q|-v] [--position-bits B] [--track-step S]
+//
+// Encodes a frames directory into one .amrg file and prints a summary.
+#include <cstdio>
+#include <filesystem>
+
+#include "amrg/codec.h"
+#include "amrg/io.h"
+#include "cli_common.h"
+
+int main(int argc, char** argv) {
+  using namespace amrg;
+  CLI::App app{"amrg-encode: encode a mesh sequence (OBJ/PLY frames) into one .amrg file"};
+  cli::CommonOptions common;
+  cli::AddCommonOptions(app, &common);
+  std::string input, output, report_path;
+  EncoderOptions options;
+  app.add_option("FRAMES_DIR", input, "directory of frames (natural order)")->required()->check(CLI::ExistingDirectory);
+  app.add_option("-o,--output", output, "output .amrg file")->required();
+  app.add_option("--levels,-r", options.reeb.levels, "finest Reeb graph level R")->check(CLI::Range(1, 8))->capture_default_str();
+  app.add_option("--base-points,-k", options.mu.base_points, "base points K for mu")->check(CLI::Range(4, 4096))->capture_default_str();
+  app.add_option("--position-bits", options.base_mesh.position_bits, "base mesh position quantisation bits")
+      ->check(CLI::Range(8, 24))->capture_default_str();
+  app.add_option("--track-step", options.track_step_share, "track quantisation step, share of the bbox diagonal")
+      ->check(CLI::Range(1e-7, 1e-2))->capture_default_str();
+  app.add_option("--segment-share", options.tracker.segment_predicted_share,
+                 "a new segment starts when more than this share of nodes is predicted ...")
+      ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  app.add_option("--segment-frames", options.tracker.segment_bad_frames, "... for more than this many frames")
+      ->check(CLI::Range(1, 100000))->capture_default_str();
+  app.add_option("--fps", options.fps, "frames per second to record (0 = unknown)")->check(CLI::Range(0.0, 1000.0));
+  app.add_option("--report", report_path, "write a JSON report");
+
+  return cli::RunTool(argc, argv, app, [&]() -> Status {
+    AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(output, common.force));
+    if (!report_path.empty()) AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(report_path, common.force));
+    options.mu.threads = common.threads;
+    std::unique_ptr<cli::Progress> progress;
+    options.progress = [&](size_t done, size_t total) {
+      if (!progress) progress = std::make_unique<cli::Progress>("encode", total);
+      progress->Update(done);
+    };
+    cli::Timer timer;
+    EncodeReport rep;
+    AMRG_ASSIGN_OR_RETURN(std::string bytes, EncodeToBytes(input, options, &rep));
+    if (progress) progress->Finish();
+    AMRG_RETURN_IF_ERROR(WriteFileAtomic(output, bytes));
+    const double seconds = timer.Seconds();
+    const size_t geometry = rep.bytes_total - rep.bytes_texture;
+    std::printf("%s: %zu frames, %zu segments, %zu nodes, %.1f%% node-frames predicted\n", output.c_str(), rep.frames,
+                rep.segments, rep.nodes, rep.node_frames ? 100.0 * rep.predicted_node_frames / rep.node_frames : 0.0);
+    std::printf("bytes: %zu total = base mesh %zu + texture %zu + binding %zu + tracks %zu + graph %zu + framing %zu\n",
+                rep.bytes_total, rep.bytes_base_mesh, rep.bytes_texture, rep.bytes_binding, rep.bytes_tracks,
+                rep.bytes_graph,
+                rep.bytes_total - rep.bytes_base_mesh - rep.bytes_texture - rep.bytes_binding - rep.bytes_tracks -
+                    rep.bytes_graph);
+    std::printf("ratio: %.1f x input (%llu B), %.1f x canonical (%llu B); without texture %.1f x input\n",
+                double(rep.input_bytes) / rep.bytes_total, (unsigned long long)rep.input_bytes,
+                double(rep.canonical_bytes) / rep.bytes_total, (unsigned long long)rep.canonical_bytes,
+                geometry ? double(rep.input_bytes) / geometry : 0.0);
+    std::printf("time: read %.2f s, clean %.2f s, mu %.2f s, graph %.2f s, track %.2f s, pack %.2f s; %.1f ms/frame\n",
+                rep.t_read, rep.t_clean, rep.t_mu, rep.t_graph, rep.t_track, rep.t_pack,
+                rep.frames ? 1000.0 * seconds / rep.frames : 0.0);
+    if (rep.duplicated_vertices || rep.degenerate_faces || rep.nonfinite_vertices || rep.tiny_components)
+      std::printf("repairs: %zu duplicated (non-manifold) vertices, %zu degenerate faces, %zu non-finite vertices, "
+                  "%zu tiny components\n",
+                  rep.duplicated_vertices, rep.degenerate_faces, rep.nonfinite_vertices, rep.tiny_components);
+    if (!report_path.empty()) {
+      nlohmann::json j = {
+          {"frames", rep.frames}, {"segments", rep.segments}, {"nodes", rep.nodes},
+          {"predicted_node_frames", rep.predicted_node_frames}, {"node_frames", rep.node_frames},
+          {"input_bytes", rep.input_bytes}, {"canonical_bytes", rep.canonical_bytes},
+          {"bytes", {{"total", rep.bytes_total}, {"base_mesh", rep.bytes_base_mesh}, {"texture", rep.bytes_texture},
+                     {"binding", rep.bytes_binding}, {"tracks", rep.bytes_tracks}, {"graph", rep.bytes_graph}}},
+          {"ratio_input", double(rep.input_bytes) / rep.bytes_total},
+          {"ratio_canonical", double(rep.canonical_bytes) / rep.bytes_total},
+          {"seconds", {{"read", rep.t_read}, {"clean", rep.t_clean}, {"mu", rep.t_mu}, {"graph", rep.t_graph},
+                       {"track", rep.t_track}, {"pack", rep.t_pack}, {"total", seconds}}}};
+      AMRG_RETURN_IF_ERROR(cli::WriteJsonFile(report_path, j));
+    }
+    return Status::Ok();
+  });
+}
