@@ -339,8 +339,10 @@ StatusOr<ParsedMesh> ParseObj(const std::string& text, const std::string& path) 
         ++missing;
       }
     }
-    m.uvs.emplace_back(0.0, 0.0);
-    m.warnings.push_back(std::to_string(missing) + " triangles have no vt: given UV (0, 0)");
+    if (missing) {
+      m.uvs.emplace_back(0.0, 0.0);
+      m.warnings.push_back(std::to_string(missing) + " triangles have no vt: given UV (0, 0)");
+    }
   }
   if (!any_uv_face) m.uvs.clear();
   if (unknown_lines) m.warnings.push_back(std::to_string(unknown_lines) + " lines with an unknown keyword ignored");
@@ -409,8 +411,8 @@ void ResolveMaterial(const std::string& obj_path, const ParsedMesh& pm, Frame* f
     warnings->push_back("cannot read " + mtl_path.string() + ": " + text.status().message());
     return;
   }
-  std::string current, first, texture, first_texture;
-  bool found = false;
+  // Materials in file order, each with its first map_Kd.
+  std::vector<std::pair<std::string, std::string>> materials;
   std::istringstream in(*text);
   std::string line;
   while (std::getline(in, line)) {
@@ -423,22 +425,26 @@ void ResolveMaterial(const std::string& obj_path, const ParsedMesh& pm, Frame* f
     std::getline(ls, rest);
     rest = Trim(rest);
     if (kw == "newmtl") {
-      current = rest;
-      if (first.empty()) first = rest;
-    } else if (kw == "map_Kd" || kw == "map_kd") {
-      const std::string file = MapKdFile(rest);
-      if (current == pm.material && !found) {
-        texture = file;
-        found = true;
-      }
-      if (current == first && first_texture.empty()) first_texture = file;
+      materials.emplace_back(rest, "");
+    } else if ((kw == "map_Kd" || kw == "map_kd") && !materials.empty() && materials.back().second.empty()) {
+      materials.back().second = MapKdFile(rest);
     }
   }
+  std::string texture;
   if (pm.material.empty()) {
-    frame->material_name = first;
-    texture = first_texture;
-  } else if (!found && first.empty()) {
-    warnings->push_back("material '" + pm.material + "' not in " + mtl_path.string());
+    // No usemtl: the MTL's first material applies.
+    if (!materials.empty()) {
+      frame->material_name = materials.front().first;
+      texture = materials.front().second;
+    }
+  } else {
+    auto it = std::find_if(materials.begin(), materials.end(),
+                           [&](const auto& m) { return m.first == pm.material; });
+    if (it == materials.end()) {
+      warnings->push_back("material '" + pm.material + "' is not in " + mtl_path.string() + ": no texture");
+      return;
+    }
+    texture = it->second;
   }
   if (texture.empty()) return;
   std::replace(texture.begin(), texture.end(), '\\', '/');
@@ -660,8 +666,9 @@ StatusOr<ParsedMesh> ParsePly(const std::string& data, const std::string& path) 
   std::vector<double> list_v, list_tc;
   std::vector<uint32_t> corners, uv_corners;
   bool any_uv = false;
+  bool have_vertex_uvs = false;  // the vertex element had s/t (u/v) properties
   for (const PlyElement& e : elements) {
-    const bool is_vertex = e.name == "vertex";
+    const bool is_vertex = e.name == "vertex" && m.positions.empty();
     const bool is_face = e.name == "face";
     int ix = -1, iy = -1, iz = -1, ir = -1, ig = -1, ib = -1, iu = -1, iv = -1, ilist = -1, itc = -1;
     for (size_t k = 0; k < e.props.size(); ++k) {
@@ -694,7 +701,8 @@ StatusOr<ParsedMesh> ParsePly(const std::string& data, const std::string& path) 
       if (vertex_uv) m.uvs.reserve(e.count);
     }
     if (is_face) m.triangles.reserve(e.count);
-    double vals[16];
+    if (e.props.empty()) continue;  // nothing stored per item
+    std::vector<double> vals(e.props.size(), 0.0);
     for (uint64_t item = 0; item < e.count; ++item) {
       auto item_error = [&](const std::string& what) {
         return InvalidData(name + ": element '" + e.name + "' item " + std::to_string(item) + " of " +
@@ -708,7 +716,7 @@ StatusOr<ParsedMesh> ParsePly(const std::string& data, const std::string& path) 
             return item_error(body.Exhausted() ? "file ends here (truncated, or the header's counts are wrong)"
                                            : "bad value for '" + p.name + "'");
           }
-          if (k < 16) vals[k] = v;
+          vals[k] = v;
           continue;
         }
         double cnt_d;
@@ -741,6 +749,7 @@ StatusOr<ParsedMesh> ParsePly(const std::string& data, const std::string& path) 
           }
         }
         if (vertex_uv) m.uvs.emplace_back(vals[iu], vals[iv]);
+        have_vertex_uvs = vertex_uv;
       } else if (is_face) {
         if (list_v.size() < 3) {
           // A face with fewer than 3 corners has no surface: dropped, counted.
@@ -766,8 +775,8 @@ StatusOr<ParsedMesh> ParsePly(const std::string& data, const std::string& path) 
           }
           uvp = uv_corners.data();
           any_uv = true;
-        } else if (vertex_uv) {
-          uvp = corners.data();
+        } else if (have_vertex_uvs && m.uvs.size() >= m.positions.size()) {
+          uvp = corners.data();  // per-vertex UVs: uv index = vertex index
         }
         if (any_uv && !uvp) {
           return item_error("face without texcoord in a file whose other faces have them");
@@ -1159,24 +1168,17 @@ StatusOr<std::string> ReadFileMaybeGzip(const std::string& path) {
   return data;
 }
 
-StatusOr<Frame> ReadFrame(const std::string& path, ReadReport* report) {
-  ReadReport local;
-  ReadReport* r = report ? report : &local;
-  *r = ReadReport();
-  std::error_code ec;
-  const uintmax_t size = fs::file_size(path, ec);
-  AMRG_ASSIGN_OR_RETURN(std::string data, ReadFileMaybeGzip(path));
-  r->input_bytes = ec ? 0 : size_t(size);
-  r->gzipped = EndsWithNoCase(path, ".gz");
+namespace {
+
+StatusOr<Frame> ParseDecompressed(std::string data, const std::string& path, ReadReport* r) {
   const bool ply_magic = data.compare(0, 4, "ply\n") == 0 || data.compare(0, 5, "ply\r\n") == 0;
   StatusOr<MeshFormat> by_name = MeshFormatFromPath(path);
-  MeshFormat format = ply_magic ? MeshFormat::kPly : by_name.ok() ? *by_name : MeshFormat::kObj;
-  if (by_name.ok() && *by_name != format) {
-    r->warnings.push_back("content is PLY although the name says OBJ");
-  }
+  const MeshFormat format = ply_magic ? MeshFormat::kPly : by_name.ok() ? *by_name : MeshFormat::kObj;
+  if (by_name.ok() && *by_name != format) r->warnings.push_back("content is PLY although the name says OBJ");
   r->format = format;
   if (format == MeshFormat::kPly) {
     AMRG_ASSIGN_OR_RETURN(ParsedMesh pm, ParsePly(data, path));
+    std::string().swap(data);
     const std::string texture = pm.ply_texture;
     AMRG_ASSIGN_OR_RETURN(Frame frame, BuildFrame(std::move(pm), path, r));
     if (!texture.empty()) {
@@ -1194,6 +1196,33 @@ StatusOr<Frame> ReadFrame(const std::string& path, ReadReport* report) {
   frame.texture_path = std::move(material.texture_path);
   r->warnings.insert(r->warnings.end(), warnings.begin(), warnings.end());
   return frame;
+}
+
+}  // namespace
+
+StatusOr<Frame> ReadFrame(const std::string& path, ReadReport* report) {
+  ReadReport local;
+  ReadReport* r = report ? report : &local;
+  *r = ReadReport();
+  std::error_code ec;
+  const uintmax_t size = fs::file_size(path, ec);
+  AMRG_ASSIGN_OR_RETURN(std::string data, ReadFileMaybeGzip(path));
+  r->input_bytes = ec ? 0 : size_t(size);
+  r->gzipped = EndsWithNoCase(path, ".gz");
+  return ParseDecompressed(std::move(data), path, r);
+}
+
+StatusOr<Frame> ParseFrame(const std::string& bytes, const std::string& name, ReadReport* report) {
+  ReadReport local;
+  ReadReport* r = report ? report : &local;
+  *r = ReadReport();
+  r->input_bytes = bytes.size();
+  r->gzipped = HasGzipMagic(bytes);
+  if (r->gzipped) {
+    AMRG_ASSIGN_OR_RETURN(std::string data, Gunzip(bytes, name));
+    return ParseDecompressed(std::move(data), name, r);
+  }
+  return ParseDecompressed(bytes, name, r);
 }
 
 Status WriteFileAtomic(const std::string& path, const std::string& bytes) {

@@ -70,6 +70,12 @@ StatusOr<std::vector<std::string>> ListFrames(const std::string& directory);
 // threads at once.
 StatusOr<Frame> ReadFrame(const std::string& path, ReadReport* report = nullptr);
 
+// Parses the bytes of a mesh file (gzipped or not) exactly as ReadFrame
+// does. `name` stands for the file: its extension gives the format (unless
+// the bytes are PLY), messages name it, and mtllib / TextureFile are looked
+// up in its directory. For fuzzing and for frames that come from memory.
+StatusOr<Frame> ParseFrame(const std::string& bytes, const std::string& name, ReadReport* report = nullptr);
+
 struct WriteOptions {
   MeshFormat format = MeshFormat::kObj;
   // OBJ: name of the MTL file to reference (written by the caller, once per
