@@ -10,8 +10,6 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
-#include <cstdio>
-#include <cstdlib>
 #include <cmath>
 #include <numeric>
 #include <string>
@@ -32,36 +30,34 @@ class KdTree4 {
  public:
   using Point = std::array<float, 4>;
 
-  void Build(std::vector<Point> points, std::vector<uint32_t> tags) {
-    points_ = std::move(points);
-    tags_ = std::move(tags);
-    order_.resize(points_.size());
-    std::iota(order_.begin(), order_.end(), 0u);
-    split_.assign(points_.size(), 0);
-    BuildRange(0, order_.size());
-    // Store points in tree order for locality.
-    sorted_.resize(points_.size());
-    sorted_tags_.resize(points_.size());
-    for (size_t i = 0; i < order_.size(); ++i) sorted_[i] = points_[order_[i]], sorted_tags_[i] = tags_[order_[i]];
+  void Build(const std::vector<Point>& points, const std::vector<uint32_t>& tags) {
+    entries_.resize(points.size());
+    for (size_t i = 0; i < points.size(); ++i) entries_[i] = {points[i], tags[i], static_cast<uint32_t>(i)};
+    split_.assign(entries_.size(), 0);
+    BuildRange(0, entries_.size());
   }
 
-  // Nearest point to q whose tag t has stamp[t] == value; returns the original
-  // point index (or kInvalidIndex) and its squared distance.
+  // Nearest point to q whose tag t has stamp[t] == value, within sqrt(max_d2);
+  // returns the point's index in Build's input (or kInvalidIndex) and its
+  // squared distance.
   uint32_t Nearest(const Point& q, const std::vector<uint32_t>& stamp, uint32_t value, float max_d2,
                    float* out_d2) const {
-    Query query{q, &stamp, value, max_d2, kInvalidIndex};
-    if (!order_.empty()) Search(query, 0, order_.size());
+    Query query{q, stamp.data(), value, max_d2, kInvalidIndex};
+    if (!entries_.empty()) Search(query, 0, entries_.size());
     *out_d2 = query.best_d2;
-    return query.best == kInvalidIndex ? kInvalidIndex : order_[query.best];
+    return query.best == kInvalidIndex ? kInvalidIndex : entries_[query.best].index;
   }
-
-  size_t size() const { return points_.size(); }
 
  private:
   static constexpr size_t kLeaf = 8;
+  struct Entry {
+    Point p;
+    uint32_t tag;
+    uint32_t index;
+  };
   struct Query {
     Point q;
-    const std::vector<uint32_t>* stamp;
+    const uint32_t* stamp;
     uint32_t value;
     float best_d2;
     uint32_t best;
@@ -73,13 +69,13 @@ class KdTree4 {
     mn.fill(std::numeric_limits<float>::max());
     mx.fill(std::numeric_limits<float>::lowest());
     for (size_t i = lo; i < hi; ++i)
-      for (int d = 0; d < 4; ++d) mn[d] = std::min(mn[d], points_[order_[i]][d]), mx[d] = std::max(mx[d], points_[order_[i]][d]);
+      for (int d = 0; d < 4; ++d) mn[d] = std::min(mn[d], entries_[i].p[d]), mx[d] = std::max(mx[d], entries_[i].p[d]);
     int dim = 0;
     for (int d = 1; d < 4; ++d)
       if (mx[d] - mn[d] > mx[dim] - mn[dim]) dim = d;
     const size_t mid = (lo + hi) / 2;
-    std::nth_element(order_.begin() + lo, order_.begin() + mid, order_.begin() + hi,
-                     [&](uint32_t a, uint32_t b) { return points_[a][dim] < points_[b][dim]; });
+    std::nth_element(entries_.begin() + lo, entries_.begin() + mid, entries_.begin() + hi,
+                     [dim](const Entry& a, const Entry& b) { return a.p[dim] < b.p[dim]; });
     split_[mid] = static_cast<uint8_t>(dim);
     BuildRange(lo, mid);
     BuildRange(mid + 1, hi);
@@ -92,8 +88,9 @@ class KdTree4 {
   }
 
   void Visit(Query& query, size_t i) const {
-    if ((*query.stamp)[sorted_tags_[i]] != query.value) return;
-    const float d2 = Dist2(query.q, sorted_[i]);
+    const Entry& e = entries_[i];
+    if (query.stamp[e.tag] != query.value) return;
+    const float d2 = Dist2(query.q, e.p);
     if (d2 < query.best_d2) query.best_d2 = d2, query.best = static_cast<uint32_t>(i);
   }
 
@@ -104,7 +101,7 @@ class KdTree4 {
     }
     const size_t mid = (lo + hi) / 2;
     const int dim = split_[mid];
-    const float diff = query.q[dim] - sorted_[mid][dim];
+    const float diff = query.q[dim] - entries_[mid].p[dim];
     Visit(query, mid);
     if (diff < 0) {
       Search(query, lo, mid);
@@ -115,8 +112,7 @@ class KdTree4 {
     }
   }
 
-  std::vector<Point> points_, sorted_;
-  std::vector<uint32_t> tags_, sorted_tags_, order_;
+  std::vector<Entry> entries_;
   std::vector<uint8_t> split_;
 };
 
@@ -206,6 +202,25 @@ struct BaseNode {
   bool matched = true;
 };
 
+struct Correspondence {
+  Vec3 y;           // the sample under the current pose
+  Vec3 r;           // y − target vertex
+  uint32_t sample;
+  uint32_t vertex;  // welded vertex of frame t
+  double e;         // point-to-plane residual r · n_target
+};
+
+// One node's registration state in the current iteration.
+struct Fit {
+  std::vector<Correspondence> corr;
+  std::vector<uint32_t> last_vertex;  // per sample: its match in the last iteration (start of the next walk)
+  Vec3 centre = Vec3::Zero();  // linearisation centre: the node's centre under the pose
+  Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();  // data term, (rotation, translation)
+  Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+  double inlier_share = 0;
+  double rms = 0;
+};
+
 // A copy of a graph's levels (the per-vertex maps are not needed later).
 ReebGraph GraphSkeleton(const ReebGraph& g) {
   ReebGraph out;
@@ -273,13 +288,23 @@ struct Tracker::Impl {
   ReebGraph prev;                   // frame t-1's graph (levels only)
   std::vector<Vec3> prev_velocity;  // per finest node of prev
 
-  // Scratch, reused across frames.
+  // Frame t's search structures and scratch, reused across frames.
   KdTree4 tree;
-  std::vector<uint32_t> stamp;
+  std::vector<uint32_t> point_vertex;  // kd-tree point -> welded vertex
+  std::vector<Vec3> normals;           // per welded vertex of frame t
+  std::vector<uint32_t> stamp;         // per node of frame t: == stamp_value when allowed
   uint32_t stamp_value = 0;
+  std::vector<double> scratch;
+  std::vector<KdTree4::Point> vertex_point;  // per welded vertex (x, y, z, weighted μ)
+  std::vector<uint32_t> adjacency_offset, adjacency;
 
   void StartSegment(int frame, const CleanMesh& mesh, const MuField& mu, const ReebGraph& graph);
   void Track(int frame, const CleanMesh& mesh, const MuField& mu, const ReebGraph& graph);
+  void BuildSearch(const CleanMesh& mesh, const MuField& mu, const ReebGraph& graph);
+  void Correspond(size_t k, const Rigid& T, const CleanMesh& mesh, const ReebGraph& graph, Fit& fit);
+  uint32_t Walk(const KdTree4::Point& q, uint32_t v, const std::vector<uint32_t>& vertex_node, float* out_d2) const;
+  void Register(const CleanMesh& mesh, const ReebGraph& graph, const std::vector<std::vector<int>>& candidates,
+                std::vector<Rigid>& pose, std::vector<Fit>& fits, std::vector<bool>& active);
   void Record(const std::vector<float>& confidence);
 };
 
@@ -308,7 +333,7 @@ void Tracker::Impl::StartSegment(int frame, const CleanMesh& mesh, const MuField
     if (w == kInvalidIndex || w >= graph.vertex_node.size() || graph.vertex_node[w] == kInvalidIndex) continue;
     segment.nodes[graph.vertex_node[w]].region_vertices.push_back(f);
   }
-  const std::vector<Vec3> normals = VertexNormals(mesh);
+  const std::vector<Vec3> base_normals = VertexNormals(mesh);
   for (size_t k = 0; k < n; ++k) {
     NodeTrack& track = segment.nodes[k];
     track.id = static_cast<uint32_t>(k);
@@ -325,7 +350,7 @@ void Tracker::Impl::StartSegment(int frame, const CleanMesh& mesh, const MuField
     node.centre = centre;
     node.on_nodes = {static_cast<int>(k)};
     for (uint32_t w : FarthestPoints(welded[k], mesh.positions, o.samples_per_node))
-      node.samples.push_back({mesh.positions[w], normals[w], mu.mu[w]});
+      node.samples.push_back({mesh.positions[w], base_normals[w], mu.mu[w]});
   }
   // Joints: the mean of the vertices of triangles spanning two nodes.
   {
@@ -388,22 +413,249 @@ void Tracker::Impl::Record(const std::vector<float>& confidence) {
   ++stats.frames;
 }
 
+void Tracker::Impl::BuildSearch(const CleanMesh& mesh, const MuField& mu, const ReebGraph& graph) {
+  normals = VertexNormals(mesh);
+  const double mu_scale = o.mu_weight * diagonal;
+  std::vector<KdTree4::Point> pts;
+  std::vector<uint32_t> tags;  // the vertex's finest node: the search filters by node
+  pts.reserve(mesh.positions.size());
+  tags.reserve(mesh.positions.size());
+  point_vertex.clear();
+  point_vertex.reserve(mesh.positions.size());
+  for (uint32_t v = 0; v < mesh.positions.size(); ++v) {
+    if (graph.vertex_node[v] == kInvalidIndex) continue;
+    const Vec3& p = mesh.positions[v];
+    pts.push_back({static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()),
+                   static_cast<float>(mu_scale * mu.mu[v])});
+    tags.push_back(graph.vertex_node[v]);
+    point_vertex.push_back(v);
+  }
+  tree.Build(pts, tags);
+  // Per-vertex points and the vertex adjacency, for the walks of later iterations.
+  vertex_point.assign(mesh.positions.size(), KdTree4::Point{0, 0, 0, 0});
+  for (size_t i = 0; i < point_vertex.size(); ++i) vertex_point[point_vertex[i]] = pts[i];
+  adjacency_offset.assign(mesh.positions.size() + 1, 0);
+  for (const Triangle& t : mesh.triangles)
+    for (int c = 0; c < 3; ++c) adjacency_offset[t[c] + 1] += 2;
+  for (size_t v = 0; v < mesh.positions.size(); ++v) adjacency_offset[v + 1] += adjacency_offset[v];
+  adjacency.resize(adjacency_offset.back());
+  std::vector<uint32_t> fill(adjacency_offset.begin(), adjacency_offset.end() - 1);
+  for (const Triangle& t : mesh.triangles)
+    for (int c = 0; c < 3; ++c) {
+      adjacency[fill[t[c]]++] = t[(c + 1) % 3];
+      adjacency[fill[t[c]]++] = t[(c + 2) % 3];
+    }
+}
+
+// From vertex `v`, steps to the allowed neighbour nearest to q while that
+// gets nearer (a local search: after a small pose update the nearest vertex
+// is close to the last one).
+uint32_t Tracker::Impl::Walk(const KdTree4::Point& q, uint32_t v, const std::vector<uint32_t>& vertex_node,
+                             float* out_d2) const {
+  auto dist2 = [&](uint32_t u) {
+    const KdTree4::Point& p = vertex_point[u];
+    float s2 = 0;
+    for (int d = 0; d < 4; ++d) s2 += (p[d] - q[d]) * (p[d] - q[d]);
+    return s2;
+  };
+  float best = dist2(v);
+  for (int step = 0; step < 64; ++step) {
+    uint32_t next = v;
+    for (uint32_t i = adjacency_offset[v]; i < adjacency_offset[v + 1]; ++i) {
+      const uint32_t u = adjacency[i];
+      const uint32_t node = vertex_node[u];
+      if (node == kInvalidIndex || stamp[node] != stamp_value) continue;
+      const float d2 = dist2(u);
+      if (d2 < best) best = d2, next = u;
+    }
+    if (next == v) break;
+    v = next;
+  }
+  *out_d2 = best;
+  return v;
+}
+
+// Correspondences of node k's samples under pose T, restricted to the
+// vertices of the nodes stamped with stamp_value; fills the node's data term.
+void Tracker::Impl::Correspond(size_t k, const Rigid& T, const CleanMesh& mesh, const ReebGraph& graph,
+                               Fit& fit) {
+  const BaseNode& node = nodes[k];
+  const double mu_scale = o.mu_weight * diagonal;
+  const double gate = o.max_distance * diagonal;
+  const float gate2 = static_cast<float>(gate * gate);
+  fit.centre = T.Apply(node.centre);
+  fit.corr.clear();
+  fit.last_vertex.resize(node.samples.size(), kInvalidIndex);
+  for (size_t s = 0; s < node.samples.size(); ++s) {
+    const Sample& smp = node.samples[s];
+    const Vec3 y = T.Apply(smp.position);
+    const KdTree4::Point q{static_cast<float>(y.x()), static_cast<float>(y.y()), static_cast<float>(y.z()),
+                           static_cast<float>(mu_scale * smp.mu)};
+    float d2 = 0;
+    uint32_t v = fit.last_vertex[s];
+    if (v != kInvalidIndex) {
+      v = Walk(q, v, graph.vertex_node, &d2);
+    } else {
+      const uint32_t hit = tree.Nearest(q, stamp, stamp_value, gate2, &d2);
+      if (hit == kInvalidIndex) continue;
+      v = point_vertex[hit];
+    }
+    fit.last_vertex[s] = v;
+    const Vec3& nt = normals[v];
+    if ((T.R * smp.normal).dot(nt) < o.min_normal_dot) continue;
+    const Vec3 r = y - mesh.positions[v];
+    if (r.squaredNorm() > gate * gate) continue;
+    fit.corr.push_back({y, r, static_cast<uint32_t>(s), v, r.dot(nt)});
+  }
+  const size_t m = fit.corr.size();
+  fit.inlier_share = node.samples.empty() ? 0.0 : static_cast<double>(m) / node.samples.size();
+  fit.H.setZero();
+  fit.g.setZero();
+  if (m < 3) {
+    fit.rms = std::numeric_limits<double>::infinity();
+    return;
+  }
+  // Robust scale: 1.5 x the median |point-to-plane residual| (floored), Cauchy weights.
+  scratch.resize(m);
+  for (size_t i = 0; i < m; ++i) scratch[i] = std::abs(fit.corr[i].e);
+  std::nth_element(scratch.begin(), scratch.begin() + m / 2, scratch.end());
+  const double sigma = std::max(1.5 * scratch[m / 2], 0.002 * diagonal);
+  double sum_sq = 0;
+  for (const Correspondence& c : fit.corr) {
+    const Vec3& nt = normals[c.vertex];
+    const Vec3 d = c.y - fit.centre;
+    const double w = 1.0 / (1.0 + (c.e / sigma) * (c.e / sigma));
+    sum_sq += c.e * c.e;
+    Eigen::Matrix<double, 6, 1> J;
+    J.head<3>() = d.cross(nt);
+    J.tail<3>() = nt;
+    fit.H.selfadjointView<Eigen::Upper>().rankUpdate(J, w);
+    fit.g += (w * c.e) * J;
+    if (o.point_weight > 0) AddPointTerm(d, c.r, o.point_weight * w, fit.H, fit.g);
+  }
+  fit.H = fit.H.selfadjointView<Eigen::Upper>();
+  fit.rms = std::sqrt(sum_sq / static_cast<double>(m));
+}
+
+// Step 3: all nodes with candidates registered together (Gauss-Newton; one
+// sparse solve per iteration ties neighbours at their joints).
+void Tracker::Impl::Register(const CleanMesh& mesh, const ReebGraph& graph,
+                             const std::vector<std::vector<int>>& candidates, std::vector<Rigid>& pose,
+                             std::vector<Fit>& fits, std::vector<bool>& active) {
+  const size_t n = nodes.size();
+  const auto& cur_nodes = graph.finest().nodes;
+  stamp.assign(cur_nodes.size(), 0);
+  stamp_value = 0;
+  std::vector<int> block(n, -1);
+  int na = 0;
+  for (size_t k = 0; k < n; ++k) {
+    active[k] = !candidates[k].empty() && nodes[k].samples.size() >= 3;
+    if (active[k]) block[k] = na++;
+  }
+  if (na == 0) return;
+  // Joint pairs among the active nodes (each once).
+  struct Tie {
+    uint32_t a, b;
+    Vec3 point;
+  };
+  std::vector<Tie> ties;
+  if (o.joint_weight > 0)
+    for (size_t k = 0; k < n; ++k)
+      if (active[k])
+        for (const Joint& j : nodes[k].joints)
+          if (j.other > k && active[j.other]) ties.push_back({static_cast<uint32_t>(k), j.other, j.point});
+
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
+  std::vector<Eigen::Triplet<double>> triplets;
+  Eigen::SparseMatrix<double> A(6 * na, 6 * na);
+  Eigen::VectorXd rhs(6 * na);
+  const double scale2 = diagonal * diagonal * 1e-4;
+  const double tolerance = 1e-4 * diagonal;
+  for (int it = 0; it < o.icp_iterations; ++it) {
+    for (size_t k = 0; k < n; ++k) {
+      if (!active[k]) continue;
+      // Allowed vertices: those of the candidates and of their neighbours.
+      ++stamp_value;
+      for (int b : candidates[k]) {
+        stamp[b] = stamp_value;
+        for (int m : cur_nodes[b].neighbors) stamp[m] = stamp_value;
+      }
+      Correspond(k, pose[k], mesh, graph, fits[k]);
+    }
+    if (it + 1 == o.icp_iterations) break;
+    triplets.clear();
+    rhs.setZero();
+    auto add_block = [&](int bi, int bj, const Eigen::Matrix<double, 6, 6>& m) {
+      for (int i = 0; i < 6; ++i)
+        for (int j = 0; j < 6; ++j) triplets.emplace_back(6 * bi + i, 6 * bj + j, m(i, j));
+    };
+    for (size_t k = 0; k < n; ++k) {
+      if (!active[k]) continue;
+      Eigen::Matrix<double, 6, 6> H = fits[k].H;
+      // Prior: stay at the current pose where the data say nothing.
+      const double prior = o.prior_weight * static_cast<double>(std::max<size_t>(fits[k].corr.size(), 3));
+      for (int i = 0; i < 3; ++i) H(i, i) += prior * scale2;
+      for (int i = 3; i < 6; ++i) H(i, i) += prior;
+      add_block(block[k], block[k], H);
+      rhs.segment<6>(6 * block[k]) -= fits[k].g;
+    }
+    for (const Tie& tie : ties) {
+      const double jw = o.joint_weight *
+                        static_cast<double>(std::max<size_t>(std::min(fits[tie.a].corr.size(), fits[tie.b].corr.size()), 1)) /
+                        4.0;
+      const Vec3 pa = pose[tie.a].Apply(tie.point), pb = pose[tie.b].Apply(tie.point);
+      Eigen::Matrix<double, 3, 6> Ja, Jb;
+      Ja.leftCols<3>() = -Skew(pa - fits[tie.a].centre);
+      Ja.rightCols<3>().setIdentity();
+      Jb.leftCols<3>() = -Skew(pb - fits[tie.b].centre);
+      Jb.rightCols<3>().setIdentity();
+      const Vec3 r = pa - pb;  // linearised: r + Ja δa − Jb δb
+      add_block(block[tie.a], block[tie.a], jw * Ja.transpose() * Ja);
+      add_block(block[tie.b], block[tie.b], jw * Jb.transpose() * Jb);
+      const Eigen::Matrix<double, 6, 6> cross = -jw * Ja.transpose() * Jb;
+      add_block(block[tie.a], block[tie.b], cross);
+      add_block(block[tie.b], block[tie.a], cross.transpose());
+      rhs.segment<6>(6 * block[tie.a]) -= jw * Ja.transpose() * r;
+      rhs.segment<6>(6 * block[tie.b]) += jw * Jb.transpose() * r;
+    }
+    A.setFromTriplets(triplets.begin(), triplets.end());
+    if (it == 0) solver.analyzePattern(A);  // same pattern in every iteration
+    solver.factorize(A);
+    if (solver.info() != Eigen::Success) break;
+    const Eigen::VectorXd delta = solver.solve(rhs);
+    if (!delta.allFinite()) break;
+    double largest = 0;
+    for (size_t k = 0; k < n; ++k) {
+      if (!active[k]) continue;
+      const Eigen::Matrix<double, 6, 1> dk = delta.segment<6>(6 * block[k]);
+      const Mat3 dR = ExpSo3(dk.head<3>());
+      Rigid& T = pose[k];
+      const Vec3& c = fits[k].centre;
+      T.R = dR * T.R;
+      T.t = dR * (T.t - c) + c + dk.tail<3>();
+      largest = std::max(largest, dk.tail<3>().norm() + 0.05 * diagonal * dk.head<3>().norm());
+    }
+    if (largest < tolerance) break;  // converged: the last correspondences stand
+  }
+}
+
 void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, const ReebGraph& graph) {
   const auto t0 = Clock::now();
   const size_t n = nodes.size();
   const auto& cur_nodes = graph.finest().nodes;
+  const auto& prev_nodes = prev.finest().nodes;
   const size_t nc = cur_nodes.size();
 
   // 1. Topology matching, frame t-1 predicted by its velocity.
-  std::vector<Vec3> predicted(prev.finest().nodes.size());
+  std::vector<Vec3> predicted(prev_nodes.size());
   for (size_t j = 0; j < predicted.size(); ++j)
-    predicted[j] = prev.finest().nodes[j].position + o.velocity_damping * prev_velocity[j];
+    predicted[j] = prev_nodes[j].position + o.velocity_damping * prev_velocity[j];
   const GraphMatch match = MatchGraphs(prev, graph, o.match, predicted);
   const LevelMatch& fm = match.finest();
   stats.match_ms += MillisSince(t0);
   const auto t1 = Clock::now();
 
-  // 2. Candidates of every base node.
+  // 2. Candidates of every base node: the matches of the nodes it lay on.
   std::vector<std::vector<int>> candidates(n);
   for (size_t k = 0; k < n; ++k) {
     for (int j : nodes[k].on_nodes)
@@ -412,11 +664,13 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
     candidates[k].erase(std::unique(candidates[k].begin(), candidates[k].end()), candidates[k].end());
   }
 
-  // Predicted poses (constant velocity).
-  std::vector<Rigid> start(n);
-  for (size_t k = 0; k < n; ++k)
-    start[k] = Extrapolate(nodes[k].prev_pose, nodes[k].pose, nodes[k].centre, o.velocity_damping);
-  for (size_t k = 0; k < n; ++k) nodes[k].prev_pose = nodes[k].pose;
+  // Poses predicted by constant (damped) velocity.
+  std::vector<Rigid> pose(n);
+  for (size_t k = 0; k < n; ++k) {
+    pose[k] = Extrapolate(nodes[k].prev_pose, nodes[k].pose, nodes[k].centre, o.velocity_damping);
+    nodes[k].prev_pose = nodes[k].pose;
+  }
+  const std::vector<Rigid> predicted_pose = pose;
 
   std::vector<bool> fitted(n, false);
   std::vector<float> confidence(n, 0.0f);
@@ -424,207 +678,52 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
 
   if (o.refine) {
     // 3. Registration onto frame t's surface.
-    const std::vector<Vec3> normals = VertexNormals(mesh);
-    const double mu_scale = o.mu_weight * diagonal;
-    std::vector<uint32_t> point_vertex;  // kd-tree point -> welded vertex
-    {
-      std::vector<KdTree4::Point> pts;
-      std::vector<uint32_t> tags;  // the vertex's finest node: the search filters by node
-      pts.reserve(mesh.positions.size());
-      tags.reserve(mesh.positions.size());
-      point_vertex.reserve(mesh.positions.size());
-      for (uint32_t v = 0; v < mesh.positions.size(); ++v) {
-        if (graph.vertex_node[v] == kInvalidIndex) continue;
-        const Vec3& p = mesh.positions[v];
-        pts.push_back({static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()),
-                       static_cast<float>(mu_scale * mu.mu[v])});
-        tags.push_back(graph.vertex_node[v]);
-        point_vertex.push_back(v);
-      }
-      tree.Build(std::move(pts), std::move(tags));
-    }
-    stamp.assign(nc, 0);
-    stamp_value = 0;
-
-    std::vector<Rigid> pose = start;
+    BuildSearch(mesh, mu, graph);
+    std::vector<Fit> fits(n);
     std::vector<bool> active(n, false);
-    for (size_t k = 0; k < n; ++k) active[k] = !candidates[k].empty() && nodes[k].samples.size() >= 3;
-    std::vector<double> rms(n, 0.0), inlier_share(n, 0.0);
-    std::vector<std::vector<std::pair<int, uint32_t>>> corr(n);  // (sample, welded vertex) of the last iteration
-
-    const int na = static_cast<int>(std::count(active.begin(), active.end(), true));
-    std::vector<int> block(n, -1);
-    {
-      int next = 0;
-      for (size_t k = 0; k < n; ++k)
-        if (active[k]) block[k] = next++;
-    }
-    std::vector<Eigen::Matrix<double, 6, 6>> Hk(n);
-    std::vector<Eigen::Matrix<double, 6, 1>> gk(n);
-    std::vector<Vec3> ck(n);
-    std::vector<int> inliers(n, 0);
-    std::vector<double> residuals;
-    for (int it = 0; it < o.icp_iterations; ++it) {
-      const bool last = it + 1 == o.icp_iterations;
-      // Correspondences and the data term of every node.
-      for (size_t k = 0; k < n; ++k) {
-        if (!active[k]) continue;
-        const BaseNode& node = nodes[k];
-        // Allowed vertices: those of the candidates and their neighbours.
-        ++stamp_value;
-        for (int b : candidates[k]) {
-          stamp[b] = stamp_value;
-          for (int m : cur_nodes[b].neighbors) stamp[m] = stamp_value;
-        }
-        const Rigid& T = pose[k];
-        const Vec3 c = T.Apply(node.centre);
-        ck[k] = c;
-        const double gate = o.max_distance * diagonal;
-        residuals.clear();
-        corr[k].clear();
-        for (size_t s = 0; s < node.samples.size(); ++s) {
-          const Sample& smp = node.samples[s];
-          const Vec3 y = T.Apply(smp.position);
-          const KdTree4::Point q{static_cast<float>(y.x()), static_cast<float>(y.y()), static_cast<float>(y.z()),
-                                 static_cast<float>(mu_scale * smp.mu)};
-          float d2 = 0;
-          const uint32_t hit = tree.Nearest(q, stamp, stamp_value, static_cast<float>(gate * gate), &d2);
-          if (hit == kInvalidIndex) continue;
-          const uint32_t v = point_vertex[hit];
-          if ((T.R * smp.normal).dot(normals[v]) < o.min_normal_dot) continue;
-          if ((y - mesh.positions[v]).norm() > gate) continue;
-          residuals.push_back(std::abs((y - mesh.positions[v]).dot(normals[v])));
-          corr[k].emplace_back(static_cast<int>(s), v);
-        }
-        inliers[k] = static_cast<int>(corr[k].size());
-        inlier_share[k] = static_cast<double>(inliers[k]) / node.samples.size();
-        Hk[k].setZero();
-        gk[k].setZero();
-        if (inliers[k] < 3) {
-          rms[k] = std::numeric_limits<double>::infinity();
-          continue;
-        }
-        std::nth_element(residuals.begin(), residuals.begin() + residuals.size() / 2, residuals.end());
-        const double sigma = std::max(1.5 * residuals[residuals.size() / 2], 0.002 * diagonal);
-        double sum_sq = 0;
-        Eigen::Matrix<double, 6, 6>& H = Hk[k];
-        Eigen::Matrix<double, 6, 1>& g = gk[k];
-        for (const auto& [si, v] : corr[k]) {
-          const Vec3 y = T.Apply(node.samples[si].position);
-          const Vec3& target = mesh.positions[v];
-          const Vec3& nt = normals[v];
-          const Vec3 d = y - c;
-          const double e = (y - target).dot(nt);
-          const double w = 1.0 / (1.0 + (e / sigma) * (e / sigma));
-          sum_sq += e * e;
-          Eigen::Matrix<double, 6, 1> J;
-          J.head<3>() = d.cross(nt);
-          J.tail<3>() = nt;
-          H.selfadjointView<Eigen::Upper>().rankUpdate(J, w);
-          g += (w * e) * J;
-          // Point-to-point part: residual y - target, Jacobian [-[d]x, I].
-          if (o.point_weight > 0) AddPointTerm(d, y - target, o.point_weight * w, H, g);
-        }
-        H = H.selfadjointView<Eigen::Upper>();
-        rms[k] = std::sqrt(sum_sq / inliers[k]);
-      }
-      if (last || na == 0) break;
-      // One joint solve: data + prior per node, ties between neighbours.
-      std::vector<Eigen::Triplet<double>> triplets;
-      triplets.reserve(static_cast<size_t>(na) * 36 * 3);
-      Eigen::VectorXd rhs = Eigen::VectorXd::Zero(6 * na);
-      auto add_block = [&](int bi, int bj, const Eigen::Matrix<double, 6, 6>& m) {
-        for (int i = 0; i < 6; ++i)
-          for (int j = 0; j < 6; ++j)
-            if (m(i, j) != 0) triplets.emplace_back(6 * bi + i, 6 * bj + j, m(i, j));
-      };
-      const double scale2 = diagonal * diagonal * 1e-4;
-      for (size_t k = 0; k < n; ++k) {
-        if (!active[k]) continue;
-        Eigen::Matrix<double, 6, 6> H = Hk[k];
-        const double prior = o.prior_weight * std::max(inliers[k], 3);
-        for (int i = 0; i < 3; ++i) H(i, i) += prior * scale2;
-        for (int i = 3; i < 6; ++i) H(i, i) += prior;
-        add_block(block[k], block[k], H);
-        rhs.segment<6>(6 * block[k]) -= gk[k];
-      }
-      for (size_t k = 0; k < n; ++k) {
-        if (!active[k] || o.joint_weight <= 0) continue;
-        for (const Joint& joint : nodes[k].joints) {
-          const uint32_t m = joint.other;
-          if (m <= k || !active[m]) continue;
-          const double jw = o.joint_weight * std::max(std::min(inliers[k], inliers[m]), 1) / 4.0;
-          const Vec3 pa = pose[k].Apply(joint.point), pb = pose[m].Apply(joint.point);
-          Eigen::Matrix<double, 3, 6> Ja, Jb;
-          Ja.leftCols<3>() = -Skew(pa - ck[k]);
-          Ja.rightCols<3>().setIdentity();
-          Jb.leftCols<3>() = -Skew(pb - ck[m]);
-          Jb.rightCols<3>().setIdentity();
-          const Vec3 r = pa - pb;  // r + Ja δa - Jb δb -> 0
-          add_block(block[k], block[k], jw * Ja.transpose() * Ja);
-          add_block(block[m], block[m], jw * Jb.transpose() * Jb);
-          const Eigen::Matrix<double, 6, 6> cross = -jw * Ja.transpose() * Jb;
-          add_block(block[k], block[m], cross);
-          add_block(block[m], block[k], cross.transpose());
-          rhs.segment<6>(6 * block[k]) -= jw * Ja.transpose() * r;
-          rhs.segment<6>(6 * block[m]) += jw * Jb.transpose() * r;
-        }
-      }
-      Eigen::SparseMatrix<double> A(6 * na, 6 * na);
-      A.setFromTriplets(triplets.begin(), triplets.end());
-      Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(A);
-      if (solver.info() != Eigen::Success) break;
-      const Eigen::VectorXd delta = solver.solve(rhs);
-      if (!delta.allFinite()) break;
-      for (size_t k = 0; k < n; ++k) {
-        if (!active[k]) continue;
-        const Eigen::Matrix<double, 6, 1> dk = delta.segment<6>(6 * block[k]);
-        const Mat3 dR = ExpSo3(dk.head<3>());
-        Rigid& T = pose[k];
-        T.R = dR * T.R;
-        T.t = dR * (T.t - ck[k]) + ck[k] + dk.tail<3>();
-      }
-    }
-    // Rotation confidence from the conditioning of the rotational data block.
+    Register(mesh, graph, candidates, pose, fits, active);
     for (size_t k = 0; k < n; ++k) {
-      if (!active[k] || inliers[k] < 3) continue;
-      Eigen::SelfAdjointEigenSolver<Mat3> eig(Hk[k].topLeftCorner<3, 3>());
-      const double ratio = eig.eigenvalues()[2] > 0 ? eig.eigenvalues()[0] / eig.eigenvalues()[2] : 0.0;
-      confidence[k] = static_cast<float>(std::clamp(ratio / 0.05, 0.0, 1.0) * inlier_share[k]);
-    }
-    static const bool debug = std::getenv("AMRG_TRACK_DEBUG") != nullptr;
-    for (size_t k = 0; k < n; ++k) {
-      if (debug && (!active[k] || inlier_share[k] < o.min_inlier_share || rms[k] > o.max_rms * diagonal))
-        std::fprintf(stderr, "t=%d node %zu: %s cand %zu inliers %.2f rms %.4f\n", frame, k,
-                     active[k] ? "rejected" : "inactive", candidates[k].size(), inlier_share[k], rms[k] / diagonal);
-      if (!active[k]) continue;
-      if (inlier_share[k] < o.min_inlier_share || rms[k] > o.max_rms * diagonal) continue;
+      if (!active[k]) {
+        ++stats.lost_matches;
+        continue;
+      }
+      const Fit& fit = fits[k];
+      if (fit.inlier_share < o.min_inlier_share || fit.rms > o.max_rms * diagonal) {
+        ++stats.rejected_fits;
+        continue;
+      }
       fitted[k] = true;
       nodes[k].pose = pose[k];
-      // The nodes of frame t the region now lies on.
+      // Rotation confidence: conditioning of the rotational data block.
+      Eigen::SelfAdjointEigenSolver<Mat3> eig(fit.H.topLeftCorner<3, 3>());
+      const double ratio = eig.eigenvalues()[2] > 0 ? eig.eigenvalues()[0] / eig.eigenvalues()[2] : 0.0;
+      confidence[k] = static_cast<float>(std::clamp(ratio / 0.05, 0.0, 1.0) * fit.inlier_share);
       // The nodes of frame t the region now lies on: those holding at least
-      // a fifth of its correspondences (at least the most voted one).
-      std::vector<std::pair<int, int>> votes;  // (node, count)
-      for (const auto& sv : corr[k]) votes.emplace_back(static_cast<int>(graph.vertex_node[sv.second]), 1);
-      std::sort(votes.begin(), votes.end());
-      std::vector<std::pair<int, int>> tally;
-      for (const auto& v : votes) {
-        if (!tally.empty() && tally.back().first == v.first) ++tally.back().second;
-        else tally.push_back(v);
+      // a fifth of its correspondences (and the most voted one).
+      std::vector<std::pair<int, int>> tally;  // (node, votes)
+      for (const Correspondence& c : fit.corr) {
+        const int node = static_cast<int>(graph.vertex_node[c.vertex]);
+        auto it = std::find_if(tally.begin(), tally.end(), [&](const auto& t) { return t.first == node; });
+        if (it == tally.end()) tally.emplace_back(node, 1);
+        else ++it->second;
       }
       int top = 0;
       for (const auto& t : tally) top = std::max(top, t.second);
       for (const auto& t : tally)
-        if (t.second == top || t.second * 5 >= static_cast<int>(corr[k].size())) hit_nodes[k].push_back(t.first);
+        if (t.second == top || 5 * t.second >= static_cast<int>(fit.corr.size())) hit_nodes[k].push_back(t.first);
+      std::sort(hit_nodes[k].begin(), hit_nodes[k].end());
     }
   } else {
-    // Plain node-to-node copy: the region moves with the barycentre of the
-    // nodes it matched.
+    // Plain node-to-node copy: the region moves with the area barycentre of
+    // the nodes it matched.
     for (size_t k = 0; k < n; ++k) {
-      if (candidates[k].empty()) continue;
+      if (candidates[k].empty()) {
+        ++stats.lost_matches;
+        continue;
+      }
       Vec3 before = Vec3::Zero(), after = Vec3::Zero();
       double wa = 0, wb = 0;
-      for (int j : nodes[k].on_nodes) before += prev.finest().nodes[j].area * prev.finest().nodes[j].position, wb += prev.finest().nodes[j].area;
+      for (int j : nodes[k].on_nodes) before += prev_nodes[j].area * prev_nodes[j].position, wb += prev_nodes[j].area;
       for (int b : candidates[k]) after += cur_nodes[b].area * cur_nodes[b].position, wa += cur_nodes[b].area;
       if (wa <= 0 || wb <= 0) continue;
       nodes[k].pose.t += after / wa - before / wb;
@@ -633,12 +732,16 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
     }
   }
 
-  // 4. Lost nodes: predicted from the nearest fitted graph neighbours.
+  // 4. Lost nodes: the rigid motions of the nearest fitted graph neighbours
+  // (fewest edges away; all of them at that distance, averaged) applied to
+  // the node; none at all: the velocity prediction.
+  std::vector<int> dist(n, -1);
+  std::vector<uint32_t> queue;
   for (size_t k = 0; k < n; ++k) {
     nodes[k].matched = fitted[k];
     if (fitted[k]) continue;
-    std::vector<int> dist(n, -1);
-    std::vector<uint32_t> queue{static_cast<uint32_t>(k)};
+    std::fill(dist.begin(), dist.end(), -1);
+    queue.assign(1, static_cast<uint32_t>(k));
     dist[k] = 0;
     std::vector<uint32_t> found;
     for (size_t qi = 0; qi < queue.size(); ++qi) {
@@ -652,7 +755,7 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
         if (dist[m] < 0) dist[m] = dist[u] + 1, queue.push_back(m);
     }
     if (found.empty()) {
-      nodes[k].pose = start[k];
+      nodes[k].pose = predicted_pose[k];
     } else {
       Vec3 pos = Vec3::Zero();
       Eigen::Vector4d q = Eigen::Vector4d::Zero();
@@ -669,7 +772,7 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
       nodes[k].pose.R = qa.toRotationMatrix();
       nodes[k].pose.t = pos - nodes[k].pose.R * nodes[k].centre;
     }
-    // Its stand-in node of frame t: the nearest by position.
+    // Its stand-in in frame t: the node nearest to where it is predicted.
     const Vec3 p = nodes[k].pose.Apply(nodes[k].centre);
     int best = -1;
     double best_d = std::numeric_limits<double>::infinity();
@@ -677,16 +780,16 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
       const double d = (cur_nodes[j].position - p).squaredNorm();
       if (d < best_d) best_d = d, best = static_cast<int>(j);
     }
-    hit_nodes[k] = best >= 0 ? std::vector<int>{best} : std::vector<int>{};
+    if (best >= 0) hit_nodes[k] = {best};
   }
 
-  // Velocities of frame t's nodes from the base nodes lying on them.
+  // Velocities of frame t's nodes: the mean motion of the base nodes on them.
   std::vector<Vec3> velocity(nc, Vec3::Zero());
   std::vector<int> count(nc, 0);
   for (size_t k = 0; k < n; ++k) {
-    nodes[k].on_nodes = hit_nodes[k];
+    nodes[k].on_nodes = std::move(hit_nodes[k]);
     const Vec3 v = nodes[k].pose.Apply(nodes[k].centre) - nodes[k].prev_pose.Apply(nodes[k].centre);
-    for (int j : hit_nodes[k]) velocity[j] += v, ++count[j];
+    for (int j : nodes[k].on_nodes) velocity[j] += v, ++count[j];
   }
   for (size_t j = 0; j < nc; ++j)
     if (count[j]) velocity[j] /= count[j];
@@ -768,7 +871,7 @@ TrackingError MeasureTrackingError(const TrackSegment& segment, const std::vecto
       tags.push_back(0);
     }
     KdTree4 tree;
-    tree.Build(std::move(pts), std::move(tags));
+    tree.Build(pts, tags);
     const std::vector<uint32_t> stamp{0};
     map.resize(tracked_base.size());
     for (uint32_t i = 0; i < tracked_base.size(); ++i) {

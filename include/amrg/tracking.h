@@ -109,6 +109,8 @@ struct TrackerStats {
   size_t node_frames = 0;
   size_t predicted_node_frames = 0;
   size_t segments = 0;
+  size_t lost_matches = 0;    // node-frames whose topology match was lost (no candidate)
+  size_t rejected_fits = 0;   // node-frames whose registration was rejected
   double match_ms = 0;    // total time in topology matching
   double refine_ms = 0;   // total time in registration and prediction
 };
