@@ -27,7 +27,7 @@
 //     so a frame is exactly what an OpenMesh-based reader would build: faces
 //     OpenMesh cannot add to a halfedge mesh (non-manifold, orientation
 //     conflict) get duplicated vertices, which we detect and count. omerr()
-//     is captured while that runs, so nothing reaches stderr.
+//     is silenced while that runs, so nothing reaches stderr.
 #include "amrg/io.h"
 
 // OpenMesh's VectorT default constructor leaves its data uninitialised by
@@ -49,7 +49,6 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <iostream>
 #include <mutex>
 #include <sstream>
 
@@ -808,28 +807,24 @@ std::mutex& OpenMeshMutex() {
   return mu;
 }
 
-// Captures omerr() while alive: OpenMesh's messages ("complex edge", ...) go
-// to a string instead of stderr. Holds the lock that serialises our use of
-// OpenMesh's global streams.
-class OmerrCapture {
+// Silences omerr() while alive, so OpenMesh's messages ("complex edge", ...)
+// do not reach stderr; what they say is counted in ReadReport instead. Uses
+// disable()/enable(): mostream::disconnect() does not free its target (a leak
+// per call). Holds the lock that serialises our use of OpenMesh's global
+// streams.
+class OmerrSilencer {
  public:
-  OmerrCapture() : lock_(OpenMeshMutex()) {
-    had_cerr_ = ::omerr().disconnect(std::cerr);
-    ::omerr().connect(sink_);
-  }
-  ~OmerrCapture() {
+  OmerrSilencer() : lock_(OpenMeshMutex()), was_enabled_(::omerr().is_enabled()) { ::omerr().disable(); }
+  ~OmerrSilencer() {
     ::omerr().flush();
-    ::omerr().disconnect(sink_);
-    if (had_cerr_) ::omerr().connect(std::cerr);
+    if (was_enabled_) ::omerr().enable();
   }
-  OmerrCapture(const OmerrCapture&) = delete;
-  OmerrCapture& operator=(const OmerrCapture&) = delete;
-  std::string text() const { return sink_.str(); }
+  OmerrSilencer(const OmerrSilencer&) = delete;
+  OmerrSilencer& operator=(const OmerrSilencer&) = delete;
 
  private:
   std::lock_guard<std::mutex> lock_;
-  std::ostringstream sink_;
-  bool had_cerr_ = false;
+  bool was_enabled_;
 };
 
 StatusOr<Frame> BuildFrame(ParsedMesh&& pm, const std::string& path, ReadReport* report) {
@@ -853,7 +848,7 @@ StatusOr<Frame> BuildFrame(ParsedMesh&& pm, const std::string& path, ReadReport*
     mesh.request_face_status();
     mesh.reserve(static_cast<unsigned>(nv), static_cast<unsigned>(nt * 3 / 2 + 3), static_cast<unsigned>(nt));
     OpenMesh::IO::ImporterT<OpenMesh::TriMesh> importer(mesh);
-    OmerrCapture capture;
+    OmerrSilencer silence;
     for (const Vec3& p : pm.positions) importer.add_vertex(OpenMesh::Vec3d(p.x(), p.y(), p.z()));
     OpenMesh::IO::BaseImporter::VHandles vh(3);
     for (size_t f = 0; f < nt; ++f) {

@@ -215,7 +215,9 @@ TEST(ReadObj, NonManifoldFaceGetsDuplicatedVerticesAndIsCounted) {
              "v 0 0 0\nv 1 0 0\nv 0.5 1 0\nv 0.5 -1 0\nv 0.5 0 1\n"
              "f 1 2 3\nf 2 1 4\nf 1 2 5\n");
   ReadReport rep;
+  testing::internal::CaptureStderr();
   StatusOr<Frame> f = ReadFrame(dir.File("nm.obj"), &rep);
+  EXPECT_EQ(testing::internal::GetCapturedStderr(), "");  // OpenMesh's omerr() is silenced
   ASSERT_TRUE(f.ok()) << f.status().message();
   EXPECT_EQ(rep.nonmanifold_faces, 1u);
   EXPECT_EQ(rep.duplicated_vertices, 3u);
