@@ -399,8 +399,20 @@ void ResolveMaterial(const std::string& obj_path, const ParsedMesh& pm, Frame* f
   std::string mtl_name = pm.mtllib;
   std::replace(mtl_name.begin(), mtl_name.end(), '\\', '/');
   const fs::path dir = fs::path(obj_path).parent_path();
-  const fs::path mtl_path = fs::path(mtl_name).is_absolute() ? fs::path(mtl_name) : dir / mtl_name;
+  auto resolve = [&dir](const std::string& n) { return fs::path(n).is_absolute() ? fs::path(n) : dir / n; };
+  fs::path mtl_path = resolve(mtl_name);
   std::error_code ec;
+  if (!fs::is_regular_file(mtl_path, ec)) {
+    // "mtllib a.mtl b.mtl" names several files: use the first that exists.
+    std::istringstream names(mtl_name);
+    std::string n;
+    while (names >> n) {
+      if (fs::is_regular_file(resolve(n), ec)) {
+        mtl_path = resolve(n);
+        break;
+      }
+    }
+  }
   if (!fs::is_regular_file(mtl_path, ec)) {
     warnings->push_back("material file " + mtl_path.string() + " not found: no texture");
     return;
