@@ -125,15 +125,18 @@ struct Primitive {
   Vec3 radii;
   double bound_radius;  // the part lies within this distance of segment a-b
 
-  double Distance(const Vec3& p) const {
+  // `min_radius` thickens parts thinner than the grid can resolve, so that
+  // a coarse polygonisation keeps every limb.
+  double Distance(const Vec3& p, double min_radius) const {
     if (ellipsoid) {
-      const Vec3 q = (p - a).cwiseQuotient(radii);
-      return (q.norm() - 1.0) * radii.minCoeff();
+      const Vec3 r = radii.cwiseMax(Vec3::Constant(min_radius));
+      const Vec3 q = (p - a).cwiseQuotient(r);
+      return (q.norm() - 1.0) * r.minCoeff();
     }
     const Vec3 ab = b - a;
     const double t = std::clamp((p - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
     const Vec3 q = (p - (a + t * ab)).cwiseProduct(scale);
-    return q.norm() - (ra + t * (rb - ra));
+    return q.norm() - std::max(ra + t * (rb - ra), min_radius);
   }
 };
 
@@ -325,23 +328,28 @@ Pose RestPose() {
 
 // ---------------------------------------------------------------- posed field
 
+// Thinnest part radius for grid spacing h (see Primitive::Distance).
+double MinRadius(double h) { return 0.9 * h; }
+
 struct PosedBody {
   const std::vector<Primitive>* parts;
+  double min_radius;
   std::vector<Rigid> part_pose;  // per primitive: its bone's transform
   std::vector<Vec3> box_lo, box_hi;  // per primitive, world
 
-  explicit PosedBody(const Pose& pose) : parts(&BodyParts()) {
+  PosedBody(const Pose& pose, double h) : parts(&BodyParts()), min_radius(MinRadius(h)) {
     for (const Primitive& pr : *parts) {
       const Rigid& r = pose[pr.bone];
       part_pose.push_back(r);
       const Vec3 a = r.Apply(pr.a), b = r.Apply(pr.b);
-      box_lo.push_back((a.cwiseMin(b).array() - pr.bound_radius).matrix());
-      box_hi.push_back((a.cwiseMax(b).array() + pr.bound_radius).matrix());
+      const double bound = std::max(pr.bound_radius, min_radius);
+      box_lo.push_back((a.cwiseMin(b).array() - bound).matrix());
+      box_hi.push_back((a.cwiseMax(b).array() + bound).matrix());
     }
   }
   size_t size() const { return parts->size(); }
   double PartDistance(size_t i, const Vec3& p) const {
-    return (*parts)[i].Distance(part_pose[i].ApplyInverse(p));
+    return (*parts)[i].Distance(part_pose[i].ApplyInverse(p), min_radius);
   }
   double Eval(const Vec3& p) const {
     double f = PartDistance(0, p);
@@ -779,8 +787,8 @@ bool Adjacent(int a, int b) {
   return a == b || B(bones[a].parent) == b || B(bones[b].parent) == a;
 }
 
-Skinning ComputeSkinning(const RawMesh& rest) {
-  const PosedBody body(RestPose());
+Skinning ComputeSkinning(const RawMesh& rest, double h) {
+  const PosedBody body(RestPose(), h);
   const size_t nv = rest.positions.size();
   std::vector<std::array<double, kFigureBoneCount>> w(nv);
   for (size_t v = 0; v < nv; ++v) {
@@ -855,10 +863,10 @@ Status WritePng(const std::string& path, int width, int height, const std::vecto
 }
 
 // Grid spacing that gives about `target` triangles for this body.
-double CalibrateSpacing(const PosedBody& body, size_t target, const Vec3& offset_unit) {
+double CalibrateSpacing(const Pose& pose, size_t target, const Vec3& offset_unit) {
   double h = 0.02;
   for (int it = 0; it < 4; ++it) {
-    const RawMesh m = MakeSurface(body, h, offset_unit * h, false);
+    const RawMesh m = MakeSurface(PosedBody(pose, h), h, offset_unit * h, false);
     if (m.triangles.empty()) {
       h *= 0.5;
       continue;
@@ -912,8 +920,8 @@ StatusOr<FigureGenerator> FigureGenerator::Create(const SynthOptions& options) {
   if (options.frames < 1 || options.frames > 1000000)
     return InvalidArgument("synth: --frames must be in [1, 1000000], got " +
                            std::to_string(options.frames));
-  if (options.triangles < 500 || options.triangles > 20000000)
-    return InvalidArgument("synth: --triangles must be in [500, 20000000], got " +
+  if (options.triangles < 2000 || options.triangles > 20000000)
+    return InvalidArgument("synth: --triangles must be in [2000, 20000000], got " +
                            std::to_string(options.triangles));
   if (!(options.fps > 0.0) || !std::isfinite(options.fps))
     return InvalidArgument("synth: --fps must be positive");
@@ -924,14 +932,13 @@ StatusOr<FigureGenerator> FigureGenerator::Create(const SynthOptions& options) {
   impl->gait = MakeGait(options.seed);
   if (options.remesh) {
     const PoseResult p0 = ComputePose(options, impl->gait, 0);
-    impl->h = CalibrateSpacing(PosedBody(p0.pose), options.triangles,
-                               RemeshOffsetUnit(options.seed, 0));
+    impl->h = CalibrateSpacing(p0.pose, options.triangles, RemeshOffsetUnit(options.seed, 0));
   } else {
-    const PosedBody rest(RestPose());
-    impl->h = CalibrateSpacing(rest, options.triangles, Vec3::Zero());
+    impl->h = CalibrateSpacing(RestPose(), options.triangles, Vec3::Zero());
+    const PosedBody rest(RestPose(), impl->h);
     impl->rest = MakeSurface(rest, impl->h, Vec3::Zero(), true);
     if (impl->rest.triangles.empty()) return Internal("synth: empty rest surface");
-    impl->skin = ComputeSkinning(impl->rest);
+    impl->skin = ComputeSkinning(impl->rest, impl->h);
     Frame& f = impl->rest_frame;
     f.positions = impl->rest.positions;
     f.triangles = impl->rest.triangles;
@@ -989,7 +996,7 @@ StatusOr<FigureFrame> FigureGenerator::MakeFrame(int t) const {
     return out;
   }
 
-  const PosedBody body(pr.pose);
+  const PosedBody body(pr.pose, m.h);
   RawMesh mesh = MakeSurface(body, m.h, RemeshOffsetUnit(m.options.seed, t) * m.h, true);
   if (mesh.triangles.empty())
     return Internal("synth: frame " + std::to_string(t) + " produced an empty surface");

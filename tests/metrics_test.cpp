@@ -3,10 +3,16 @@
 #include "amrg/metrics.h"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
 #include <random>
 
+#include "amrg/io.h"
 #include "amrg/shapes.h"
 
 namespace amrg {
@@ -409,6 +415,94 @@ TEST(EvaluateSequence, RejectsFrameCountMismatch) {
 TEST(OpenAmrgFrameSource, FailsOnAMissingFile) {
   auto s = OpenAmrgFrameSource("/nonexistent/x.amrg");
   EXPECT_FALSE(s.ok());
+}
+
+// amrg-synth → amrg-eval through the command line: JSON keys, zero error
+// on identical input, error PLY readable, refusal to overwrite.
+class ToolsEndToEnd : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    tools_ = AMRG_TOOLS_DIR;
+    if (!std::filesystem::exists(tools_ + "/amrg-synth") ||
+        !std::filesystem::exists(tools_ + "/amrg-eval"))
+      GTEST_SKIP() << "tools not built";
+    dir_ = (std::filesystem::temp_directory_path() /
+            ("amrg_eval_e2e_" + std::to_string(::getpid())))
+               .string();
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override {
+    if (!dir_.empty()) std::filesystem::remove_all(dir_);
+  }
+  int Run(const std::string& args) {
+    const std::string cmd = args + " >" + dir_ + "/out.txt 2>" + dir_ + "/err.txt";
+    const int rc = std::system(cmd.c_str());
+    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  }
+  std::string tools_, dir_;
+};
+
+TEST_F(ToolsEndToEnd, SynthThenEval) {
+  const std::string synth = tools_ + "/amrg-synth", eval = tools_ + "/amrg-eval";
+  ASSERT_EQ(Run(synth + " " + dir_ + "/a --frames 4 --triangles 2000 --texture"), 0);
+  ASSERT_EQ(Run(synth + " " + dir_ + "/b --frames 4 --triangles 2000 --remesh --format ply"), 0);
+  // Refuses to overwrite without --force.
+  EXPECT_EQ(Run(synth + " " + dir_ + "/a --frames 4 --triangles 2000"), 2);
+  EXPECT_EQ(Run(synth + " " + dir_ + "/a --frames 3 --triangles 2000 --force"), 0);
+  EXPECT_FALSE(std::filesystem::exists(dir_ + "/a/frame_0003.obj"));  // old frames removed
+  ASSERT_EQ(Run(synth + " " + dir_ + "/a --frames 4 --triangles 2000 --texture --force"), 0);
+  EXPECT_TRUE(std::filesystem::exists(dir_ + "/a/figure_texture.png"));
+  EXPECT_TRUE(std::filesystem::exists(dir_ + "/a/figure.mtl"));
+
+  ASSERT_EQ(Run(eval + " " + dir_ + "/a " + dir_ + "/a --samples 5000 --json " + dir_ +
+                "/same.json --csv " + dir_ + "/same.csv"),
+            0);
+  nlohmann::json j;
+  std::ifstream(dir_ + "/same.json") >> j;
+  const auto& seq = j.at("sequence");
+  for (const char* key :
+       {"frames", "bytes", "bytes_geometry", "ratio_input", "ratio_canonical", "bpvf",
+        "hausdorff_pct", "rms_pct", "mean_pct", "overlap", "d1_psnr_db", "d2_psnr_db",
+        "seam_gap_pct", "jitter_pct"})
+    EXPECT_TRUE(seq.contains(key)) << key;
+  EXPECT_EQ(seq["frames"], 4);
+  EXPECT_EQ(seq["hausdorff_pct"], 0.0);
+  EXPECT_EQ(seq["d1_psnr_db"], kPsnrCapDb);
+  EXPECT_EQ(seq["jitter_pct"], 0.0);
+  EXPECT_DOUBLE_EQ(seq["ratio_input_geometry"].get<double>(), 1.0);
+  ASSERT_EQ(j.at("frames").size(), 4u);
+  for (const char* key : {"frame", "hausdorff_pct", "rms_pct", "mean_pct", "overlap",
+                          "d1_psnr_db", "d2_psnr_db"})
+    EXPECT_TRUE(j["frames"][0].contains(key)) << key;
+  std::ifstream csv(dir_ + "/same.csv");
+  int lines = 0;
+  for (std::string line; std::getline(csv, line);) ++lines;
+  EXPECT_EQ(lines, 5);
+
+  // Different tessellations of (nearly) the same surface; --bytes override.
+  ASSERT_EQ(Run(eval + " " + dir_ + "/a " + dir_ + "/b --samples 5000 --bytes 1000 --json " +
+                dir_ + "/ab.json --error-ply 2 " + dir_ + "/err.ply"),
+            0);
+  std::ifstream(dir_ + "/ab.json") >> j;
+  EXPECT_GT(j["sequence"]["hausdorff_pct"].get<double>(), 0.0);
+  EXPECT_LT(j["sequence"]["hausdorff_pct"].get<double>(), 3.0);
+  EXPECT_TRUE(j["sequence"]["jitter_pct"].is_null());
+  EXPECT_EQ(j["sequence"]["bytes"], 1000);
+  auto err = ReadFrame(dir_ + "/err.ply");
+  ASSERT_TRUE(err.ok()) << err.status().ToString();
+  EXPECT_TRUE(err->has_colors());
+  // Existing outputs are not overwritten.
+  EXPECT_EQ(Run(eval + " " + dir_ + "/a " + dir_ + "/b --samples 1000 --json " + dir_ +
+                "/ab.json"),
+            2);
+  // .amrg input: reported, not crashed.
+  std::ofstream(dir_ + "/x.amrg") << "AMRG";
+  EXPECT_NE(Run(eval + " " + dir_ + "/a " + dir_ + "/x.amrg"), 0);
+  std::ifstream e(dir_ + "/err.txt");
+  std::string first;
+  std::getline(e, first);
+  EXPECT_EQ(first.rfind("error: ", 0), 0u) << first;
 }
 
 }  // namespace

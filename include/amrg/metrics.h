@@ -158,7 +158,8 @@ double AccelerationErrorSquaredSum(const std::vector<Vec3>& orig_prev,
 // ------------------------------------------------------------------ sequences
 
 // Where frames come from: a directory of meshes, an in-memory vector, a
-// decoder. Load(i) is called in order 0, 1, 2, ... from one thread.
+// decoder. Load(i) may be called for any index, from one thread at a time;
+// EvaluateSequence calls it in order 0, 1, 2, ...
 class FrameSource {
  public:
   virtual ~FrameSource() = default;

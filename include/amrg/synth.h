@@ -65,8 +65,10 @@ FigureBone FigureBoneParent(FigureBone bone);
 
 struct SynthOptions {
   int frames = 60;
-  // Target triangle count of frame 0; sets the grid spacing (frame 0 lands
-  // within a few percent of it). In remesh mode later frames vary around it.
+  // Target triangle count of frame 0, in [2000, 2e7]; sets the grid spacing
+  // h (frame 0 lands within a few percent of it). In remesh mode later
+  // frames vary around it. Parts thinner than 0.9 h are thickened to 0.9 h
+  // so that coarse figures keep every limb (no effect from ~12000 up).
   size_t triangles = 20000;
   bool remesh = false;
   bool contact = false;
