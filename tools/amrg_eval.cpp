@@ -237,10 +237,7 @@ amrg::StatusOr<std::unique_ptr<amrg::FrameSource>> OpenDecoded(const std::string
   if (!fs::exists(path, ec)) return amrg::NotFound(path + ": no such file or directory");
   if (!HasSuffix(path, ".amrg"))
     return amrg::InvalidArgument(path + ": expected a directory of frames or a .amrg file");
-  auto src = amrg::OpenAmrgFrameSource(path);
-  if (!src.ok() && src.status().code() == amrg::StatusCode::kUnsupported)
-    return amrg::Unsupported(".amrg input needs the decoder (" + src.status().message() + ")");
-  return src;
+  return amrg::OpenAmrgFrameSource(path);  // the decoder's hook (metrics.h)
 }
 
 }  // namespace
