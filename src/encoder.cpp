@@ -249,24 +249,4 @@ StatusOr<PartSizes> MeasureParts(const EncodedSequence& sequence) {
   return p;
 }
 
-Status BindSegments(EncodedSequence& sequence, const SkinOptions& options) {
-  for (EncodedSegment& s : sequence.segments) {
-    if (!s.binding.vertices.empty()) continue;
-    AMRG_ASSIGN_OR_RETURN(s.binding, ComputeSkinBinding(s.base_mesh.mesh, s.graph.vertex_node,
-                                                        s.tracks.node_count, options));
-  }
-  return Status::Ok();
-}
-
-StatusOr<Frame> DecodeFrame(const EncodedSequence& sequence, uint32_t index, ReconstructMethod method) {
-  for (const EncodedSegment& s : sequence.segments) {
-    if (index < s.first_frame || index >= s.first_frame + s.frame_count) continue;
-    Frame out = s.base_mesh.mesh;
-    AMRG_RETURN_IF_ERROR(Reconstruct(s, index - s.first_frame, method, out.positions));
-    return out;
-  }
-  return InvalidArgument("frame " + std::to_string(index) + " is not in the sequence (" +
-                         std::to_string(sequence.frame_count) + " frames)");
-}
-
 }  // namespace amrg

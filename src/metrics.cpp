@@ -487,10 +487,7 @@ std::unique_ptr<FrameSource> MakeVectorFrameSource(std::vector<Frame> frames,
   return std::make_unique<VectorSource>(std::move(frames), total_bytes, geometry_bytes);
 }
 
-// The decoder's author replaces this definition (see metrics.h).
-StatusOr<std::unique_ptr<FrameSource>> OpenAmrgFrameSource(const std::string& path) {
-  return Unsupported(path + ": .amrg input needs the decoder");
-}
+// OpenAmrgFrameSource is defined with the decoder (src/decoder.cpp).
 
 // ------------------------------------------------------------------ sequences
 

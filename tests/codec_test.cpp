@@ -83,7 +83,9 @@ TEST(Codec, DecodeIsBitExactAndCloseToTheOriginal) {
     }
     const double rms = std::sqrt(sum / decoded->positions.size()) / diag;
     EXPECT_LT(rms, 0.01) << "frame " << t << ": decoded vertices lie within 1 % of the diagonal (RMS)";
-    if (t == 0) EXPECT_LT(rms, 1e-3) << "the base frame is the base mesh";
+    if (t == 0) {
+      EXPECT_LT(rms, 1e-3) << "the base frame is the base mesh";
+    }
   }
 }
 

@@ -46,7 +46,7 @@ EncodedSegment SegmentWithMotion(const std::function<Vec3(const Vec3&, uint32_t)
 }
 
 TEST(Reconstruct, BaseFrameIsReproducedExactlyByBothMethods) {
-  const EncodedSegment s = SegmentWithMotion([](const Vec3& p, uint32_t t) { return p + Vec3(0.1 * t, 0, 0); }, 3);
+  const EncodedSegment s = SegmentWithMotion([](const Vec3& p, uint32_t t) -> Vec3 { return p + Vec3(0.1 * t, 0, 0); }, 3);
   for (ReconstructMethod method : {ReconstructMethod::kSkin, ReconstructMethod::kPaper}) {
     std::vector<Vec3> out;
     ASSERT_TRUE(Reconstruct(s, 0, method, out).ok());
@@ -56,7 +56,7 @@ TEST(Reconstruct, BaseFrameIsReproducedExactlyByBothMethods) {
 
 TEST(Reconstruct, TranslationOfAllNodesTranslatesTheMesh) {
   const Vec3 d(0.3, -0.2, 0.5);
-  const EncodedSegment s = SegmentWithMotion([&](const Vec3& p, uint32_t t) { return p + double(t) * d; }, 2);
+  const EncodedSegment s = SegmentWithMotion([&](const Vec3& p, uint32_t t) -> Vec3 { return p + double(t) * d; }, 2);
   for (ReconstructMethod method : {ReconstructMethod::kSkin, ReconstructMethod::kPaper}) {
     std::vector<Vec3> out;
     ASSERT_TRUE(Reconstruct(s, 1, method, out).ok());
@@ -67,7 +67,7 @@ TEST(Reconstruct, TranslationOfAllNodesTranslatesTheMesh) {
 
 TEST(Reconstruct, RigidRotationIsFollowedClosely) {
   const Mat3 R = Eigen::AngleAxisd(0.5, Vec3(0.2, 1, 0.1).normalized()).toRotationMatrix();
-  const EncodedSegment s = SegmentWithMotion([&](const Vec3& p, uint32_t t) { return t ? Vec3(R * p) : p; }, 2);
+  const EncodedSegment s = SegmentWithMotion([&](const Vec3& p, uint32_t t) -> Vec3 { return t ? Vec3(R * p) : p; }, 2);
   std::vector<Vec3> out;
   ASSERT_TRUE(Reconstruct(s, 1, ReconstructMethod::kSkin, out).ok());
   double worst = 0, sum = 0;
@@ -84,7 +84,7 @@ TEST(Reconstruct, RigidRotationIsFollowedClosely) {
 }
 
 TEST(Reconstruct, SkinWeightsSumToOneAndNeighboursBlend) {
-  const EncodedSegment s = SegmentWithMotion([](const Vec3& p, uint32_t) { return p; }, 1);
+  const EncodedSegment s = SegmentWithMotion([](const Vec3& p, uint32_t) -> Vec3 { return p; }, 1);
   size_t blended = 0;
   for (const auto& influences : s.binding.vertices) {
     int sum = 0, used = 0;
@@ -96,7 +96,7 @@ TEST(Reconstruct, SkinWeightsSumToOneAndNeighboursBlend) {
 }
 
 TEST(Reconstruct, PaperMethodNeedsVertexNodes) {
-  EncodedSegment s = SegmentWithMotion([](const Vec3& p, uint32_t) { return p; }, 1);
+  EncodedSegment s = SegmentWithMotion([](const Vec3& p, uint32_t) -> Vec3 { return p; }, 1);
   s.graph.vertex_node.clear();
   std::vector<Vec3> out;
   EXPECT_FALSE(Reconstruct(s, 0, ReconstructMethod::kPaper, out).ok());

@@ -1,0 +1,70 @@
+// The decoder: .amrg bytes → EncodedSequence → skin binding → frames.
+// See include/amrg/codec.h.
+#include <filesystem>
+
+#include "amrg/codec.h"
+#include "amrg/io.h"
+#include "amrg/metrics.h"
+
+namespace amrg {
+
+Status BindSegments(EncodedSequence& sequence, const SkinOptions& options) {
+  for (EncodedSegment& s : sequence.segments) {
+    if (!s.binding.vertices.empty()) continue;
+    AMRG_ASSIGN_OR_RETURN(s.binding, ComputeSkinBinding(s.base_mesh.mesh, s.graph.vertex_node,
+                                                        s.tracks.node_count, options));
+  }
+  return Status::Ok();
+}
+
+StatusOr<Frame> DecodeFrame(const EncodedSequence& sequence, uint32_t index, ReconstructMethod method) {
+  for (const EncodedSegment& s : sequence.segments) {
+    if (index < s.first_frame || index >= s.first_frame + s.frame_count) continue;
+    Frame out = s.base_mesh.mesh;
+    AMRG_RETURN_IF_ERROR(Reconstruct(s, index - s.first_frame, method, out.positions));
+    return out;
+  }
+  return InvalidArgument("frame " + std::to_string(index) + " is not in the sequence (" +
+                         std::to_string(sequence.frame_count) + " frames)");
+}
+
+
+namespace {
+
+// A .amrg file as a FrameSource for amrg-eval: frames decoded on demand
+// with the default reconstruction.
+class AmrgFrameSource : public FrameSource {
+ public:
+  AmrgFrameSource(EncodedSequence sequence, uint64_t total, uint64_t geometry)
+      : sequence_(std::move(sequence)), total_(total), geometry_(geometry) {}
+  size_t frame_count() const override { return sequence_.frame_count; }
+  StatusOr<Frame> Load(size_t index) override {
+    return DecodeFrame(sequence_, static_cast<uint32_t>(index), ReconstructMethod::kSkin);
+  }
+  std::string frame_name(size_t index) const override {
+    return index < sequence_.frame_names.size() ? sequence_.frame_names[index] : FrameSource::frame_name(index);
+  }
+  std::optional<uint64_t> total_bytes() const override { return total_; }
+  std::optional<uint64_t> geometry_bytes() const override { return geometry_; }
+
+ private:
+  EncodedSequence sequence_;
+  uint64_t total_, geometry_;
+};
+
+}  // namespace
+
+StatusOr<std::unique_ptr<FrameSource>> OpenAmrgFrameSource(const std::string& path) {
+  AMRG_ASSIGN_OR_RETURN(std::string bytes, ReadFileMaybeGzip(path));
+  auto sequence = ReadContainer(bytes);
+  if (!sequence.ok()) return Status(sequence.status().code(), path + ": " + sequence.status().message());
+  AMRG_RETURN_IF_ERROR(BindSegments(*sequence));
+  uint64_t texture = 0;
+  AMRG_ASSIGN_OR_RETURN(std::vector<ChunkInfo> chunks, ListChunks(bytes));
+  for (const ChunkInfo& c : chunks)
+    if (c.type == "TEXR") texture += c.length + 12;  // type + length + payload + CRC
+  const uint64_t total = bytes.size();
+  return std::unique_ptr<FrameSource>(new AmrgFrameSource(std::move(sequence).value(), total, total - texture));
+}
+
+}  // namespace amrg
