@@ -11,6 +11,7 @@
 #include "amrg/clean.h"
 #include "amrg/codec.h"
 #include "amrg/io.h"
+#include "amrg/texture.h"
 #include "amrg/version.h"
 
 namespace amrg {
@@ -183,10 +184,16 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
     if (tracker.current().first_frame == static_cast<int>(i)) {
       // Frame i is the base frame of a new segment: keep what packing needs.
       if (i == 0 && !frame->texture_path.empty()) {
-        auto bytes = ReadFileMaybeGzip(frame->texture_path);
+        AMRG_ASSIGN_OR_RETURN(TextureInfo info, InspectTexture(frame->texture_path));
+        rep.texture_width = info.width;
+        rep.texture_height = info.height;
+        auto bytes = options.texture_quality > 0 ? TranscodeTextureToJpeg(frame->texture_path, options.texture_quality)
+                                                 : ReadFileMaybeGzip(frame->texture_path);
         if (!bytes.ok()) return IoError("texture " + frame->texture_path + ": " + bytes.status().message());
         EncodedTexture tex;
         tex.file_name = std::filesystem::path(frame->texture_path).filename().string();
+        if (options.texture_quality > 0)
+          tex.file_name = std::filesystem::path(tex.file_name).replace_extension(".jpg").string();
         tex.media_type = MediaType(tex.file_name);
         tex.bytes = std::move(bytes).value();
         seq.texture = std::move(tex);

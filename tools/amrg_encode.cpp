@@ -30,6 +30,9 @@ int main(int argc, char** argv) {
   app.add_option("--segment-frames", options.tracker.segment_bad_frames, "... for more than this many frames")
       ->check(CLI::Range(1, 100000))->capture_default_str();
   app.add_option("--fps", options.fps, "frames per second to record (0 = unknown)")->check(CLI::Range(0.0, 1000.0));
+  app.add_option("--texture-quality", options.texture_quality,
+                 "0: store the texture as given; 1..100: transcode it to JPEG at that quality")
+      ->check(CLI::Range(0, 100))->capture_default_str();
   app.add_option("--report", report_path, "write a JSON report");
 
   return cli::RunTool(argc, argv, app, [&]() -> Status {
@@ -62,6 +65,8 @@ int main(int argc, char** argv) {
     std::printf("time: read %.2f s, clean %.2f s, mu %.2f s, graph %.2f s, track %.2f s, pack %.2f s; %.1f ms/frame\n",
                 rep.t_read, rep.t_clean, rep.t_mu, rep.t_graph, rep.t_track, rep.t_pack,
                 rep.frames ? 1000.0 * seconds / rep.frames : 0.0);
+    if (rep.bytes_texture)
+      std::printf("texture: %d x %d, %zu bytes\n", rep.texture_width, rep.texture_height, rep.bytes_texture);
     if (rep.duplicated_vertices || rep.degenerate_faces || rep.nonfinite_vertices || rep.tiny_components)
       std::printf("repairs: %zu duplicated (non-manifold) vertices, %zu degenerate faces, %zu non-finite vertices, "
                   "%zu tiny components\n",

@@ -26,6 +26,8 @@ struct EncoderOptions {
   double track_step_share = 1e-4;
   bool store_rotations = true;     // the tracker's node rotations (else derived at decode)
   double fps = 0;                  // 0 = unknown
+  // 0: store the texture file as given; 1..100: transcode to JPEG at that quality.
+  int texture_quality = 0;
   // Called after each frame is analysed (frame index, frame count).
   std::function<void(size_t, size_t)> progress;
 };
@@ -41,6 +43,7 @@ struct EncodeReport {
   // Seconds per stage, summed over frames.
   double t_read = 0, t_clean = 0, t_mu = 0, t_graph = 0, t_track = 0, t_pack = 0;
   // Per-frame repairs reported by the reader and the cleaner.
+  int texture_width = 0, texture_height = 0;  // of the stored texture's source
   size_t duplicated_vertices = 0, degenerate_faces = 0, nonfinite_vertices = 0, tiny_components = 0;
 };
 
