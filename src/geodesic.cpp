@@ -57,6 +57,22 @@ std::vector<uint32_t> FarthestPointSample(const CleanMesh& mesh, const std::vect
   return picked;
 }
 
+// Sorts items by (lo(x), then less) with a counting pass on lo ∈ [0, n) and
+// tiny per-bucket sorts: linear in practice, where one std::sort over all
+// edges was a fifth of μ's time.
+template <typename T, typename Lo, typename Less>
+void BucketSort(std::vector<T>& items, size_t n, Lo lo, Less less) {
+  std::vector<uint32_t> start(n + 1, 0);
+  for (const T& x : items) ++start[lo(x) + 1];
+  for (size_t i = 0; i < n; ++i) start[i + 1] += start[i];
+  std::vector<uint32_t> cursor(start.begin(), start.end() - 1);
+  std::vector<T> out(items.size());
+  for (const T& x : items) out[cursor[lo(x)]++] = x;
+  for (size_t i = 0; i < n; ++i)
+    if (start[i + 1] - start[i] > 1) std::sort(out.begin() + start[i], out.begin() + start[i + 1], less);
+  items.swap(out);
+}
+
 }  // namespace
 
 EdgeGraph BuildEdgeGraph(const CleanMesh& mesh) {
@@ -81,7 +97,8 @@ EdgeGraph BuildEdgeGraph(const CleanMesh& mesh) {
       edge_opposite.emplace_back((static_cast<uint64_t>(lo) << 32) | hi, o);
     }
   }
-  std::sort(edge_opposite.begin(), edge_opposite.end());
+  BucketSort(edge_opposite, n, [](const std::pair<uint64_t, uint32_t>& e) { return static_cast<size_t>(e.first >> 32); },
+             [](const std::pair<uint64_t, uint32_t>& l, const std::pair<uint64_t, uint32_t>& r) { return l < r; });
   for (size_t i = 0; i + 1 < edge_opposite.size(); ++i) {
     if (edge_opposite[i].first != edge_opposite[i + 1].first) continue;
     if (i + 2 < edge_opposite.size() && edge_opposite[i + 2].first == edge_opposite[i].first) continue;  // non-manifold
@@ -105,8 +122,8 @@ EdgeGraph BuildEdgeGraph(const CleanMesh& mesh) {
     edges.push_back({std::min(c, d), std::max(c, d), std::hypot(cx - dx, cy - dy)});
   }
   // Keep the shortest length per vertex pair, in a fixed order.
-  std::sort(edges.begin(), edges.end(), [](const Edge& l, const Edge& r) {
-    return l.a != r.a ? l.a < r.a : l.b != r.b ? l.b < r.b : l.length < r.length;
+  BucketSort(edges, n, [](const Edge& e) { return static_cast<size_t>(e.a); }, [](const Edge& l, const Edge& r) {
+    return l.b != r.b ? l.b < r.b : l.length < r.length;
   });
   edges.erase(std::unique(edges.begin(), edges.end(),
                           [](const Edge& l, const Edge& r) { return l.a == r.a && l.b == r.b; }),
@@ -126,36 +143,91 @@ EdgeGraph BuildEdgeGraph(const CleanMesh& mesh) {
   return g;
 }
 
+namespace {
+
+// Indexed binary min-heap of vertices keyed by distance, with decrease-key:
+// every vertex is in the heap at most once, so no stale entries are popped
+// (the lazy-deletion std::priority_queue spent most of μ's time there).
+// Ties are broken by vertex id, so the visiting order is deterministic.
+class VertexHeap {
+ public:
+  explicit VertexHeap(size_t n) : slot_(n, kAbsent) { heap_.reserve(n); }
+  bool empty() const { return heap_.empty(); }
+  // Inserts v or lowers its key; `key` is the distance array.
+  void Push(uint32_t v, const std::vector<double>& key) {
+    if (slot_[v] == kAbsent) {
+      slot_[v] = static_cast<uint32_t>(heap_.size());
+      heap_.push_back(v);
+    }
+    SiftUp(slot_[v], key);
+  }
+  uint32_t Pop(const std::vector<double>& key) {
+    const uint32_t top = heap_[0];
+    slot_[top] = kDone;
+    const uint32_t last = heap_.back();
+    heap_.pop_back();
+    if (!heap_.empty()) {
+      heap_[0] = last;
+      slot_[last] = 0;
+      SiftDown(0, key);
+    }
+    return top;
+  }
+  bool Done(uint32_t v) const { return slot_[v] == kDone; }
+
+ private:
+  static constexpr uint32_t kAbsent = 0xffffffffu, kDone = 0xfffffffeu;
+  static bool Less(uint32_t a, uint32_t b, const std::vector<double>& key) {
+    return key[a] < key[b] || (key[a] == key[b] && a < b);
+  }
+  void SiftUp(uint32_t i, const std::vector<double>& key) {
+    const uint32_t v = heap_[i];
+    while (i > 0) {
+      const uint32_t parent = (i - 1) / 2;
+      if (!Less(v, heap_[parent], key)) break;
+      heap_[i] = heap_[parent];
+      slot_[heap_[i]] = i;
+      i = parent;
+    }
+    heap_[i] = v;
+    slot_[v] = i;
+  }
+  void SiftDown(uint32_t i, const std::vector<double>& key) {
+    const uint32_t v = heap_[i];
+    const uint32_t n = static_cast<uint32_t>(heap_.size());
+    while (true) {
+      uint32_t child = 2 * i + 1;
+      if (child >= n) break;
+      if (child + 1 < n && Less(heap_[child + 1], heap_[child], key)) ++child;
+      if (!Less(heap_[child], v, key)) break;
+      heap_[i] = heap_[child];
+      slot_[heap_[i]] = i;
+      i = child;
+    }
+    heap_[i] = v;
+    slot_[v] = i;
+  }
+  std::vector<uint32_t> heap_;
+  std::vector<uint32_t> slot_;
+};
+
+}  // namespace
+
 void DijkstraDistances(const EdgeGraph& graph, uint32_t source, std::vector<double>& distance) {
   const size_t n = graph.offsets.size() - 1;
   distance.assign(n, kInfinity);
-  // Heap keys pack (float distance, vertex) into one integer: the bits of a
-  // non-negative float order like the float, and one integer compare is
-  // much cheaper than a pair compare. Distances themselves stay double.
-  auto key = [](double d, uint32_t v) {
-    const float f = static_cast<float>(d);
-    uint32_t bits;
-    std::memcpy(&bits, &f, sizeof bits);
-    return (static_cast<uint64_t>(bits) << 32) | v;
-  };
-  std::vector<uint64_t> storage;
-  storage.reserve(n);
-  std::priority_queue<uint64_t, std::vector<uint64_t>, std::greater<uint64_t>> heap(std::greater<uint64_t>(),
-                                                                                   std::move(storage));
+  VertexHeap heap(n);
   distance[source] = 0;
-  heap.push(key(0.0, source));
+  heap.Push(source, distance);
   while (!heap.empty()) {
-    const uint64_t top = heap.top();
-    heap.pop();
-    const uint32_t v = static_cast<uint32_t>(top & 0xffffffffu);
+    const uint32_t v = heap.Pop(distance);
     const double d = distance[v];
-    if (key(d, v) != top) continue;  // stale entry: v was improved since
     for (uint32_t e = graph.offsets[v]; e < graph.offsets[v + 1]; ++e) {
       const uint32_t w = graph.targets[e];
       const double nd = d + graph.lengths[e];
       if (nd < distance[w]) {
         distance[w] = nd;
-        heap.push(key(nd, w));
+        heap.Push(w, distance);
       }
     }
   }
