@@ -99,14 +99,15 @@ class LevelMatcher {
       if (parent && an[i].parent >= 0 && !parent->a_to_b[an[i].parent].empty())
         parent_matches = &parent->a_to_b[an[i].parent];
       for (int j = 0; j < nb_; ++j) {
-        if (std::abs(an[i].interval - bn[j].interval) > o.max_interval_shift) continue;
         if ((pred[i] - bn[j].position).norm() > o.position_gate * length) continue;
         if (parent_matches && std::find(parent_matches->begin(), parent_matches->end(), bn[j].parent) ==
                                   parent_matches->end())
           continue;
         const CostTerms c = PairCost(a, b, r, i, j, pred[i], length, o);
-        cost_[Index(i, j)] = c.position + c.other;
+        // Step 5 ignores the interval window: a topology change moves μ.
         multi_cost_[Index(i, j)] = c.position + o.multi_other_scale * c.other;
+        if (std::abs(an[i].interval - bn[j].interval) > o.max_interval_shift) continue;
+        cost_[Index(i, j)] = c.position + c.other;
       }
     }
     result_.a_to_b.assign(na_, {});

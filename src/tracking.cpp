@@ -4,12 +4,16 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <Eigen/Sparse>
 #include <Eigen/SparseCholesky>
 
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <cmath>
 #include <numeric>
 #include <string>
@@ -37,12 +41,13 @@ class KdTree4 {
     BuildRange(0, entries_.size());
   }
 
-  // Nearest point to q whose tag t has stamp[t] == value, within sqrt(max_d2);
-  // returns the point's index in Build's input (or kInvalidIndex) and its
-  // squared distance.
-  uint32_t Nearest(const Point& q, const std::vector<uint32_t>& stamp, uint32_t value, float max_d2,
+  // Nearest point to q within sqrt(max_d2), where a point whose tag t has
+  // stamp[t] != value counts `penalty2` farther (squared); returns the
+  // point's index in Build's input (or kInvalidIndex) and its squared
+  // (penalised) distance.
+  uint32_t Nearest(const Point& q, const std::vector<uint32_t>& stamp, uint32_t value, float penalty2, float max_d2,
                    float* out_d2) const {
-    Query query{q, stamp.data(), value, max_d2, kInvalidIndex};
+    Query query{q, stamp.data(), value, penalty2, max_d2, kInvalidIndex};
     if (!entries_.empty()) Search(query, 0, entries_.size());
     *out_d2 = query.best_d2;
     return query.best == kInvalidIndex ? kInvalidIndex : entries_[query.best].index;
@@ -59,6 +64,7 @@ class KdTree4 {
     Point q;
     const uint32_t* stamp;
     uint32_t value;
+    float penalty2;
     float best_d2;
     uint32_t best;
   };
@@ -89,8 +95,7 @@ class KdTree4 {
 
   void Visit(Query& query, size_t i) const {
     const Entry& e = entries_[i];
-    if (query.stamp[e.tag] != query.value) return;
-    const float d2 = Dist2(query.q, e.p);
+    const float d2 = Dist2(query.q, e.p) + (query.stamp[e.tag] != query.value ? query.penalty2 : 0.0f);
     if (d2 < query.best_d2) query.best_d2 = d2, query.best = static_cast<uint32_t>(i);
   }
 
@@ -196,6 +201,8 @@ struct BaseNode {
   std::vector<Sample> samples;
   std::vector<Joint> joints;
   Vec3 centre = Vec3::Zero();   // = track base_position
+  double mu = 0;                // middle of the base node's μ range
+  double extent = 0;            // largest standard deviation of the base region
   // Current state.
   Rigid pose, prev_pose;        // base -> frame t (after Push), and t-1
   std::vector<int> on_nodes;    // finest nodes of the last frame the region lies on
@@ -214,6 +221,7 @@ struct Correspondence {
 struct Fit {
   std::vector<Correspondence> corr;
   std::vector<uint32_t> last_vertex;  // per sample: its match in the last iteration (start of the next walk)
+  double mu_shift = 0;  // added to the samples' μ in the search (a topology change moved μ)
   Vec3 centre = Vec3::Zero();  // linearisation centre: the node's centre under the pose
   Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();  // data term, (rotation, translation)
   Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
@@ -286,6 +294,7 @@ struct Tracker::Impl {
   double diagonal = 1.0;            // of the base frame
   std::vector<BaseNode> nodes;      // per tracked node
   ReebGraph prev;                   // frame t-1's graph (levels only)
+  ReebGraph base;                   // the base frame's graph (levels only)
   std::vector<Vec3> prev_velocity;  // per finest node of prev
 
   // Frame t's search structures and scratch, reused across frames.
@@ -301,8 +310,11 @@ struct Tracker::Impl {
   void StartSegment(int frame, const CleanMesh& mesh, const MuField& mu, const ReebGraph& graph);
   void Track(int frame, const CleanMesh& mesh, const MuField& mu, const ReebGraph& graph);
   void BuildSearch(const CleanMesh& mesh, const MuField& mu, const ReebGraph& graph);
+  void StampAllowed(const std::vector<int>& candidates, const std::vector<ReebNode>& cur_nodes);
+  double Score(size_t k, const Rigid& T) const;
   void Correspond(size_t k, const Rigid& T, const CleanMesh& mesh, const ReebGraph& graph, Fit& fit);
-  uint32_t Walk(const KdTree4::Point& q, uint32_t v, const std::vector<uint32_t>& vertex_node, float* out_d2) const;
+  uint32_t Walk(const KdTree4::Point& q, uint32_t v, const std::vector<uint32_t>& vertex_node, float penalty2,
+                float* out_d2) const;
   void Register(const CleanMesh& mesh, const ReebGraph& graph, const std::vector<std::vector<int>>& candidates,
                 std::vector<Rigid>& pose, std::vector<Fit>& fits, std::vector<bool>& active);
   void Record(const std::vector<float>& confidence);
@@ -348,6 +360,8 @@ void Tracker::Impl::StartSegment(int frame, const CleanMesh& mesh, const MuField
     track.base_position = centre;
     BaseNode& node = nodes[k];
     node.centre = centre;
+    node.mu = 0.5 * (fine[k].mu_min + fine[k].mu_max);
+    node.extent = fine[k].extent[0];
     node.on_nodes = {static_cast<int>(k)};
     for (uint32_t w : FarthestPoints(welded[k], mesh.positions, o.samples_per_node))
       node.samples.push_back({mesh.positions[w], base_normals[w], mu.mu[w]});
@@ -394,6 +408,7 @@ void Tracker::Impl::StartSegment(int frame, const CleanMesh& mesh, const MuField
       }
   }
   prev = GraphSkeleton(graph);
+  base = prev;
   prev_velocity.assign(n, Vec3::Zero());
   Record(std::vector<float>(n, 1.0f));
 }
@@ -451,21 +466,21 @@ void Tracker::Impl::BuildSearch(const CleanMesh& mesh, const MuField& mu, const 
 // gets nearer (a local search: after a small pose update the nearest vertex
 // is close to the last one).
 uint32_t Tracker::Impl::Walk(const KdTree4::Point& q, uint32_t v, const std::vector<uint32_t>& vertex_node,
-                             float* out_d2) const {
+                             float penalty2, float* out_d2) const {
   auto dist2 = [&](uint32_t u) {
     const KdTree4::Point& p = vertex_point[u];
     float s2 = 0;
     for (int d = 0; d < 4; ++d) s2 += (p[d] - q[d]) * (p[d] - q[d]);
     return s2;
   };
-  float best = dist2(v);
+  float best = dist2(v) + (stamp[vertex_node[v]] != stamp_value ? penalty2 : 0.0f);
   for (int step = 0; step < 64; ++step) {
     uint32_t next = v;
     for (uint32_t i = adjacency_offset[v]; i < adjacency_offset[v + 1]; ++i) {
       const uint32_t u = adjacency[i];
       const uint32_t node = vertex_node[u];
-      if (node == kInvalidIndex || stamp[node] != stamp_value) continue;
-      const float d2 = dist2(u);
+      if (node == kInvalidIndex) continue;
+      const float d2 = dist2(u) + (stamp[node] != stamp_value ? penalty2 : 0.0f);
       if (d2 < best) best = d2, next = u;
     }
     if (next == v) break;
@@ -483,6 +498,10 @@ void Tracker::Impl::Correspond(size_t k, const Rigid& T, const CleanMesh& mesh, 
   const double mu_scale = o.mu_weight * diagonal;
   const double gate = o.max_distance * diagonal;
   const float gate2 = static_cast<float>(gate * gate);
+  // Topology steers the search only where it is consistent: not across a
+  // topology change (μ shifted), where the candidates are merged regions.
+  const float penalty2 =
+      fit.mu_shift != 0 ? 0.0f : static_cast<float>(o.outside_penalty * o.outside_penalty * diagonal * diagonal);
   fit.centre = T.Apply(node.centre);
   fit.corr.clear();
   fit.last_vertex.resize(node.samples.size(), kInvalidIndex);
@@ -490,13 +509,13 @@ void Tracker::Impl::Correspond(size_t k, const Rigid& T, const CleanMesh& mesh, 
     const Sample& smp = node.samples[s];
     const Vec3 y = T.Apply(smp.position);
     const KdTree4::Point q{static_cast<float>(y.x()), static_cast<float>(y.y()), static_cast<float>(y.z()),
-                           static_cast<float>(mu_scale * smp.mu)};
+                           static_cast<float>(mu_scale * (smp.mu + fit.mu_shift))};
     float d2 = 0;
     uint32_t v = fit.last_vertex[s];
     if (v != kInvalidIndex) {
-      v = Walk(q, v, graph.vertex_node, &d2);
+      v = Walk(q, v, graph.vertex_node, penalty2, &d2);
     } else {
-      const uint32_t hit = tree.Nearest(q, stamp, stamp_value, gate2, &d2);
+      const uint32_t hit = tree.Nearest(q, stamp, stamp_value, penalty2, gate2, &d2);
       if (hit == kInvalidIndex) continue;
       v = point_vertex[hit];
     }
@@ -537,6 +556,40 @@ void Tracker::Impl::Correspond(size_t k, const Rigid& T, const CleanMesh& mesh, 
   fit.rms = std::sqrt(sum_sq / static_cast<double>(m));
 }
 
+// Marks the candidates and their neighbours as allowed for the next searches.
+void Tracker::Impl::StampAllowed(const std::vector<int>& candidates, const std::vector<ReebNode>& cur_nodes) {
+  ++stamp_value;
+  for (int b : candidates) {
+    stamp[b] = stamp_value;
+    for (int m : cur_nodes[b].neighbors) stamp[m] = stamp_value;
+  }
+}
+
+// How well node k's samples under pose T lie on frame t's surface: the mean
+// over samples of min(d² / (1% of the diagonal)², 1), d the (penalised)
+// search distance; a sample with no match or a flipped normal counts 1.
+double Tracker::Impl::Score(size_t k, const Rigid& T) const {
+  const BaseNode& node = nodes[k];
+  if (node.samples.empty()) return 1.0;
+  const double mu_scale = o.mu_weight * diagonal;
+  const float penalty2 = static_cast<float>(o.outside_penalty * o.outside_penalty * diagonal * diagonal);
+  const double sigma2 = 1e-4 * diagonal * diagonal;
+  double cost = 0;
+  for (const Sample& smp : node.samples) {
+    const Vec3 y = T.Apply(smp.position);
+    const KdTree4::Point q{static_cast<float>(y.x()), static_cast<float>(y.y()), static_cast<float>(y.z()),
+                           static_cast<float>(mu_scale * smp.mu)};
+    float d2 = 0;
+    const uint32_t hit = tree.Nearest(q, stamp, stamp_value, penalty2, static_cast<float>(sigma2), &d2);
+    if (hit == kInvalidIndex || (T.R * smp.normal).dot(normals[point_vertex[hit]]) < o.min_normal_dot) {
+      cost += 1;
+      continue;
+    }
+    cost += std::min(1.0, d2 / sigma2);
+  }
+  return cost / static_cast<double>(node.samples.size());
+}
+
 // Step 3: all nodes with candidates registered together (Gauss-Newton; one
 // sparse solve per iteration ties neighbours at their joints).
 void Tracker::Impl::Register(const CleanMesh& mesh, const ReebGraph& graph,
@@ -544,13 +597,23 @@ void Tracker::Impl::Register(const CleanMesh& mesh, const ReebGraph& graph,
                              std::vector<Fit>& fits, std::vector<bool>& active) {
   const size_t n = nodes.size();
   const auto& cur_nodes = graph.finest().nodes;
-  stamp.assign(cur_nodes.size(), 0);
-  stamp_value = 0;
   std::vector<int> block(n, -1);
   int na = 0;
   for (size_t k = 0; k < n; ++k) {
     active[k] = !candidates[k].empty() && nodes[k].samples.size() >= 3;
     if (active[k]) block[k] = na++;
+    // μ is nearly pose invariant, but not across a topology change (a hand
+    // touching the hip takes the hip's μ): when the candidates' μ is more than
+    // 1.5 intervals from the node's own, the search follows them.
+    fits[k].mu_shift = 0;
+    if (!active[k]) continue;
+    double shift = std::numeric_limits<double>::infinity();
+    for (int b : candidates[k]) {
+      const double d = 0.5 * (cur_nodes[b].mu_min + cur_nodes[b].mu_max) - nodes[k].mu;
+      if (std::abs(d) < std::abs(shift)) shift = d;
+    }
+    const double width = 1.0 / static_cast<double>(1 << graph.levels);
+    if (std::abs(shift) > 1.5 * width) fits[k].mu_shift = shift;
   }
   if (na == 0) return;
   // Joint pairs among the active nodes (each once).
@@ -575,11 +638,7 @@ void Tracker::Impl::Register(const CleanMesh& mesh, const ReebGraph& graph,
     for (size_t k = 0; k < n; ++k) {
       if (!active[k]) continue;
       // Allowed vertices: those of the candidates and of their neighbours.
-      ++stamp_value;
-      for (int b : candidates[k]) {
-        stamp[b] = stamp_value;
-        for (int m : cur_nodes[b].neighbors) stamp[m] = stamp_value;
-      }
+      StampAllowed(candidates[k], cur_nodes);
       Correspond(k, pose[k], mesh, graph, fits[k]);
     }
     if (it + 1 == o.icp_iterations) break;
@@ -672,6 +731,108 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
   }
   const std::vector<Rigid> predicted_pose = pose;
 
+  // Base-anchored matching: the base graph, its nodes where the tracks
+  // predict them, matched to frame t as well. It cannot drift: a node whose
+  // chain of frame-to-frame matches went astray (or was broken by a topology
+  // change) finds its own node again here once the topology is back.
+  std::vector<Rigid> base_pose(n);
+  std::vector<bool> has_base_pose(n, false);
+  if (o.base_matching) {
+    const auto t2 = Clock::now();
+    const auto& base_nodes = base.finest().nodes;
+    std::vector<Vec3> predicted_base(n);
+    for (size_t k = 0; k < n; ++k)
+      predicted_base[k] = base_nodes[k].position + (pose[k].Apply(nodes[k].centre) - nodes[k].centre);
+    const GraphMatch anchored = MatchGraphs(base, graph, o.match, predicted_base);
+    stats.match_ms += MillisSince(t2);
+    const LevelMatch& am = anchored.finest();
+    for (size_t k = 0; k < n; ++k) {
+      for (int b : am.a_to_b[k]) candidates[k].push_back(b);
+      std::sort(candidates[k].begin(), candidates[k].end());
+      candidates[k].erase(std::unique(candidates[k].begin(), candidates[k].end()), candidates[k].end());
+      // A clean one-to-one partner in the node's own interval: a start that
+      // puts the region where that node is (offset as in the base frame).
+      const int b = am.a_partner[k];
+      if (b < 0 || cur_nodes[b].interval != segment.nodes[k].interval) continue;
+      const double ratio = cur_nodes[b].area / std::max(base_nodes[k].area, 1e-12);
+      if (ratio > 1.5 || ratio < 1 / 1.5) continue;
+      base_pose[k] = pose[k];
+      base_pose[k].t += cur_nodes[b].position + pose[k].R * (nodes[k].centre - base_nodes[k].position) -
+                        pose[k].Apply(nodes[k].centre);
+      has_base_pose[k] = true;
+    }
+  }
+  std::vector<Rigid> graph_pose(n);
+  std::vector<bool> has_graph_pose(n, false);
+  // Poses predicted by the topology match: the rigid motion (Kabsch) of the
+  // barycentres of the matched nodes of k's graph neighbourhood, t-1 -> t.
+  {
+    std::vector<Vec3> from_b(n), to_b(n);
+    std::vector<double> weight(n, 0.0);
+    for (size_t k = 0; k < n; ++k) {
+      if (candidates[k].empty() || nodes[k].on_nodes.empty()) continue;
+      Vec3 a = Vec3::Zero(), b = Vec3::Zero();
+      double wa = 0, wb = 0;
+      for (int j : nodes[k].on_nodes) a += prev_nodes[j].area * prev_nodes[j].position, wa += prev_nodes[j].area;
+      for (int j : candidates[k]) b += cur_nodes[j].area * cur_nodes[j].position, wb += cur_nodes[j].area;
+      if (wa <= 0 || wb <= 0) continue;
+      // Only a clean match: one-to-one pairs, similar area (a topology
+      // change merges regions, and their barycentre says nothing).
+      bool clean = wb < 1.5 * wa && wa < 1.5 * wb;
+      for (int j : nodes[k].on_nodes)
+        clean = clean && fm.a_partner[j] >= 0 &&
+                std::find(candidates[k].begin(), candidates[k].end(), fm.a_partner[j]) != candidates[k].end();
+      if (!clean) continue;
+      from_b[k] = a / wa;
+      to_b[k] = b / wb;
+      weight[k] = 1.0;
+    }
+    for (size_t k = 0; k < n; ++k) {
+      std::vector<uint32_t> hood{static_cast<uint32_t>(k)};
+      for (uint32_t m : segment.nodes[k].neighbors) hood.push_back(m);
+      Vec3 ca = Vec3::Zero(), cb = Vec3::Zero();
+      double w = 0;
+      for (uint32_t j : hood)
+        if (weight[j] > 0) ca += from_b[j], cb += to_b[j], w += 1;
+      if (weight[k] <= 0 || w < 1) continue;
+      ca /= w, cb /= w;
+      Mat3 dR = Mat3::Identity();
+      if (w >= 3) {
+        Mat3 cov = Mat3::Zero();
+        for (uint32_t j : hood)
+          if (weight[j] > 0) cov += (to_b[j] - cb) * (from_b[j] - ca).transpose();
+        Eigen::JacobiSVD<Mat3> svd(cov, Eigen::ComputeFullU | Eigen::ComputeFullV);
+        Mat3 D = Mat3::Identity();
+        if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) D(2, 2) = -1;
+        dR = svd.matrixU() * D * svd.matrixV().transpose();
+      }
+      // x -> dR (x - ca) + cb applied after the last pose.
+      Rigid g;
+      g.R = dR * nodes[k].pose.R;
+      g.t = dR * (nodes[k].pose.t - ca) + cb;
+      graph_pose[k] = pose[k];
+      graph_pose[k].t += g.Apply(nodes[k].centre) - pose[k].Apply(nodes[k].centre);
+      has_graph_pose[k] = true;
+    }
+  }
+
+  // Re-acquisition: a node of frame t in the base node's own interval (±1),
+  // near where the node is predicted, is a candidate too (a region whose μ a
+  // topology change had moved comes back to it).
+  {
+    const int shift = o.match.max_interval_shift;
+    for (size_t k = 0; k < n; ++k) {
+      const Vec3 p = pose[k].Apply(nodes[k].centre);
+      const double radius = std::max(o.reacquire_radius * diagonal, 2.0 * nodes[k].extent);
+      for (size_t b = 0; b < nc; ++b)
+        if (std::abs(cur_nodes[b].interval - segment.nodes[k].interval) <= shift &&
+            (cur_nodes[b].position - p).norm() <= radius)
+          candidates[k].push_back(static_cast<int>(b));
+      std::sort(candidates[k].begin(), candidates[k].end());
+      candidates[k].erase(std::unique(candidates[k].begin(), candidates[k].end()), candidates[k].end());
+    }
+  }
+
   std::vector<bool> fitted(n, false);
   std::vector<float> confidence(n, 0.0f);
   std::vector<std::vector<int>> hit_nodes(n);
@@ -679,10 +840,40 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
   if (o.refine) {
     // 3. Registration onto frame t's surface.
     BuildSearch(mesh, mu, graph);
+    // Where the two predictions disagree, start from the one the surface
+    // supports better (fast motion defeats the velocity; a topology change
+    // defeats the graph's barycentres).
+    stamp.assign(nc, 0);
+    stamp_value = 0;
+    for (size_t k = 0; k < n; ++k) {
+      if (!o.graph_start || candidates[k].empty()) continue;
+      const Vec3 a = pose[k].Apply(nodes[k].centre);
+      const bool try_graph = has_graph_pose[k] && (graph_pose[k].Apply(nodes[k].centre) - a).norm() > 0.005 * diagonal;
+      const bool try_base = has_base_pose[k] && (base_pose[k].Apply(nodes[k].centre) - a).norm() > 0.005 * diagonal;
+      if (!try_graph && !try_base) continue;
+      StampAllowed(candidates[k], cur_nodes);
+      double best = Score(k, pose[k]);
+      if (try_graph) {
+        const double score = Score(k, graph_pose[k]);
+        if (score < best) best = score, pose[k] = graph_pose[k], ++stats.graph_starts;
+      }
+      if (try_base) {
+        const double score = Score(k, base_pose[k]);
+        if (score < best) best = score, pose[k] = base_pose[k], ++stats.graph_starts;
+      }
+    }
     std::vector<Fit> fits(n);
     std::vector<bool> active(n, false);
     Register(mesh, graph, candidates, pose, fits, active);
+    static const char* dbg = std::getenv("AMRG_TRACK_DEBUG");
     for (size_t k = 0; k < n; ++k) {
+      if (dbg && std::strstr(dbg, (std::string(",") + std::to_string(k) + ",").c_str())) {
+        std::fprintf(stderr, "t=%d node %zu: %s cand", frame, k, active[k] ? "active" : "inactive");
+        for (int c : candidates[k]) std::fprintf(stderr, " %d(iv%d)", c, cur_nodes[c].interval);
+        std::fprintf(stderr, " on:");
+        for (int c : nodes[k].on_nodes) std::fprintf(stderr, " %d(iv%d)", c, prev_nodes[c].interval);
+        std::fprintf(stderr, " inl %.2f rms %.4f\n", fits[k].inlier_share, fits[k].rms / diagonal);
+      }
       if (!active[k]) {
         ++stats.lost_matches;
         continue;
@@ -878,7 +1069,7 @@ TrackingError MeasureTrackingError(const TrackSegment& segment, const std::vecto
       float d2 = 0;
       map[i] = tree.Nearest({static_cast<float>(tracked_base[i].x()), static_cast<float>(tracked_base[i].y()),
                              static_cast<float>(tracked_base[i].z()), 0.0f},
-                            stamp, 0, std::numeric_limits<float>::max(), &d2);
+                            stamp, 0, 0.0f, std::numeric_limits<float>::max(), &d2);
     }
   }
   const int frames = std::min<int>(segment.frame_count(), static_cast<int>(truth.size()));

@@ -25,7 +25,8 @@
 //     body: its terminal is gone, it joins the node of the loop it merged
 //     into); then every node of b still unmatched joins its cheapest
 //     candidate of a (a region that split). Both need a cost below
-//     `multi_gate`.
+//     `multi_gate`, and both ignore the interval window (a topology change
+//     moves μ: the hand that touches the hip drops to the hip's intervals).
 //
 // Cost of a pair (each term dimensionless, then weighted):
 //   position  |p̂_a - p_b| / (position_sigma · L)   p̂_a the predicted position, L

@@ -51,14 +51,28 @@ struct TrackerOptions {
   // share of the bounding-box diagonal (μ is nearly pose invariant: it keeps
   // a region from sliding along a limb).
   double mu_weight = 0.1;
-  double point_weight = 0.1;       // point-to-point term, relative to point-to-plane
+  double point_weight = 0.0;       // point-to-point term, relative to point-to-plane (helps only where vertices correspond)
   double joint_weight = 1.0;       // ties of neighbouring nodes at their border
   double prior_weight = 0.01;      // pull towards the predicted pose (keeps degenerate fits still)
   double max_distance = 0.05;      // correspondence gate, share of the diagonal
+  // A vertex outside the node's candidates (and their neighbours) counts this
+  // share of the diagonal farther in the search: topology steers the search
+  // without forbidding the surface where a topology change put the region.
+  double outside_penalty = 0.02;
+  // Re-acquisition: frame t's nodes in the base node's own interval (±1)
+  // within this share of the diagonal (or twice the region's extent) of its
+  // predicted position are candidates too.
+  double reacquire_radius = 0.03;
   double min_normal_dot = 0.3;     // correspondences whose normals disagree more are dropped
   double min_inlier_share = 0.4;   // below: fit rejected
   double max_rms = 0.03;           // share of the diagonal; above: fit rejected
   double velocity_damping = 0.8;   // share of the last frame's motion carried into the prediction
+  // Where the velocity prediction and the motion of the matched nodes
+  // disagree, start from whichever the surface supports better.
+  bool graph_start = true;
+  // Also match the base graph (at the tracks' predicted positions) to every
+  // frame: its matches join the candidates and offer a third start.
+  bool base_matching = true;
 
   // Segment rule (step 5).
   double segment_predicted_share = 0.3;
@@ -111,6 +125,7 @@ struct TrackerStats {
   size_t segments = 0;
   size_t lost_matches = 0;    // node-frames whose topology match was lost (no candidate)
   size_t rejected_fits = 0;   // node-frames whose registration was rejected
+  size_t graph_starts = 0;    // registrations started from the topology match's motion, not the velocity
   double match_ms = 0;    // total time in topology matching
   double refine_ms = 0;   // total time in registration and prediction
 };
