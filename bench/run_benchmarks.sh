@@ -37,6 +37,8 @@ done
 
 mkdir -p "$OUT"
 MANIFEST="$OUT/manifest.tsv"
+# AMRG_BENCH_REPORT_ONLY=1: rewrite DOC from an earlier run's OUT_DIR without measuring.
+if [ -z "${AMRG_BENCH_REPORT_ONLY:-}" ]; then
 : > "$MANIFEST"
 now() { date +%s.%N; }
 ms_per_frame() { python3 -c "import sys;print('%.1f'%(1000*(float(sys.argv[2])-float(sys.argv[1]))/int(sys.argv[3])))" "$@"; }
@@ -107,7 +109,7 @@ for seq in $SEQUENCES; do
     t0=$(now)
     for f in "$w/plain"/frame_*.obj; do
       b=$(basename "$f" .obj)
-      draco_encoder -i "$f" -o "$d/drc/$b.drc" -qp "$qp" > /dev/null
+      draco_encoder -i "$f" -o "$d/drc/$b.drc" -qp "$qp" >> "$d/encode.log"
     done
     t1=$(now)
     enc_ms=$(ms_per_frame "$t0" "$t1" "$frames")
@@ -115,7 +117,7 @@ for seq in $SEQUENCES; do
     t0=$(now)
     for f in "$d/drc"/frame_*.drc; do
       b=$(basename "$f" .drc)
-      draco_decoder -i "$f" -o "$d/dec/$b.obj" > /dev/null
+      draco_decoder -i "$f" -o "$d/dec/$b.obj" >> "$d/decode.log"
     done
     t1=$(now)
     dec_ms=$(ms_per_frame "$t0" "$t1" "$frames")
@@ -123,12 +125,16 @@ for seq in $SEQUENCES; do
     log "$seq: amrg-eval draco qp $qp"
     "$BUILD/amrg-eval" "$src" "$d/dec" --bytes "$((drc + tex))" --bytes-geometry "$drc" \
       --samples "$SAMPLES" --json "$d/eval.json" --force -q > /dev/null
-    printf '%s\tdraco\t%s\t%s\t%s\t%s\t%s\n' "$seq" "qp$qp" "$enc_ms" "$dec_ms" "$plain_bytes" \
-      "$d/eval.json" >> "$MANIFEST"
+    # Draco's own timing (it prints "(N ms to encode)"), without process start.
+    own=$(python3 -c "import re,sys;print('%.1f/%.1f'%tuple(sum(int(m) for m in re.findall(r'\((\d+) ms to (?:en|de)code\)',open(p).read()))/int(sys.argv[3]) for p in sys.argv[1:3]))" \
+      "$d/encode.log" "$d/decode.log" "$frames")
+    printf '%s\tdraco\t%s\t%s\t%s\t%s\t%s\t%s\n' "$seq" "qp$qp" "$enc_ms" "$dec_ms" "$plain_bytes" \
+      "$d/eval.json" "$own" >> "$MANIFEST"
   done
   rm -rf "$w/plain"
 done
 echo "load_end	$(cut -d' ' -f1-3 /proc/loadavg)" >> "$OUT/machine.tsv"
+fi
 
 python3 - "$MANIFEST" "$OUT/machine.tsv" "$DOC" "$BUILD" "$OUT" <<'PY'
 import json, sys
@@ -138,10 +144,10 @@ manifest, machine_path, doc, build, out = sys.argv[1:6]
 machine = dict(l.rstrip("\n").split("\t", 1) for l in open(machine_path) if "\t" in l)
 rows = OrderedDict()
 for line in open(manifest):
-    seq, codec, setting, enc, dec, plain, path = line.rstrip("\n").split("\t")
+    seq, codec, setting, enc, dec, plain, path, *own = line.rstrip("\n").split("\t")
     j = json.load(open(path))["sequence"]
     rows.setdefault(seq, []).append(dict(codec=codec, setting=setting, enc=float(enc), dec=float(dec),
-                                         plain=int(plain), j=j))
+                                         plain=int(plain), j=j, own=own[0] if own else None))
 
 def kb(n): return "%.1f KB" % (n / 1000.0)
 def f(v, fmt):
@@ -215,10 +221,10 @@ for seq, rs in rows.items():
     L.append("## " + TITLES.get(seq, seq))
     L.append("")
     tex = j0.get("input_texture_bytes") or 0
-    L.append("Input: %d frames, %d vertices per frame on average (%d vertex-frames); %s as "
-             "gzipped OBJ on disk, %s as plain OBJ (Draco's input)%s." % (
+    L.append("Input: %d frames, %d vertices per frame on average (%d vertex-frames); %d B as "
+             "gzipped OBJ on disk, %d B as plain OBJ (Draco's input)%s." % (
                  j0["frames"], round(j0["vertex_frames"] / j0["frames"]), j0["vertex_frames"],
-                 kb(j0["input_bytes"]), kb(rs[0]["plain"]),
+                 j0["input_bytes"], rs[0]["plain"],
                  (", texture image %s" % kb(tex)) if tex else ""))
     L.append("")
     L.append("| codec | total bytes | geometry bytes | bpvf (geom.) | ratio total | ratio geom. | "
@@ -238,6 +244,11 @@ for seq, rs in rows.items():
         "; ".join("%s %.0f / %.0f" % (label(r), rs[0]["plain"] / r["j"]["bytes"],
                                       rs[0]["plain"] / r["j"]["bytes_geometry"]) for r in rs)))
     L.append("")
+    owns = [r for r in rs if r["own"]]
+    if owns:
+        L.append("Draco's own reported time per frame (encode / decode ms, without process start): %s."
+                 % "; ".join("%s %s" % (label(r), r["own"].replace("/", " / ")) for r in owns))
+        L.append("")
     amrg = {r["setting"]: r for r in rs if r["codec"] == "amrg"}
     draco = [r for r in rs if r["codec"] == "draco"]
     if "skin" in amrg and draco:
@@ -254,7 +265,7 @@ for seq, rs in rows.items():
         if worse:
             txt += "; amrg's RMS is lower than " + ", ".join(label(r) for r in worse)
         else:
-            txt += "; every Draco setting has the lower error"
+            txt += "; every Draco setting has the lower RMS"
         if tex:
             txt += ". With the texture counted, the totals are %d B (amrg) vs %d B (%s): %.1f×" % (
                 a["bytes"], dmin["j"]["bytes"], label(dmin), dmin["j"]["bytes"] / a["bytes"])
@@ -278,29 +289,54 @@ for seq, rs in rows.items():
 L.append("")
 if summary:
     factors = [d["j"]["bytes_geometry"] / a["bytes_geometry"] for _, a, _, d, _, _ in summary]
-    amrg_wins_err = [s for s, a, _, d, _, _ in summary if a["rms_pct"] < d["j"]["rms_pct"]]
     L.append("**Where amrg wins: size.** On every sequence above, amrg's geometry is %.1f× to "
              "%.1f× smaller than the smallest Draco setting (-qp 8): amrg sends one base mesh and "
-             "a few hundred node tracks for the whole sequence, Draco a full mesh per frame." % (
+             "the Reeb-graph node tracks for the whole sequence, Draco a full mesh per frame." % (
                  min(factors), max(factors)))
     L.append("")
-    if amrg_wins_err:
-        L.append("**Where amrg loses: error.** Draco has the lower error except on: %s (against -qp 8)."
-                 % ", ".join(amrg_wins_err))
+    # Every (sequence, Draco setting, metric) where amrg skin has the better value.
+    better = []
+    for seq, rs in rows.items():
+      for a_r in [r for r in rs if r["codec"] == "amrg"]:
+        a = a_r["j"]
+        for r in rs:
+            if r["codec"] != "draco":
+                continue
+            d = r["j"]
+            for key, lower in (("rms_pct", True), ("hausdorff_pct", True), ("overlap", True),
+                               ("d1_psnr_db", False), ("d2_psnr_db", False)):
+                if a[key] is None or d[key] is None:
+                    continue
+                if (a[key] < d[key]) if lower else (a[key] > d[key]):
+                    better.append("%s: %s vs %s, %s" % (seq, label(a_r), label(r), key))
+    if not better:
+        L.append("**Where amrg loses: error, everywhere.** Every Draco setting, -qp 8 included, "
+                 "has the lower RMS, Hausdorff and ε(1 %) and the higher D1/D2 PSNR than amrg "
+                 "(either method) on every sequence. Draco quantises each frame's own vertices; "
+                 "amrg approximates every frame by moving one base mesh with the tracked "
+                 "Reeb-graph nodes, and what the nodes do not explain (cloth, non-rigid parts, "
+                 "the remeshing of the _tvm sequences) is lost. amrg's error comes from that "
+                 "motion model, not from a quantiser, so it cannot be bought down with bits the "
+                 "way Draco's -qp can.")
     else:
-        L.append("**Where amrg loses: error, everywhere.** Every Draco setting, even -qp 8, has a "
-                 "lower RMS, Hausdorff and ε(1 %) and higher PSNR than amrg on every sequence: "
-                 "Draco quantises each frame's own vertices, amrg approximates every frame by "
-                 "moving one base mesh with the tracked Reeb-graph nodes, and what the nodes do "
-                 "not explain (cloth, non-rigid parts, remeshed surfaces) is lost. amrg's error is "
-                 "a property of the motion model, not of a quantiser, so it cannot be bought "
-                 "down with more bits the way Draco's -qp can.")
+        L.append("**Where amrg loses: error.** Draco has the lower error almost everywhere; the "
+                 "exceptions (amrg better than that Draco setting on that metric): %s."
+                 % "; ".join(better))
     L.append("")
-    L.append("Other losses: on textured sequences the texture image dominates amrg's total (it is "
-             "stored as given), so the total ratio is much lower than the geometry ratio; "
-             "amrg's encode is a whole-sequence analysis (μ, graph, tracking) and slower per "
-             "frame than Draco's; Draco decodes any frame on its own, amrg needs the base mesh "
-             "and the tracks.")
+    own_faster = all(float(r["own"].split("/")[0]) < min(x["enc"] for x in rs if x["codec"] == "amrg")
+                     for rs in rows.values() for r in rs if r["codec"] == "draco" and r["own"])
+    slower_enc = [seq for seq, rs in rows.items()
+                  if any(r["codec"] == "amrg" for r in rs) and
+                  min(r["enc"] for r in rs if r["codec"] == "amrg") >
+                  max(r["enc"] for r in rs if r["codec"] == "draco")]
+    L.append("Other points: on the textured sequences the texture image (stored as given) "
+             "dominates amrg's total, so the total ratio is far below the geometry ratio. "
+             "amrg's encode is a whole-sequence analysis (μ, graph, tracking); its wall-clock "
+             "encode per frame is above Draco's slowest (process start included) on %d of %d "
+             "sequences; against Draco's own reported encode time (no process start) Draco is "
+             "%s. Draco decodes any frame on its own; amrg needs the base mesh and the "
+             "tracks." % (len(slower_enc), len(rows),
+                           "faster everywhere" if own_faster else "not faster everywhere"))
 L.append("")
 L.append("Raw data: `%s/<sequence>/*.eval.json`, `%s/<sequence>/draco.qp*/eval.json`, "
          "`%s/manifest.tsv`." % (out, out, out))
