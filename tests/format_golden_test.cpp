@@ -1,0 +1,95 @@
+// Golden .amrg of a generated sequence, per format version (kept forever):
+// the encoder must reproduce its bytes, and decoding it must give the frames
+// whose checksum is stored beside it. A format or encoder change fails here
+// until the golden files are regenerated on purpose (AMRG_UPDATE_GOLDEN=1)
+// and, for a format change, the format version in version.h is bumped.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "amrg/codec.h"
+#include "amrg/io.h"
+#include "amrg/synth.h"
+#include "amrg/version.h"
+#include "test_util.h"
+
+namespace amrg {
+namespace {
+
+std::string GoldenPath(const std::string& name) {
+  return std::string(AMRG_SOURCE_DIR) + "/tests/golden/v" + std::to_string(kFormatMajor) + "." +
+         std::to_string(kFormatMinor) + "/" + name;
+}
+
+// 64-bit FNV-1a over the decoded positions (bit patterns) of every frame,
+// both reconstructions.
+uint64_t DecodedChecksum(EncodedSequence& seq) {
+  uint64_t h = 1469598103934665603ull;
+  auto mix = [&](const void* data, size_t n) {
+    const unsigned char* p = static_cast<const unsigned char*>(data);
+    for (size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 1099511628211ull;
+  };
+  EXPECT_TRUE(BindSegments(seq).ok());
+  for (ReconstructMethod method : {ReconstructMethod::kSkin, ReconstructMethod::kPaper})
+    for (uint32_t t = 0; t < seq.frame_count; ++t) {
+      auto frame = DecodeFrame(seq, t, method);
+      EXPECT_TRUE(frame.ok()) << frame.status().ToString();
+      if (!frame.ok()) return 0;
+      for (const Vec3& p : frame->positions) mix(p.data(), 3 * sizeof(double));
+    }
+  return h;
+}
+
+std::string EncodeGoldenSequence() {
+  test::TempDir dir;
+  SynthOptions options;
+  options.frames = 4;
+  options.triangles = 2500;
+  options.seed = 7;
+  auto seq = MakeFigureSequence(options);
+  EXPECT_TRUE(seq.ok()) << seq.status().ToString();
+  for (size_t t = 0; t < seq->size(); ++t) {
+    char name[64];
+    std::snprintf(name, sizeof name, "/frame_%04zu.obj", t);
+    EXPECT_TRUE(WriteFrame((*seq)[t], dir.path() + name, WriteOptions{}).ok());
+  }
+  auto bytes = EncodeToBytes(dir.path(), EncoderOptions{});
+  EXPECT_TRUE(bytes.ok()) << bytes.status().ToString();
+  return bytes.ok() ? *bytes : std::string();
+}
+
+std::string ReadAll(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+TEST(FormatGolden, EncoderReproducesTheGoldenFileAndDecodeMatchesItsChecksum) {
+  const std::string amrg = GoldenPath("figure_4f.amrg"), sum = GoldenPath("figure_4f.checksum");
+  const std::string bytes = EncodeGoldenSequence();
+  ASSERT_FALSE(bytes.empty());
+  if (std::getenv("AMRG_UPDATE_GOLDEN")) {
+    auto seq = ReadContainer(bytes);
+    ASSERT_TRUE(seq.ok());
+    std::ofstream(amrg, std::ios::binary) << bytes;
+    std::ofstream(sum) << std::hex << DecodedChecksum(*seq) << "\n";
+    GTEST_SKIP() << "golden files rewritten: " << amrg;
+  }
+  const std::string golden = ReadAll(amrg);
+  ASSERT_FALSE(golden.empty()) << "missing " << amrg << " (AMRG_UPDATE_GOLDEN=1 creates it)";
+  EXPECT_TRUE(bytes == golden) << "the encoder's output changed (" << bytes.size() << " vs " << golden.size()
+                               << " bytes): regenerate with AMRG_UPDATE_GOLDEN=1 on purpose, and bump the "
+                                  "format version if the format changed";
+  auto seq = ReadContainer(golden);
+  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+  std::ostringstream actual;
+  actual << std::hex << DecodedChecksum(*seq) << "\n";
+  EXPECT_EQ(actual.str(), ReadAll(sum)) << "decoding the golden file changed";
+}
+
+}  // namespace
+}  // namespace amrg
