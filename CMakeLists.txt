@@ -94,3 +94,45 @@ if(AMRG_BUILD_BENCH)
       AMRG_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
   endforeach()
 endif()
+
+# ---------------------------------------------------------------------------
+# Fuzzing (docs: fuzz/README.md). Every fuzz/fuzz_<target>.cpp defines
+# LLVMFuzzerTestOneInput.
+#  - Always (with the tests): replay_<target>, the target plus
+#    fuzz/replay_main.cpp, built by any compiler and registered as the ctest
+#    test replay_<target> over fuzz/corpus/<target>/, so the corpus runs in the
+#    normal and the sanitizer test pass.
+#  - AMRG_BUILD_FUZZ=ON (clang): fuzz_<target>, linked with libFuzzer; the
+#    library is then instrumented for coverage, ASan and UBSan.
+# ---------------------------------------------------------------------------
+option(AMRG_BUILD_FUZZ "Build the libFuzzer targets fuzz_<target> (clang only)" OFF)
+file(GLOB AMRG_FUZZ_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/fuzz/fuzz_*.cpp)
+if(AMRG_BUILD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "AMRG_BUILD_FUZZ needs clang: -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  set(AMRG_FUZZ_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  target_compile_options(amrg PRIVATE -fsanitize=fuzzer-no-link ${AMRG_FUZZ_FLAGS})
+  target_link_options(amrg INTERFACE ${AMRG_FUZZ_FLAGS})  # whatever links the instrumented library
+endif()
+foreach(src ${AMRG_FUZZ_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  string(REGEX REPLACE "^fuzz_" "" target ${name})
+  if(AMRG_BUILD_TESTS)
+    add_executable(replay_${target} ${src} ${PROJECT_SOURCE_DIR}/fuzz/replay_main.cpp)
+    target_link_libraries(replay_${target} PRIVATE amrg ZLIB::ZLIB amrg_warnings)
+    if(AMRG_BUILD_FUZZ)
+      target_compile_options(replay_${target} PRIVATE ${AMRG_FUZZ_FLAGS})
+      target_link_options(replay_${target} PRIVATE ${AMRG_FUZZ_FLAGS})
+    endif()
+    add_test(NAME replay_${target}
+             COMMAND replay_${target} ${PROJECT_SOURCE_DIR}/fuzz/corpus/${target})
+    set_tests_properties(replay_${target} PROPERTIES TIMEOUT 600)
+  endif()
+  if(AMRG_BUILD_FUZZ)
+    add_executable(${name} ${src})
+    target_link_libraries(${name} PRIVATE amrg ZLIB::ZLIB amrg_warnings)
+    target_compile_options(${name} PRIVATE -fsanitize=fuzzer ${AMRG_FUZZ_FLAGS})
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer ${AMRG_FUZZ_FLAGS})
+  endif()
+endforeach()

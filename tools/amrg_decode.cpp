@@ -2,15 +2,52 @@
 //
 // Writes one mesh per frame, named like the input frames: OBJ + one shared MTL
 // + the texture, or PLY (with colour when the base mesh has it).
+//
+// Nothing half-written: every output path is checked before any work, the
+// files are written into a staging directory OUT_DIR/.amrg-decode.<pid>/ and
+// renamed into OUT_DIR only once every frame has decoded and been written. A
+// failure, or SIGINT/SIGTERM while writing, removes the staging directory
+// (and OUT_DIR if this run created it), so OUT_DIR never holds part of a
+// decode.
+#include <unistd.h>
+
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <set>
 
 #include "amrg/codec.h"
 #include "amrg/io.h"
 #include "cli_common.h"
 
 namespace fs = std::filesystem;
+
+namespace {
+
+volatile std::sig_atomic_t g_interrupted = 0;
+extern "C" void OnSignal(int) { g_interrupted = 1; }
+
+// Removes the staging directory (and the output directory when this run
+// created it and it is still empty) unless Commit() was called.
+class Staging {
+ public:
+  Staging(fs::path output, fs::path staging, bool created_output)
+      : output_(std::move(output)), staging_(std::move(staging)), created_output_(created_output) {}
+  ~Staging() {
+    std::error_code ec;
+    fs::remove_all(staging_, ec);
+    if (!committed_ && created_output_) fs::remove(output_, ec);  // only if empty
+  }
+  void Commit() { committed_ = true; }
+
+ private:
+  fs::path output_, staging_;
+  bool created_output_;
+  bool committed_ = false;
+};
+
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace amrg;
@@ -40,31 +77,58 @@ int main(int argc, char** argv) {
       first = a, last = b;
     }
     if (fs::exists(output) && !fs::is_directory(output)) return InvalidArgument(output + " exists and is not a directory");
-    std::error_code ec;
-    fs::create_directories(output, ec);
-    if (ec) return IoError("cannot create " + output + ": " + ec.message());
 
     const ReconstructMethod method = method_name == "paper" ? ReconstructMethod::kPaper : ReconstructMethod::kSkin;
     WriteOptions wo;
     wo.format = format == "ply" ? MeshFormat::kPly : MeshFormat::kObj;
-    std::vector<std::string> written;
-    auto out_path = [&](const std::string& name) { return (fs::path(output) / name).string(); };
-    if (wo.format == MeshFormat::kObj && seq.texture) {
-      AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(out_path(seq.texture->file_name), common.force));
-      AMRG_RETURN_IF_ERROR(WriteFileAtomic(out_path(seq.texture->file_name), seq.texture->bytes));
-      AMRG_RETURN_IF_ERROR(WriteMtl(out_path("material.mtl"), wo.material_name, seq.texture->file_name));
+    // Every name to write, checked before anything is.
+    const bool textured = wo.format == MeshFormat::kObj && seq.texture.has_value();
+    std::vector<std::string> names;
+    if (textured) names = {seq.texture->file_name, "material.mtl"};
+    for (uint32_t t = first; t <= last; ++t) {
+      const std::string stem = t < seq.frame_names.size() ? seq.frame_names[t] : "frame_" + std::to_string(t);
+      names.push_back(stem + (wo.format == MeshFormat::kPly ? ".ply" : ".obj"));
+    }
+    std::set<std::string> unique;
+    for (const std::string& name : names) {
+      if (!unique.insert(name).second) return InvalidData(input + ": two outputs are named " + name);
+      const std::string path = (fs::path(output) / name).string();
+      if (fs::exists(path) && !common.force) return InvalidArgument(path + " exists (use --force to overwrite)");
+      if (fs::is_directory(path)) return InvalidArgument(path + ": is a directory");
+    }
+
+    std::error_code ec;
+    const bool created = !fs::exists(output);
+    fs::create_directories(output, ec);
+    if (ec) return IoError("cannot create " + output + ": " + ec.message());
+    const fs::path staging = fs::path(output) / (".amrg-decode." + std::to_string(::getpid()));
+    fs::create_directory(staging, ec);
+    if (ec) return IoError("cannot create " + staging.string() + ": " + ec.message());
+    Staging guard(output, staging, created);
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
+    auto staged = [&](const std::string& name) { return (staging / name).string(); };
+
+    size_t next = 0;
+    if (textured) {
+      AMRG_RETURN_IF_ERROR(WriteFileAtomic(staged(names[next++]), seq.texture->bytes));
+      AMRG_RETURN_IF_ERROR(WriteMtl(staged(names[next++]), wo.material_name, seq.texture->file_name));
       wo.mtl_file_name = "material.mtl";
     }
     cli::Progress progress("decode", last - first + 1);
     cli::Timer timer;
     for (uint32_t t = first; t <= last; ++t) {
-      const std::string stem = t < seq.frame_names.size() ? seq.frame_names[t] : "frame_" + std::to_string(t);
-      const std::string path = out_path(stem + (wo.format == MeshFormat::kPly ? ".ply" : ".obj"));
-      AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(path, common.force));
+      if (g_interrupted) return IoError("interrupted: nothing written to " + output);
       AMRG_ASSIGN_OR_RETURN(Frame frame, DecodeFrame(seq, t, method));
-      AMRG_RETURN_IF_ERROR(WriteFrame(frame, path, wo));
+      AMRG_RETURN_IF_ERROR(WriteFrame(frame, staged(names[next++]), wo));
       progress.Update(t - first + 1);
     }
+    if (g_interrupted) return IoError("interrupted: nothing written to " + output);
+    for (const std::string& name : names) {
+      fs::rename(staging / name, fs::path(output) / name, ec);
+      if (ec) return IoError("cannot move " + name + " into " + output + ": " + ec.message());
+    }
+    guard.Commit();
     progress.Finish();
     std::printf("%s: wrote frames %u..%u (%u) to %s as %s, method %s, %.1f ms/frame\n", input.c_str(), first, last,
                 last - first + 1, output.c_str(), format.c_str(), method_name.c_str(),

@@ -1,0 +1,71 @@
+// The body of the OBJ and PLY reader fuzz targets.
+//
+// The bytes are parsed twice: from memory (ParseFrame) and from a file in a
+// private temporary directory (ReadFrame), which must give the same result;
+// a frame that was read is then cleaned. The directory holds nothing else,
+// so mtllib / TextureFile names resolve to nothing unless they are absolute.
+#pragma once
+
+#include <stdlib.h>
+#include <unistd.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <cstdio>
+#include <string>
+
+#include "amrg/clean.h"
+#include "amrg/io.h"
+#include "fuzz_util.h"
+
+namespace amrg::fuzz {
+
+inline const std::string& ScratchDir() {
+  static const std::string dir = [] {
+    const char* base = std::getenv("TMPDIR");
+    std::string tmpl = std::string(base && *base ? base : "/tmp") + "/amrg_fuzz_XXXXXX";
+    AMRG_FUZZ_CHECK(::mkdtemp(tmpl.data()) != nullptr);
+    return tmpl;
+  }();
+  return dir;
+}
+
+inline void FuzzMeshReader(const uint8_t* data, size_t size, const char* name) {
+  const std::string bytes(reinterpret_cast<const char*>(data), size);
+  const std::string path = ScratchDir() + "/" + name;
+
+  ReadReport memory_report;
+  StatusOr<Frame> parsed = ParseFrame(bytes, path, &memory_report);
+
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  AMRG_FUZZ_CHECK(f != nullptr);
+  AMRG_FUZZ_CHECK(std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size());
+  AMRG_FUZZ_CHECK(std::fclose(f) == 0);
+  ReadReport file_report;
+  StatusOr<Frame> read = ReadFrame(path, &file_report);
+  std::remove(path.c_str());
+
+  AMRG_FUZZ_CHECK(parsed.ok() == read.ok());
+  if (!parsed.ok()) {
+    AMRG_FUZZ_CHECK(!parsed.status().message().empty());
+    AMRG_FUZZ_CHECK(parsed.status().code() == read.status().code());
+    return;
+  }
+  CheckFrameInvariants(*parsed);
+  AMRG_FUZZ_CHECK(parsed->positions.size() == read->positions.size());
+  AMRG_FUZZ_CHECK(parsed->triangles == read->triangles);
+  AMRG_FUZZ_CHECK(memory_report.duplicated_vertices == file_report.duplicated_vertices);
+
+  StatusOr<CleanMesh> clean = CleanFrame(*parsed);
+  if (!clean.ok()) return;
+  const CleanMesh& c = *clean;
+  AMRG_FUZZ_CHECK(c.frame_to_welded.size() == parsed->positions.size());
+  AMRG_FUZZ_CHECK(c.triangle_to_frame.size() == c.triangles.size());
+  AMRG_FUZZ_CHECK(c.component.size() == c.positions.size());
+  for (const Triangle& t : c.triangles)
+    for (uint32_t v : t) AMRG_FUZZ_CHECK(v < c.positions.size());
+  for (uint32_t w : c.frame_to_welded) AMRG_FUZZ_CHECK(w == kInvalidIndex || w < c.positions.size());
+  for (uint32_t id : c.component) AMRG_FUZZ_CHECK(id < c.component_area.size());
+}
+
+}  // namespace amrg::fuzz

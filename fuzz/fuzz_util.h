@@ -1,0 +1,33 @@
+// Shared by the fuzz targets: a check that aborts (so libFuzzer and the
+// replay driver report it as a crash, with the input saved), and invariants
+// of the library's outputs.
+#pragma once
+
+#include <cstdio>
+#include <cstdlib>
+
+#include "amrg/mesh.h"
+
+#define AMRG_FUZZ_CHECK(cond)                                                      \
+  do {                                                                             \
+    if (!(cond)) {                                                                 \
+      std::fprintf(stderr, "%s:%d: fuzz check failed: %s\n", __FILE__, __LINE__, #cond); \
+      std::abort();                                                                \
+    }                                                                              \
+  } while (0)
+
+namespace amrg::fuzz {
+
+// Every index of a frame the library hands out is in range, and the
+// per-corner / per-vertex arrays have the sizes mesh.h promises.
+inline void CheckFrameInvariants(const Frame& f) {
+  const size_t nv = f.positions.size();
+  for (const Triangle& t : f.triangles)
+    for (uint32_t v : t) AMRG_FUZZ_CHECK(v < nv);
+  AMRG_FUZZ_CHECK(f.uv_triangles.empty() || f.uv_triangles.size() == f.triangles.size());
+  for (const Triangle& t : f.uv_triangles)
+    for (uint32_t v : t) AMRG_FUZZ_CHECK(v < f.uvs.size());
+  AMRG_FUZZ_CHECK(f.colors.empty() || f.colors.size() == nv);
+}
+
+}  // namespace amrg::fuzz

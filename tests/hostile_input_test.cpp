@@ -1,0 +1,632 @@
+// Hostile input through the command-line tools (docs/HOSTILE_INPUT.md).
+//
+//  - amrg-decode on a truncated or bit-flipped .amrg: a non-zero exit, exactly
+//    one "error:" line on stderr naming what is wrong, no crash (a signal or
+//    a sanitizer report), no hang (timeout 20 s), and no output left behind.
+//  - amrg-encode on each class of bad input: the documented behaviour (a
+//    clear error, or a repair that is reported), inputs never modified, and
+//    nothing half-written after a failure.
+//
+// The tools are run from AMRG_TOOLS_DIR; the tests skip when they are not
+// built.
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <random>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "amrg/codec.h"
+#include "amrg/container.h"
+#include "amrg/io.h"
+#include "amrg/synth.h"
+#include "test_util.h"
+
+namespace amrg {
+namespace {
+
+namespace fs = std::filesystem;
+using test::ListNames;
+using test::ReadBytes;
+using test::TempDir;
+using test::WriteBytes;
+
+std::string Tool(const std::string& name) { return std::string(AMRG_TOOLS_DIR) + "/" + name; }
+
+bool ToolsBuilt() {
+  return fs::exists(Tool("amrg-encode")) && fs::exists(Tool("amrg-decode"));
+}
+
+#define SKIP_WITHOUT_TOOLS() \
+  if (!ToolsBuilt()) GTEST_SKIP() << "amrg-encode / amrg-decode not built in " << AMRG_TOOLS_DIR
+
+std::string Quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+struct RunResult {
+  int exit_code = -1;  // the tool's exit code; 124 = timed out, >= 128 = killed by a signal
+  std::string out, err;
+
+  bool crashed() const { return exit_code >= 124 || exit_code < 0; }
+  std::vector<std::string> err_lines() const {
+    std::vector<std::string> lines;
+    size_t start = 0;
+    while (start < err.size()) {
+      const size_t end = err.find('\n', start);
+      lines.push_back(err.substr(start, end == std::string::npos ? std::string::npos : end - start));
+      if (end == std::string::npos) break;
+      start = end + 1;
+    }
+    return lines;
+  }
+  // Exactly one line on stderr, starting "error: ", ending in a newline.
+  bool one_error_line() const {
+    return err.rfind("error: ", 0) == 0 && std::count(err.begin(), err.end(), '\n') == 1 && err.back() == '\n';
+  }
+};
+
+std::ostream& operator<<(std::ostream& os, const RunResult& r) {
+  return os << "exit " << r.exit_code << ", stderr: " << r.err << ", stdout: " << r.out.substr(0, 500);
+}
+
+// Runs `tool args` under `timeout 20`, stdout and stderr captured in files
+// of `scratch`.
+RunResult RunCli(const std::string& tool, const std::string& args, const std::string& scratch) {
+  const std::string out = scratch + "/stdout.txt", err = scratch + "/stderr.txt";
+  const std::string cmd = "timeout 20 " + Quote(Tool(tool)) + " " + args + " > " + Quote(out) + " 2> " + Quote(err) +
+                          " < /dev/null";
+  const int rc = std::system(cmd.c_str());
+  RunResult r;
+  if (rc != -1 && WIFEXITED(rc)) r.exit_code = WEXITSTATUS(rc);
+  else if (rc != -1 && WIFSIGNALED(rc)) r.exit_code = 128 + WTERMSIG(rc);
+  r.out = ReadBytes(out);
+  r.err = ReadBytes(err);
+  std::remove(out.c_str());
+  std::remove(err.c_str());
+  return r;
+}
+
+// A small walking figure (about 2000 triangles), `frames` OBJ frames in `dir`.
+void WriteFigureFrames(const std::string& dir, int frames, size_t triangles = 2000) {
+  SynthOptions options;
+  options.frames = frames;
+  options.triangles = triangles;
+  auto seq = MakeFigureSequence(options);
+  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+  fs::create_directories(dir);
+  for (size_t t = 0; t < seq->size(); ++t) {
+    char name[64];
+    std::snprintf(name, sizeof name, "/frame_%04zu.obj", t);
+    ASSERT_TRUE(WriteFrame((*seq)[t], dir + name, WriteOptions{}).ok());
+  }
+}
+
+// Bytes and modification time of every file under `dir`: inputs must come
+// out of every run exactly as they went in.
+struct Snapshot {
+  std::map<std::string, std::pair<std::string, int64_t>> files;
+  bool operator==(const Snapshot& o) const { return files == o.files; }
+};
+Snapshot Take(const std::string& dir) {
+  Snapshot s;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    if (!e.is_regular_file()) continue;
+    struct stat st {};
+    ::stat(e.path().c_str(), &st);
+    const int64_t mtime = int64_t(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec;
+    s.files[e.path().string()] = {ReadBytes(e.path().string()), mtime};
+  }
+  return s;
+}
+
+// ---------------------------------------------------------------------------
+// amrg-decode on damaged files
+// ---------------------------------------------------------------------------
+
+// A valid .amrg of a generated 4-frame, ~2000-triangle figure, and the frames
+// amrg-decode writes for it (name → bytes).
+class DamagedAmrg : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!ToolsBuilt()) GTEST_SKIP() << "tools not built in " << AMRG_TOOLS_DIR;
+    WriteFigureFrames(dir_.File("frames"), 4);
+    auto bytes = EncodeToBytes(dir_.File("frames"), EncoderOptions{});
+    ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+    valid_ = *bytes;
+    WriteBytes(dir_.File("valid.amrg"), valid_);
+    const RunResult r = RunCli("amrg-decode", Quote(dir_.File("valid.amrg")) + " -o " + Quote(dir_.File("reference")),
+                            dir_.path());
+    ASSERT_EQ(r.exit_code, 0) << r;
+    for (const std::string& name : ListNames(dir_.File("reference")))
+      reference_[name] = ReadBytes(dir_.File("reference/" + name));
+    ASSERT_EQ(reference_.size(), 4u);
+    auto chunks = ListChunks(valid_);
+    ASSERT_TRUE(chunks.ok());
+    chunks_ = *chunks;
+  }
+
+  // Decodes `bytes` into a fresh directory. On failure: one error line, no
+  // crash, and the output directory is absent or empty. On success: the
+  // frames are the reference frames, byte for byte (no silent garbage).
+  // Returns the error line ("" on success).
+  std::string DecodeDamaged(const std::string& bytes, const std::string& what) {
+    const std::string in = dir_.File("damaged.amrg"), out = dir_.File("out");
+    fs::remove_all(out);
+    WriteBytes(in, bytes);
+    const RunResult r = RunCli("amrg-decode", Quote(in) + " -o " + Quote(out), dir_.path());
+    EXPECT_FALSE(r.crashed()) << what << ": " << r;
+    if (r.exit_code == 0) {
+      std::map<std::string, std::string> got;
+      for (const std::string& name : ListNames(out)) got[name] = ReadBytes(out + "/" + name);
+      EXPECT_TRUE(got == reference_) << what << ": decoded without an error but differs from the reference";
+      return "";
+    }
+    EXPECT_TRUE(r.exit_code == 1 || r.exit_code == 2) << what << ": " << r;
+    EXPECT_TRUE(r.one_error_line()) << what << ": " << r;
+    EXPECT_TRUE(r.out.empty()) << what << ": " << r;
+    EXPECT_FALSE(fs::exists(out)) << what << ": the output directory was left behind";
+    EXPECT_EQ(ListNames(dir_.path()), (std::vector<std::string>{"damaged.amrg", "frames", "reference", "valid.amrg"}))
+        << what << ": something was left next to the output";
+    return r.err;
+  }
+
+  // The error names where: a chunk, an offset, or the part of the header.
+  static bool NamesWhere(const std::string& e) {
+    for (const char* word : {"chunk", "offset", "truncated", "magic", "version", "header"})
+      if (e.find(word) != std::string::npos) return true;
+    return false;
+  }
+
+  TempDir dir_;
+  std::string valid_;
+  std::map<std::string, std::string> reference_;
+  std::vector<ChunkInfo> chunks_;
+};
+
+// Every length of the header and of each chunk's framing (type, length,
+// CRC, the first and last payload bytes), and 200 lengths spread evenly over
+// the rest: about 600 of the file's lengths (ReadContainer itself is tested
+// at every length in container_test.cpp).
+TEST_F(DamagedAmrg, TruncatedFileFailsWithOneErrorLineAndLeavesNoFrames) {
+  std::set<size_t> lengths;
+  for (size_t n = 0; n <= 24; ++n) lengths.insert(n);
+  for (const ChunkInfo& c : chunks_) {
+    for (size_t d = 0; d <= 12; ++d) {
+      lengths.insert(c.offset + d);
+      if (c.offset + 8 + c.length + 4 >= d) lengths.insert(c.offset + 8 + c.length + 4 - d);
+    }
+  }
+  for (size_t i = 0; i < 200; ++i) lengths.insert(valid_.size() * i / 200);
+  size_t runs = 0;
+  for (size_t n : lengths) {
+    if (n >= valid_.size()) continue;
+    const std::string e = DecodeDamaged(valid_.substr(0, n), "truncated to " + std::to_string(n) + " bytes");
+    ASSERT_FALSE(e.empty()) << "a file truncated to " << n << " of " << valid_.size() << " bytes decoded";
+    EXPECT_NE(e.find("truncated"), std::string::npos) << n << ": " << e;
+    EXPECT_NE(e.find("damaged.amrg"), std::string::npos) << n << ": the error names the file: " << e;
+    if (HasFailure()) break;
+    ++runs;
+  }
+  std::cout << "[ truncation ] " << runs << " lengths of " << valid_.size() << " bytes, e.g.: "
+            << DecodeDamaged(valid_.substr(0, valid_.size() / 2), "half");
+}
+
+TEST_F(DamagedAmrg, ThousandRandomBitFlipsFailWithOneErrorLineOrDecodeIdentically) {
+  std::mt19937_64 rng(6);
+  int errors = 0, identical = 0;
+  std::map<std::string, int> kinds;  // first words of the messages
+  for (int i = 0; i < 1000; ++i) {
+    std::string damaged = valid_;
+    const size_t bit = rng() % (damaged.size() * 8);
+    damaged[bit / 8] = static_cast<char>(damaged[bit / 8] ^ (1 << (bit % 8)));
+    const std::string e = DecodeDamaged(damaged, "bit " + std::to_string(bit) + " flipped");
+    if (e.empty()) {
+      ++identical;
+      continue;
+    }
+    ++errors;
+    EXPECT_TRUE(NamesWhere(e)) << "bit " << bit << ": " << e;
+    const size_t colon = e.find(": ", e.find("damaged.amrg"));
+    ++kinds[e.substr(colon + 2, std::min<size_t>(24, e.find_first_of(":(", colon + 2) - colon - 2))];
+    if (HasFailure()) break;
+  }
+  std::cout << "[ bit flips ] " << errors << " errors, " << identical << " identical decodes;";
+  for (const auto& [k, n] : kinds) std::cout << " '" << k << "' " << n;
+  std::cout << "\n";
+  EXPECT_GT(errors, 980);
+}
+
+TEST_F(DamagedAmrg, ExistingFrameIsRefusedBeforeAnythingIsWritten) {
+  const std::string out = dir_.File("out");
+  fs::create_directories(out);
+  const std::string first = reference_.begin()->first, last = reference_.rbegin()->first;
+  WriteBytes(out + "/" + last, "precious");
+  const RunResult r = RunCli("amrg-decode", Quote(dir_.File("valid.amrg")) + " -o " + Quote(out), dir_.path());
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_TRUE(r.one_error_line()) << r;
+  EXPECT_NE(r.err.find("--force"), std::string::npos) << r;
+  EXPECT_EQ(ListNames(out), std::vector<std::string>{last}) << "frames written before the refusal";
+  EXPECT_EQ(ReadBytes(out + "/" + last), "precious");
+  const RunResult forced =
+      RunCli("amrg-decode", Quote(dir_.File("valid.amrg")) + " -o " + Quote(out) + " --force", dir_.path());
+  EXPECT_EQ(forced.exit_code, 0) << forced;
+  EXPECT_EQ(ReadBytes(out + "/" + last), reference_[last]);
+  EXPECT_EQ(ReadBytes(out + "/" + first), reference_[first]);
+}
+
+// ---------------------------------------------------------------------------
+// amrg-encode on bad input
+// ---------------------------------------------------------------------------
+
+// A scratch directory with frames/ (written by each test) and out/ (empty).
+class BadEncoderInput : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!ToolsBuilt()) GTEST_SKIP() << "tools not built in " << AMRG_TOOLS_DIR;
+    fs::create_directories(frames());
+    fs::create_directories(out_dir());
+  }
+  std::string frames() const { return dir_.File("frames"); }
+  std::string out_dir() const { return dir_.File("out"); }
+  std::string output() const { return dir_.File("out/seq.amrg"); }
+
+  // Runs amrg-encode FRAMES -o OUT [extra]; checks that the inputs are
+  // unchanged, and on failure that one error line was printed and that
+  // out/ holds nothing (no .amrg, no temporary).
+  RunResult Encode(const std::string& extra = "", const std::string& in = "") {
+    const std::string input = in.empty() ? frames() : in;
+    const bool exists = fs::is_directory(input);
+    Snapshot before;
+    if (exists) before = Take(input);
+    const std::vector<std::string> out_before = ListNames(out_dir());
+    const RunResult r = RunCli("amrg-encode", Quote(input) + " -o " + Quote(output()) + " " + extra, dir_.path());
+    EXPECT_FALSE(r.crashed()) << r;
+    if (exists) {
+      EXPECT_TRUE(Take(input) == before) << "amrg-encode modified its input";
+    }
+    if (r.exit_code != 0) {
+      EXPECT_TRUE(r.one_error_line() || r.exit_code >= 100) << r;
+      EXPECT_EQ(ListNames(out_dir()), out_before) << "a failed encode left something in out/";
+    }
+    return r;
+  }
+
+  // Decodes out/seq.amrg into decoded/ (exit 0 expected) and returns the frames.
+  std::vector<Frame> Decode() {
+    const std::string dec = dir_.File("decoded");
+    fs::remove_all(dec);
+    const RunResult r = RunCli("amrg-decode", Quote(output()) + " -o " + Quote(dec), dir_.path());
+    EXPECT_EQ(r.exit_code, 0) << r;
+    std::vector<Frame> frames;
+    if (r.exit_code != 0) return frames;
+    auto files = ListFrames(dec);
+    EXPECT_TRUE(files.ok()) << files.status().ToString();
+    if (!files.ok()) return frames;
+    for (const std::string& f : *files) {
+      auto frame = ReadFrame(f);
+      EXPECT_TRUE(frame.ok()) << frame.status().ToString();
+      if (frame.ok()) frames.push_back(std::move(frame).value());
+    }
+    return frames;
+  }
+
+  static bool AllFinite(const Frame& f) {
+    for (const Vec3& p : f.positions)
+      if (!p.allFinite()) return false;
+    return true;
+  }
+
+  // Frame `t` of the figure as OBJ text (to edit).
+  std::string FigureObj(int t, size_t triangles = 2000) {
+    TempDir tmp;
+    WriteFigureFrames(tmp.File("f"), t + 1, triangles);
+    char name[64];
+    std::snprintf(name, sizeof name, "/f/frame_%04d.obj", t);
+    return ReadBytes(tmp.path() + name);
+  }
+
+  TempDir dir_;
+};
+
+TEST_F(BadEncoderInput, MissingDirectoryIsAUsageError) {
+  const RunResult r = Encode("", dir_.File("no_such_dir"));
+  EXPECT_GE(r.exit_code, 100) << "CLI11's ExistingDirectory check: " << r;
+  EXPECT_NE(r.err.find("no_such_dir"), std::string::npos) << r;
+  EXPECT_FALSE(fs::exists(output()));
+}
+
+TEST_F(BadEncoderInput, EmptyDirectoryIsInvalidData) {
+  const RunResult r = Encode();
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_NE(r.err.find("no mesh file"), std::string::npos) << r;
+}
+
+TEST_F(BadEncoderInput, OneFrameEncodesAndDecodes) {
+  WriteFigureFrames(frames(), 1);
+  const RunResult r = Encode();
+  ASSERT_EQ(r.exit_code, 0) << r;
+  const std::vector<Frame> decoded = Decode();
+  ASSERT_EQ(decoded.size(), 1u);
+  EXPECT_TRUE(AllFinite(decoded[0]));
+}
+
+TEST_F(BadEncoderInput, OtherFilesAreIgnoredButAMeshNamedFileThatIsNoMeshIsAnError) {
+  WriteFigureFrames(frames(), 2);
+  WriteBytes(frames() + "/notes.txt", "not a frame\n");
+  WriteBytes(frames() + "/.hidden.obj", "garbage");
+  RunResult r = Encode();
+  ASSERT_EQ(r.exit_code, 0) << "other and hidden files are ignored: " << r;
+  fs::remove(output());
+  WriteBytes(frames() + "/frame_0001b.obj", std::string("\x89PNG\r\n\x1a\n\0\0\0\rIHDR", 16));
+  r = Encode();
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_NE(r.err.find("frame_0001b.obj"), std::string::npos) << r;
+}
+
+TEST_F(BadEncoderInput, MixedObjAndPlyIsInvalidData) {
+  WriteFigureFrames(frames(), 2);
+  auto f = ReadFrame(frames() + "/frame_0001.obj");
+  ASSERT_TRUE(f.ok());
+  WriteOptions ply;
+  ply.format = MeshFormat::kPly;
+  ASSERT_TRUE(WriteFrame(*f, frames() + "/frame_0002.ply", ply).ok());
+  const RunResult r = Encode();
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_NE(r.err.find("mixes"), std::string::npos) << r;
+}
+
+TEST_F(BadEncoderInput, TruncatedObjIsInvalidDataNamingFileAndLine) {
+  WriteFigureFrames(frames(), 3);
+  const std::string path = frames() + "/frame_0001.obj";
+  std::string text = ReadBytes(path);
+  text.resize(text.size() - 7);  // inside the last face line
+  WriteBytes(path, text);
+  const RunResult r = Encode();
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_NE(r.err.find("frame_0001.obj: line "), std::string::npos) << r;
+}
+
+TEST_F(BadEncoderInput, BinaryPlyWithAWrongElementCountIsInvalidData) {
+  WriteFigureFrames(frames(), 2);
+  WriteOptions ply;
+  ply.format = MeshFormat::kPly;
+  for (int t = 0; t < 2; ++t) {
+    const std::string obj = frames() + "/frame_000" + std::to_string(t) + ".obj";
+    auto f = ReadFrame(obj);
+    ASSERT_TRUE(f.ok());
+    ASSERT_TRUE(WriteFrame(*f, frames() + "/frame_000" + std::to_string(t) + ".ply", ply).ok());
+    fs::remove(obj);
+  }
+  const std::string path = frames() + "/frame_0001.ply";
+  std::string bytes = ReadBytes(path);
+  const size_t at = bytes.find("element face ");
+  ASSERT_NE(at, std::string::npos);
+  const size_t end = bytes.find('\n', at);
+  const long faces = std::stol(bytes.substr(at + 13, end - at - 13));
+  bytes.replace(at, end - at, "element face " + std::to_string(faces + 5));
+  WriteBytes(path, bytes);
+  const RunResult r = Encode();
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_NE(r.err.find("frame_0001.ply"), std::string::npos) << r;
+}
+
+// NaN and Inf vertices in a frame after the first: their faces are dropped
+// from the analysed surface, the repair is reported, and the decoded frames
+// are finite (they are the base frame moved by the tracks).
+TEST_F(BadEncoderInput, NanAndInfCoordinatesAreRepairedAndReported) {
+  WriteFigureFrames(frames(), 3);
+  for (int t : {1, 2}) {
+    const std::string path = frames() + "/frame_000" + std::to_string(t) + ".obj";
+    auto f = ReadFrame(path);
+    ASSERT_TRUE(f.ok());
+    f->positions[10].x() = std::nan("");
+    f->positions[20].y() = INFINITY;
+    f->positions[30].z() = -INFINITY;
+    ASSERT_TRUE(WriteFrame(*f, path, WriteOptions{}).ok());
+  }
+  const RunResult r = Encode();
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_NE(r.out.find("6 non-finite vertices"), std::string::npos) << r;
+  const std::vector<Frame> decoded = Decode();
+  ASSERT_EQ(decoded.size(), 3u);
+  for (const Frame& f : decoded) EXPECT_TRUE(AllFinite(f)) << "non-finite positions decoded";
+}
+
+// The base frame (the first) becomes the decoded mesh, so a NaN there cannot
+// be dropped silently: invalid data.
+TEST_F(BadEncoderInput, NanInTheBaseFrameIsInvalidData) {
+  WriteFigureFrames(frames(), 2);
+  const std::string path = frames() + "/frame_0000.obj";
+  auto f = ReadFrame(path);
+  ASSERT_TRUE(f.ok());
+  f->positions[10].x() = std::nan("");
+  ASSERT_TRUE(WriteFrame(*f, path, WriteOptions{}).ok());
+  const RunResult r = Encode();
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_NE(r.err.find("not finite"), std::string::npos) << r;
+}
+
+// A figure 1e30 units tall: every stage works relative to the bounding box.
+TEST_F(BadEncoderInput, CoordinatesOf1e30EncodeRelativeToTheBoundingBox) {
+  WriteFigureFrames(frames(), 3);
+  for (int t = 0; t < 3; ++t) {
+    const std::string path = frames() + "/frame_000" + std::to_string(t) + ".obj";
+    auto f = ReadFrame(path);
+    ASSERT_TRUE(f.ok());
+    for (Vec3& p : f->positions) p *= 1e30;
+    ASSERT_TRUE(WriteFrame(*f, path, WriteOptions{}).ok());
+  }
+  const RunResult r = Encode();
+  ASSERT_EQ(r.exit_code, 0) << r;
+  const std::vector<Frame> decoded = Decode();
+  ASSERT_EQ(decoded.size(), 3u);
+  auto original = ReadFrame(frames() + "/frame_0002.obj");
+  ASSERT_TRUE(original.ok());
+  const double diag = BoundingBoxDiagonal(original->positions);
+  EXPECT_GT(diag, 1e29);
+  EXPECT_TRUE(AllFinite(decoded[2]));
+  EXPECT_NEAR(BoundingBoxDiagonal(decoded[2].positions) / diag, 1.0, 0.05);
+}
+
+// One vertex far away (1e30) used by a face: a stated outcome, no crash and
+// no non-finite output.
+TEST_F(BadEncoderInput, OneVertexAt1e30IsEncodedOrRefusedCleanly) {
+  WriteFigureFrames(frames(), 2);
+  const std::string path = frames() + "/frame_0000.obj";
+  std::string text = ReadBytes(path);
+  auto f = ReadFrame(path);
+  ASSERT_TRUE(f.ok());
+  const size_t n = f->positions.size();
+  text += "v 1e30 1e30 1e30\nf 1 2 " + std::to_string(n + 1) + "\n";
+  WriteBytes(path, text);
+  const RunResult r = Encode();
+  std::cout << "[ outlier 1e30 ] " << r << "\n";
+  if (r.exit_code == 0) {
+    for (const Frame& d : Decode()) EXPECT_TRUE(AllFinite(d));
+  } else {
+    EXPECT_EQ(r.exit_code, 2) << r;
+  }
+}
+
+TEST_F(BadEncoderInput, ZeroAreaAndDuplicateFacesAreDroppedAndReported) {
+  WriteFigureFrames(frames(), 2);
+  const std::string path = frames() + "/frame_0000.obj";
+  std::string text = ReadBytes(path);
+  // A zero-area face (three collinear vertices), a face naming a vertex
+  // twice, and a duplicate of the first face.
+  auto f = ReadFrame(path);
+  ASSERT_TRUE(f.ok());
+  const size_t n = f->positions.size();
+  text += "v 0 0 0\nv 0.5 0 0\nv 1 0 0\nf " + std::to_string(n + 1) + " " + std::to_string(n + 2) + " " +
+          std::to_string(n + 3) + "\nf 1 1 2\n";
+  const Triangle& t0 = f->triangles[0];
+  text += "f " + std::to_string(t0[0] + 1) + " " + std::to_string(t0[1] + 1) + " " + std::to_string(t0[2] + 1) + "\n";
+  WriteBytes(path, text);
+  const RunResult r = Encode();
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_NE(r.out.find("degenerate faces"), std::string::npos) << "the repair is reported: " << r;
+  EXPECT_EQ(Decode().size(), 2u);
+}
+
+TEST_F(BadEncoderInput, NonManifoldEdgesAreRepairedAndReported) {
+  WriteFigureFrames(frames(), 2);
+  const std::string path = frames() + "/frame_0000.obj";
+  std::string text = ReadBytes(path);
+  auto f = ReadFrame(path);
+  ASSERT_TRUE(f.ok());
+  // A fin: a third face on the edge of face 0, to a new vertex.
+  const Triangle& t0 = f->triangles[0];
+  const Vec3 p = f->positions[t0[0]] + Vec3(0.01, 0.02, 0.03);
+  text += "v " + std::to_string(p.x()) + " " + std::to_string(p.y()) + " " + std::to_string(p.z()) + "\n";
+  text += "f " + std::to_string(t0[0] + 1) + " " + std::to_string(t0[1] + 1) + " " +
+          std::to_string(f->positions.size() + 1) + "\n";
+  WriteBytes(path, text);
+  const RunResult r = Encode();
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_NE(r.out.find("duplicated (non-manifold) vertices"), std::string::npos) << r;
+  EXPECT_EQ(Decode().size(), 2u);
+}
+
+// A second body (a box as large as the figure's torso) and a speck: both are
+// kept in the mesh; the speck is a tiny component, left out of the graph.
+TEST_F(BadEncoderInput, SeveralComponentsAreEncodedAndTinyOnesReported) {
+  WriteFigureFrames(frames(), 2);
+  for (int t = 0; t < 2; ++t) {
+    const std::string path = frames() + "/frame_000" + std::to_string(t) + ".obj";
+    auto f = ReadFrame(path);
+    ASSERT_TRUE(f.ok());
+    for (auto [size, offset] : {std::pair<double, Vec3>{0.4, Vec3(1.0, 0.5, 0)}, {0.002, Vec3(-1, 0, 0)}}) {
+      const Frame cube = test::MakeCube(size, offset);
+      const uint32_t base = static_cast<uint32_t>(f->positions.size());
+      f->positions.insert(f->positions.end(), cube.positions.begin(), cube.positions.end());
+      for (Triangle tri : cube.triangles) f->triangles.push_back({tri[0] + base, tri[1] + base, tri[2] + base});
+    }
+    ASSERT_TRUE(WriteFrame(*f, path, WriteOptions{}).ok());
+  }
+  const RunResult r = Encode();
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_NE(r.out.find("tiny components"), std::string::npos) << r;
+  const std::vector<Frame> decoded = Decode();
+  ASSERT_EQ(decoded.size(), 2u);
+  auto original = ReadFrame(frames() + "/frame_0001.obj");
+  ASSERT_TRUE(original.ok());
+  EXPECT_EQ(decoded[1].triangle_count(), original->triangle_count()) << "components are kept";
+}
+
+TEST_F(BadEncoderInput, FrameWithNoFacesIsInvalidData) {
+  WriteFigureFrames(frames(), 3);
+  const std::string path = frames() + "/frame_0002.obj";
+  std::string text = ReadBytes(path);
+  text = text.substr(0, text.find("\nf ") + 1);
+  WriteBytes(path, text);
+  const RunResult r = Encode();
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_NE(r.err.find("frame_0002.obj"), std::string::npos) << r;
+  EXPECT_NE(r.err.find("no faces"), std::string::npos) << r;
+}
+
+// The MTL names a texture image that does not exist: an error naming it
+// (the texture would be lost otherwise). A missing MTL means no texture.
+TEST_F(BadEncoderInput, MissingTextureIsAnErrorNamingItAndMissingMtlMeansNoTexture) {
+  WriteFigureFrames(frames(), 2);
+  for (int t = 0; t < 2; ++t) {
+    const std::string path = frames() + "/frame_000" + std::to_string(t) + ".obj";
+    WriteBytes(path, "mtllib figure.mtl\nusemtl skin\n" + ReadBytes(path));
+  }
+  RunResult r = Encode();
+  ASSERT_EQ(r.exit_code, 0) << "no MTL: encoded without a texture: " << r;
+  fs::remove(output());
+  WriteBytes(frames() + "/figure.mtl", "newmtl skin\nmap_Kd skin_texture.png\n");
+  r = Encode();
+  EXPECT_NE(r.exit_code, 0) << r;
+  EXPECT_NE(r.err.find("skin_texture.png"), std::string::npos) << r;
+  // An unreadable texture (a directory by that name) is an error too.
+  fs::create_directories(frames() + "/skin_texture.png");
+  r = Encode();
+  EXPECT_NE(r.exit_code, 0) << r;
+  EXPECT_NE(r.err.find("skin_texture.png"), std::string::npos) << r;
+}
+
+TEST_F(BadEncoderInput, ExistingOutputIsRefusedWithoutForce) {
+  WriteFigureFrames(frames(), 2);
+  WriteBytes(output(), "precious");
+  RunResult r = Encode();
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_NE(r.err.find("--force"), std::string::npos) << r;
+  EXPECT_EQ(ReadBytes(output()), "precious");
+  r = Encode("--force");
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_NE(ReadBytes(output()), "precious");
+  EXPECT_EQ(ListNames(out_dir()), std::vector<std::string>{"seq.amrg"});
+}
+
+// An output path under a regular file cannot be created (whatever the user:
+// chmod does not stop root, a file as directory does).
+TEST_F(BadEncoderInput, OutputDirectoryThatCannotBeWrittenIsAnError) {
+  WriteFigureFrames(frames(), 2);
+  WriteBytes(dir_.File("somefile"), "x");
+  const std::string bad = dir_.File("somefile/seq.amrg");
+  const RunResult r = RunCli("amrg-encode", Quote(frames()) + " -o " + Quote(bad), dir_.path());
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_TRUE(r.one_error_line()) << r;
+  EXPECT_NE(r.err.find("somefile"), std::string::npos) << r;
+  EXPECT_EQ(ReadBytes(dir_.File("somefile")), "x");
+  // A report path that cannot be written is refused before any work.
+  const RunResult rep = Encode("--report " + Quote(bad));
+  EXPECT_EQ(rep.exit_code, 2) << rep;
+  EXPECT_FALSE(fs::exists(output())) << "refused before encoding";
+}
+
+}  // namespace
+}  // namespace amrg
