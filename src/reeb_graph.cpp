@@ -437,25 +437,18 @@ StatusOr<ReebGraph> BuildReebGraph(const CleanMesh& mesh, const MuField& mu, con
   // exactly on an upper iso-line with nothing above falls back to the
   // interval below.
   graph.vertex_node.assign(mesh.positions.size(), kInvalidIndex);
-  for (size_t t = 0; t < T; ++t) {
-    if (piece_count[t] == 0) continue;
-    for (int c = 0; c < 3; ++c) {
-      const uint32_t v = mesh.triangles[t][c];
-      if (graph.vertex_node[v] != kInvalidIndex) continue;
-      const int k = interval_of(mu.mu[v]);
-      uint32_t p = piece_of(t, k);
-      if (p != kInvalidIndex) graph.vertex_node[v] = piece_node[p];
-    }
-  }
-  for (size_t t = 0; t < T; ++t) {
-    if (piece_count[t] == 0) continue;
-    for (int c = 0; c < 3; ++c) {
-      const uint32_t v = mesh.triangles[t][c];
-      if (graph.vertex_node[v] != kInvalidIndex) continue;
-      const int k = interval_of(mu.mu[v]);
-      uint32_t p = piece_of(t, k - 1);
-      if (p == kInvalidIndex) p = piece_offset[t];
-      graph.vertex_node[v] = piece_node[p];
+  // Pass 0: a piece in the vertex's interval; pass 1: the interval below, or
+  // any piece of the triangle.
+  for (int pass = 0; pass < 2; ++pass) {
+    for (size_t t = 0; t < T; ++t) {
+      if (piece_count[t] == 0) continue;
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t v = mesh.triangles[t][c];
+        if (graph.vertex_node[v] != kInvalidIndex) continue;
+        uint32_t p = piece_of(t, interval_of(mu.mu[v]) - pass);
+        if (pass == 1 && p == kInvalidIndex) p = piece_offset[t];
+        if (p != kInvalidIndex) graph.vertex_node[v] = piece_node[p];
+      }
     }
   }
   return graph;
