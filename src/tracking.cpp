@@ -833,7 +833,7 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
     }
   }
 
-  std::vector<bool> fitted(n, false);
+  std::vector<bool> fitted(n, false), follower(n, false);
   std::vector<float> confidence(n, 0.0f);
   std::vector<std::vector<int>> hit_nodes(n);
 
@@ -875,7 +875,10 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
         std::fprintf(stderr, " inl %.2f rms %.4f\n", fits[k].inlier_share, fits[k].rms / diagonal);
       }
       if (!active[k]) {
-        ++stats.lost_matches;
+        // Matched by topology but too thin to register (fewer than 3
+        // vertices): it follows its neighbours and keeps its match.
+        if (!candidates[k].empty()) follower[k] = true;
+        else ++stats.lost_matches;
         continue;
       }
       const Fit& fit = fits[k];
@@ -923,13 +926,13 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
     }
   }
 
-  // 4. Lost nodes: the rigid motions of the nearest fitted graph neighbours
-  // (fewest edges away; all of them at that distance, averaged) applied to
-  // the node; none at all: the velocity prediction.
+  // 4. Lost nodes (and followers): the rigid motions of the nearest fitted
+  // graph neighbours (fewest edges away; all of them at that distance,
+  // averaged) applied to the node; none at all: the velocity prediction.
   std::vector<int> dist(n, -1);
   std::vector<uint32_t> queue;
   for (size_t k = 0; k < n; ++k) {
-    nodes[k].matched = fitted[k];
+    nodes[k].matched = fitted[k] || follower[k];
     if (fitted[k]) continue;
     std::fill(dist.begin(), dist.end(), -1);
     queue.assign(1, static_cast<uint32_t>(k));
@@ -962,6 +965,10 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
       qa.coeffs() = q.normalized();
       nodes[k].pose.R = qa.toRotationMatrix();
       nodes[k].pose.t = pos - nodes[k].pose.R * nodes[k].centre;
+    }
+    if (follower[k]) {
+      hit_nodes[k] = candidates[k];
+      continue;
     }
     // Its stand-in in frame t: the node nearest to where it is predicted.
     const Vec3 p = nodes[k].pose.Apply(nodes[k].centre);
