@@ -387,6 +387,23 @@ StatusOr<Frame> DecodeBaseMesh(std::string_view bytes) {
   return DecodeDraco(r.rest(), p);
 }
 
+StatusOr<size_t> EstimateBaseMeshColorBytes(std::string_view bytes) {
+  ByteReader r(bytes);
+  uint8_t flags = 0, position_bits = 0, uv_bits = 0;
+  AMRG_RETURN_IF_ERROR(r.ReadU8(&flags));
+  AMRG_RETURN_IF_ERROR(r.ReadU8(&position_bits));
+  AMRG_RETURN_IF_ERROR(r.ReadU8(&uv_bits));
+  if (!(flags & kBaseMeshHasColors)) return size_t{0};
+  AMRG_ASSIGN_OR_RETURN(Frame mesh, DecodeBaseMesh(bytes));
+  BaseMeshOptions options;
+  options.position_bits = position_bits;
+  if (uv_bits > 0) options.uv_bits = uv_bits;
+  AMRG_ASSIGN_OR_RETURN(std::string with, EncodeBaseMesh(mesh, options));
+  options.keep_colors = false;
+  AMRG_ASSIGN_OR_RETURN(std::string without, EncodeBaseMesh(mesh, options));
+  return with.size() > without.size() ? with.size() - without.size() : size_t{0};
+}
+
 }  // namespace amrg
 
 namespace amrg::internal {

@@ -418,8 +418,10 @@ Status ReadInto(std::string_view bytes, EncodedSequence* s) {
 
   for (;; ++index) {
     if (pos == bytes.size()) {
-      return InvalidData("truncated: the file ends at offset " + std::to_string(pos) + " after chunk #" +
-                         std::to_string(index == 0 ? 0 : index - 1) + " without an END chunk");
+      return InvalidData("truncated: the file ends at offset " + std::to_string(pos) +
+                         (index == 0 ? std::string(" right after the header")
+                                     : " after chunk #" + std::to_string(index - 1)) +
+                         " without an END chunk");
     }
     RawChunk c;
     AMRG_RETURN_IF_ERROR(NextChunk(bytes, pos, index, &c));
@@ -605,7 +607,8 @@ bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const E
   return d.Field(n + ".tracks.node_count", s.node_count, t.node_count) &&
          d.Field(n + ".tracks.frame_count", s.frame_count, t.frame_count) &&
          d.Field(n + ".tracks.step", s.step, t.step) &&
-         d.Field(n + ".tracks.rotation_bits", s.rotation_bits, t.rotation_bits) &&
+         ((s.rotations.empty() && t.rotations.empty()) ||  // rotation_bits only matters with rotations
+          d.Field(n + ".tracks.rotation_bits", s.rotation_bits, t.rotation_bits)) &&
          d.List(n + ".tracks.positions", s.positions, t.positions) &&
          d.List(n + ".tracks.rotations", s.rotations, t.rotations, same_quat) &&
          d.List(n + ".tracks.status", s.status, t.status) && SameExtras(d, n + ".extra_chunks", a.extra_chunks, b.extra_chunks);

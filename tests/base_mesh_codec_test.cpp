@@ -129,6 +129,11 @@ TEST(BaseMeshCodec, ColoursAreKeptExactly) {
   ASSERT_TRUE(plain.ok());
   EXPECT_FALSE(plain->mesh.has_colors());
   EXPECT_LT(plain->bytes.size(), encoded->bytes.size());
+  auto color_bytes = EstimateBaseMeshColorBytes(encoded->bytes);
+  ASSERT_TRUE(color_bytes.ok());
+  EXPECT_GT(*color_bytes, 0u);
+  EXPECT_LT(*color_bytes, encoded->bytes.size());
+  EXPECT_EQ(*EstimateBaseMeshColorBytes(plain->bytes), 0u);
 }
 
 TEST(BaseMeshCodec, EncodingIsDeterministicAndCanonicalDecodeIsStable) {

@@ -2,6 +2,9 @@
 #include <gtest/gtest.h>
 #include <zlib.h>
 
+#include <sys/wait.h>
+
+#include <algorithm>
 #include <cstdlib>
 #include <fstream>
 #include <random>
@@ -398,6 +401,43 @@ TEST(Container, GoldenFileDecodesAndMatchesTheEncoder) {
   EXPECT_TRUE(golden.str() == SmallFile())
       << "the encoder's output changed: if intended, rerun with AMRG_UPDATE_GOLDEN=1 (and bump the format version "
          "if old files no longer decode the same)";
+}
+
+}  // namespace
+}  // namespace amrg
+
+namespace amrg {
+namespace {
+
+// amrg-info: listing of a valid file (exit 0), one error line and exit 2 on a
+// truncated one. Skipped when the tools are not built.
+TEST(AmrgInfo, ListsAValidFileAndRejectsATruncatedOne) {
+  const std::string tool = std::string(AMRG_TOOLS_DIR) + "/amrg-info";
+  if (!std::ifstream(tool)) GTEST_SKIP() << "amrg-info not built";
+  const std::string dir = ::testing::TempDir();
+  const std::string good = dir + "/amrg_info_good.amrg", bad = dir + "/amrg_info_bad.amrg";
+  std::ofstream(good, std::ios::binary) << SmallFile();
+  std::ofstream(bad, std::ios::binary) << SmallFile().substr(0, 1000);
+  const std::string out = dir + "/amrg_info.out", err = dir + "/amrg_info.err";
+  auto run = [&](const std::string& args) {
+    const int rc = std::system((tool + " " + args + " > " + out + " 2> " + err).c_str());
+    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  };
+  auto slurp = [](const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+  };
+  ASSERT_EQ(run(good), 0) << slurp(err);
+  EXPECT_NE(slurp(out).find("chunks: 16"), std::string::npos) << slurp(out);
+  EXPECT_NE(slurp(out).find("segment 1: frames 3..4"), std::string::npos) << slurp(out);
+  ASSERT_EQ(run(good + " --json"), 0);
+  EXPECT_NE(slurp(out).find("\"crc_ok\": true"), std::string::npos);
+  EXPECT_EQ(run(bad), 2);
+  const std::string e = slurp(err);
+  EXPECT_EQ(e.rfind("error: truncated: chunk TRCK #7", 0), 0u) << e;
+  EXPECT_EQ(std::count(e.begin(), e.end(), '\n'), 1) << e;
 }
 
 }  // namespace

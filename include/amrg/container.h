@@ -236,6 +236,11 @@ StatusOr<std::string> EncodeBaseMesh(const Frame& mesh, const BaseMeshOptions& o
 // Draco position value (welded across UV seams), per-corner UVs, per-vertex
 // colours; texture_path and material_name are empty.
 StatusOr<Frame> DecodeBaseMesh(std::string_view bytes);
+// Bytes the per-vertex colours take in a BMSH payload (0 without colours):
+// the decoded mesh re-encoded with the payload's quantisation, with and
+// without its COLOR attribute. An estimate for reports (Draco codes all
+// attributes in one stream); costs one decode and two encodes.
+StatusOr<size_t> EstimateBaseMeshColorBytes(std::string_view bytes);
 // EncodeBaseMesh, then DecodeBaseMesh of its own bytes.
 StatusOr<EncodedBaseMesh> EncodeBaseMeshCanonical(const Frame& mesh,
                                                   const BaseMeshOptions& options = {});
