@@ -323,11 +323,12 @@ if summary:
                  "exceptions (amrg better than that Draco setting on that metric): %s."
                  % "; ".join(better))
     L.append("")
+    both = {seq: rs for seq, rs in rows.items()
+            if any(r["codec"] == "amrg" for r in rs) and any(r["codec"] == "draco" for r in rs)}
     own_faster = all(float(r["own"].split("/")[0]) < min(x["enc"] for x in rs if x["codec"] == "amrg")
-                     for rs in rows.values() for r in rs if r["codec"] == "draco" and r["own"])
-    slower_enc = [seq for seq, rs in rows.items()
-                  if any(r["codec"] == "amrg" for r in rs) and
-                  min(r["enc"] for r in rs if r["codec"] == "amrg") >
+                     for rs in both.values() for r in rs if r["codec"] == "draco" and r["own"])
+    slower_enc = [seq for seq, rs in both.items()
+                  if min(r["enc"] for r in rs if r["codec"] == "amrg") >
                   max(r["enc"] for r in rs if r["codec"] == "draco")]
     L.append("Other points: on the textured sequences the texture image (stored as given) "
              "dominates amrg's total, so the total ratio is far below the geometry ratio. "
@@ -335,7 +336,7 @@ if summary:
              "encode per frame is above Draco's slowest (process start included) on %d of %d "
              "sequences; against Draco's own reported encode time (no process start) Draco is "
              "%s. Draco decodes any frame on its own; amrg needs the base mesh and the "
-             "tracks." % (len(slower_enc), len(rows),
+             "tracks." % (len(slower_enc), len(both),
                            "faster everywhere" if own_faster else "not faster everywhere"))
 L.append("")
 L.append("Raw data: `%s/<sequence>/*.eval.json`, `%s/<sequence>/draco.qp*/eval.json`, "
