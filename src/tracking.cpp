@@ -11,9 +11,6 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
-#include <cstdio>
-#include <cstdlib>
-#include <cstring>
 #include <cmath>
 #include <numeric>
 #include <string>
@@ -119,6 +116,114 @@ class KdTree4 {
 
   std::vector<Entry> entries_;
   std::vector<uint8_t> split_;
+};
+
+// --- A uniform grid over the points' (x, y, z), with the same filtered
+// nearest-neighbour query as KdTree4 (4-d distance; the grid prunes on the
+// 3-d part, which never exceeds it). O(n) to build: rebuilt every frame.
+class Grid4 {
+ public:
+  using Point = KdTree4::Point;
+
+  // `cell` is the cell size; it is enlarged when the box would need more
+  // than 8 cells per point.
+  void Build(const std::vector<Point>& points, const std::vector<uint32_t>& tags, double cell) {
+    const size_t n = points.size();
+    lo_.fill(std::numeric_limits<float>::max());
+    std::array<float, 3> hi;
+    hi.fill(std::numeric_limits<float>::lowest());
+    for (const Point& p : points)
+      for (int d = 0; d < 3; ++d) lo_[d] = std::min(lo_[d], p[d]), hi[d] = std::max(hi[d], p[d]);
+    if (n == 0) lo_.fill(0), hi.fill(0);
+    cell_ = static_cast<float>(cell > 0 ? cell : 1.0);
+    for (;;) {
+      size_t cells = 1;
+      for (int d = 0; d < 3; ++d) {
+        dims_[d] = std::max(1, static_cast<int>(std::floor((hi[d] - lo_[d]) / cell_)) + 1);
+        cells *= static_cast<size_t>(dims_[d]);
+      }
+      if (cells <= 8 * n + 64) break;
+      cell_ *= 1.5f;
+    }
+    const size_t cells = static_cast<size_t>(dims_[0]) * dims_[1] * dims_[2];
+    offsets_.assign(cells + 1, 0);
+    std::vector<uint32_t> cell_of(n);
+    for (size_t i = 0; i < n; ++i) {
+      cell_of[i] = CellIndex(Coord(points[i], 0), Coord(points[i], 1), Coord(points[i], 2));
+      ++offsets_[cell_of[i] + 1];
+    }
+    for (size_t c = 0; c < cells; ++c) offsets_[c + 1] += offsets_[c];
+    entries_.resize(n);
+    std::vector<uint32_t> fill(offsets_.begin(), offsets_.end() - 1);
+    for (size_t i = 0; i < n; ++i) entries_[fill[cell_of[i]]++] = {points[i], tags[i], static_cast<uint32_t>(i)};
+  }
+
+  uint32_t Nearest(const Point& q, const std::vector<uint32_t>& stamp, uint32_t value, float penalty2, float max_d2,
+                   float* out_d2) const {
+    float best_d2 = max_d2;
+    uint32_t best = kInvalidIndex;
+    if (entries_.empty()) {
+      *out_d2 = best_d2;
+      return best;
+    }
+    // The query's cell (may lie outside the grid), then rings of cells
+    // around it until no unvisited cell can hold anything nearer.
+    int c[3];
+    for (int d = 0; d < 3; ++d) c[d] = static_cast<int>(std::floor((q[d] - lo_[d]) / cell_));
+    float outside2 = 0;  // squared distance from q to the grid's box
+    for (int d = 0; d < 3; ++d) {
+      const float below = lo_[d] - q[d], above = q[d] - (lo_[d] + dims_[d] * cell_);
+      const float gap = std::max({below, above, 0.0f});
+      outside2 += gap * gap;
+    }
+    const int max_ring = std::max({dims_[0], dims_[1], dims_[2]}) + std::max({std::abs(c[0]), std::abs(c[1]), std::abs(c[2])});
+    for (int r = 0; r <= max_ring; ++r) {
+      const float reach = std::max(0.0f, (r - 1) * cell_);
+      if (reach * reach >= best_d2 || (r > 0 && outside2 >= best_d2)) break;
+      const int x0 = std::max(0, c[0] - r), x1 = std::min(dims_[0] - 1, c[0] + r);
+      const int y0 = std::max(0, c[1] - r), y1 = std::min(dims_[1] - 1, c[1] + r);
+      const int z0 = std::max(0, c[2] - r), z1 = std::min(dims_[2] - 1, c[2] + r);
+      for (int x = x0; x <= x1; ++x) {
+        const bool x_edge = x == c[0] - r || x == c[0] + r;
+        for (int y = y0; y <= y1; ++y) {
+          const bool xy_edge = x_edge || y == c[1] - r || y == c[1] + r;
+          // Only the shell of the ring: inside it, just its two z faces.
+          const int step = xy_edge ? 1 : std::max(1, 2 * r);
+          for (int z = xy_edge ? z0 : c[2] - r; z <= z1; z += step) {
+            if (z < z0) continue;
+            const uint32_t cell = CellIndex(x, y, z);
+            for (uint32_t i = offsets_[cell]; i < offsets_[cell + 1]; ++i) {
+              const Entry& e = entries_[i];
+              float d2 = stamp[e.tag] != value ? penalty2 : 0.0f;
+              for (int d = 0; d < 4; ++d) d2 += (e.p[d] - q[d]) * (e.p[d] - q[d]);
+              if (d2 < best_d2) best_d2 = d2, best = e.index;
+            }
+          }
+        }
+      }
+    }
+    *out_d2 = best_d2;
+    return best;
+  }
+
+ private:
+  struct Entry {
+    Point p;
+    uint32_t tag;
+    uint32_t index;
+  };
+  int Coord(const Point& p, int d) const {
+    return std::clamp(static_cast<int>((p[d] - lo_[d]) / cell_), 0, dims_[d] - 1);
+  }
+  uint32_t CellIndex(int x, int y, int z) const {
+    return static_cast<uint32_t>((static_cast<size_t>(z) * dims_[1] + y) * dims_[0] + x);
+  }
+
+  std::array<float, 3> lo_{};
+  float cell_ = 1;
+  int dims_[3] = {1, 1, 1};
+  std::vector<uint32_t> offsets_;
+  std::vector<Entry> entries_;
 };
 
 // Area-weighted vertex normals of the welded mesh.
@@ -298,7 +403,7 @@ struct Tracker::Impl {
   std::vector<Vec3> prev_velocity;  // per finest node of prev
 
   // Frame t's search structures and scratch, reused across frames.
-  KdTree4 tree;
+  Grid4 tree;
   std::vector<uint32_t> point_vertex;  // kd-tree point -> welded vertex
   std::vector<Vec3> normals;           // per welded vertex of frame t
   std::vector<uint32_t> stamp;         // per node of frame t: == stamp_value when allowed
@@ -445,7 +550,9 @@ void Tracker::Impl::BuildSearch(const CleanMesh& mesh, const MuField& mu, const 
     tags.push_back(graph.vertex_node[v]);
     point_vertex.push_back(v);
   }
-  tree.Build(pts, tags);
+  // Cells of about twice the mean vertex spacing: a few points each.
+  const double spacing = pts.empty() ? 1.0 : std::sqrt(std::max(mesh.total_area, 1e-30) / pts.size());
+  tree.Build(pts, tags, 2.0 * spacing);
   // Per-vertex points and the vertex adjacency, for the walks of later iterations.
   vertex_point.assign(mesh.positions.size(), KdTree4::Point{0, 0, 0, 0});
   for (size_t i = 0; i < point_vertex.size(); ++i) vertex_point[point_vertex[i]] = pts[i];
@@ -566,16 +673,20 @@ void Tracker::Impl::StampAllowed(const std::vector<int>& candidates, const std::
 }
 
 // How well node k's samples under pose T lie on frame t's surface: the mean
-// over samples of min(d² / (1% of the diagonal)², 1), d the (penalised)
-// search distance; a sample with no match or a flipped normal counts 1.
+// over (the first 12) samples of min(d² / (1% of the diagonal)², 1), d the
+// (penalised) search distance; a sample with no match or a flipped normal
+// counts 1.
 double Tracker::Impl::Score(size_t k, const Rigid& T) const {
   const BaseNode& node = nodes[k];
   if (node.samples.empty()) return 1.0;
   const double mu_scale = o.mu_weight * diagonal;
   const float penalty2 = static_cast<float>(o.outside_penalty * o.outside_penalty * diagonal * diagonal);
   const double sigma2 = 1e-4 * diagonal * diagonal;
+  // The first samples (farthest-point order: spread over the region) suffice.
+  const size_t count = std::min<size_t>(node.samples.size(), 12);
   double cost = 0;
-  for (const Sample& smp : node.samples) {
+  for (size_t s = 0; s < count; ++s) {
+    const Sample& smp = node.samples[s];
     const Vec3 y = T.Apply(smp.position);
     const KdTree4::Point q{static_cast<float>(y.x()), static_cast<float>(y.y()), static_cast<float>(y.z()),
                            static_cast<float>(mu_scale * smp.mu)};
@@ -587,7 +698,7 @@ double Tracker::Impl::Score(size_t k, const Rigid& T) const {
     }
     cost += std::min(1.0, d2 / sigma2);
   }
-  return cost / static_cast<double>(node.samples.size());
+  return cost / static_cast<double>(count);
 }
 
 // Step 3: all nodes with candidates registered together (Gauss-Newton; one
@@ -633,10 +744,13 @@ void Tracker::Impl::Register(const CleanMesh& mesh, const ReebGraph& graph,
   Eigen::SparseMatrix<double> A(6 * na, 6 * na);
   Eigen::VectorXd rhs(6 * na);
   const double scale2 = diagonal * diagonal * 1e-4;
-  const double tolerance = 1e-4 * diagonal;
+  const double tolerance = o.settle_tolerance * diagonal;
+  // A node whose last step was below the tolerance is settled: its
+  // correspondences are kept and its data term moved along to first order.
+  std::vector<bool> settled(n, false);
   for (int it = 0; it < o.icp_iterations; ++it) {
     for (size_t k = 0; k < n; ++k) {
-      if (!active[k]) continue;
+      if (!active[k] || settled[k]) continue;
       // Allowed vertices: those of the candidates and of their neighbours.
       StampAllowed(candidates[k], cur_nodes);
       Correspond(k, pose[k], mesh, graph, fits[k]);
@@ -683,7 +797,7 @@ void Tracker::Impl::Register(const CleanMesh& mesh, const ReebGraph& graph,
     if (solver.info() != Eigen::Success) break;
     const Eigen::VectorXd delta = solver.solve(rhs);
     if (!delta.allFinite()) break;
-    double largest = 0;
+    bool all_settled = true;
     for (size_t k = 0; k < n; ++k) {
       if (!active[k]) continue;
       const Eigen::Matrix<double, 6, 1> dk = delta.segment<6>(6 * block[k]);
@@ -692,9 +806,14 @@ void Tracker::Impl::Register(const CleanMesh& mesh, const ReebGraph& graph,
       const Vec3& c = fits[k].centre;
       T.R = dR * T.R;
       T.t = dR * (T.t - c) + c + dk.tail<3>();
-      largest = std::max(largest, dk.tail<3>().norm() + 0.05 * diagonal * dk.head<3>().norm());
+      const double step = dk.tail<3>().norm() + 0.05 * diagonal * dk.head<3>().norm();
+      if (settled[k] || step < tolerance) {
+        settled[k] = true;
+        fits[k].g += fits[k].H * dk;
+      }
+      all_settled = all_settled && settled[k];
     }
-    if (largest < tolerance) break;  // converged: the last correspondences stand
+    if (all_settled) break;  // the last correspondences stand
   }
 }
 
@@ -731,13 +850,15 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
   }
   const std::vector<Rigid> predicted_pose = pose;
 
+  const std::vector<std::vector<int>> chained = candidates;  // frame-to-frame matches only
+
   // Base-anchored matching: the base graph, its nodes where the tracks
   // predict them, matched to frame t as well. It cannot drift: a node whose
   // chain of frame-to-frame matches went astray (or was broken by a topology
   // change) finds its own node again here once the topology is back.
   std::vector<Rigid> base_pose(n);
   std::vector<bool> has_base_pose(n, false);
-  if (o.base_matching) {
+  if (o.base_matching && o.refine) {
     const auto t2 = Clock::now();
     const auto& base_nodes = base.finest().nodes;
     std::vector<Vec3> predicted_base(n);
@@ -865,15 +986,7 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
     std::vector<Fit> fits(n);
     std::vector<bool> active(n, false);
     Register(mesh, graph, candidates, pose, fits, active);
-    static const char* dbg = std::getenv("AMRG_TRACK_DEBUG");
     for (size_t k = 0; k < n; ++k) {
-      if (dbg && std::strstr(dbg, (std::string(",") + std::to_string(k) + ",").c_str())) {
-        std::fprintf(stderr, "t=%d node %zu: %s cand", frame, k, active[k] ? "active" : "inactive");
-        for (int c : candidates[k]) std::fprintf(stderr, " %d(iv%d)", c, cur_nodes[c].interval);
-        std::fprintf(stderr, " on:");
-        for (int c : nodes[k].on_nodes) std::fprintf(stderr, " %d(iv%d)", c, prev_nodes[c].interval);
-        std::fprintf(stderr, " inl %.2f rms %.4f\n", fits[k].inlier_share, fits[k].rms / diagonal);
-      }
       if (!active[k]) {
         // Matched by topology but too thin to register (fewer than 3
         // vertices): it follows its neighbours and keeps its match.
@@ -908,8 +1021,9 @@ void Tracker::Impl::Track(int frame, const CleanMesh& mesh, const MuField& mu, c
       std::sort(hit_nodes[k].begin(), hit_nodes[k].end());
     }
   } else {
-    // Plain node-to-node copy: the region moves with the area barycentre of
-    // the nodes it matched.
+    // Plain node-to-node copy (the baseline): the region moves with the
+    // area barycentre of the nodes its frame-to-frame matches gave.
+    candidates = chained;
     for (size_t k = 0; k < n; ++k) {
       if (candidates[k].empty()) {
         ++stats.lost_matches;
@@ -1041,6 +1155,12 @@ Status Tracker::Push(int frame_index, const CleanMesh& mesh, const MuField& mu, 
     s.bad_frames = 0;
   }
   return Status::Ok();
+}
+
+std::vector<TrackSegment> Tracker::TakeClosedSegments() {
+  std::vector<TrackSegment> out = std::move(impl_->done);
+  impl_->done.clear();
+  return out;
 }
 
 std::vector<TrackSegment> Tracker::Finish() {

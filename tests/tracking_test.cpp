@@ -174,7 +174,10 @@ TEST(Tracker, SegmentRuleStartsANewBase) {
   Tracker tracker(options);
   ASSERT_TRUE(tracker.Push(0, here.mesh, here.mu, here.graph).ok());
   for (int t = 1; t <= 4; ++t) ASSERT_TRUE(tracker.Push(t, away.mesh, away.mu, away.graph).ok());
-  const auto segments = tracker.Finish();
+  auto segments = tracker.TakeClosedSegments();
+  ASSERT_EQ(segments.size(), 1u);
+  EXPECT_TRUE(tracker.TakeClosedSegments().empty());
+  for (TrackSegment& s : tracker.Finish()) segments.push_back(std::move(s));
   ASSERT_EQ(segments.size(), 2u);
   EXPECT_EQ(segments[0].first_frame, 0);
   EXPECT_EQ(segments[0].last_frame, 1);

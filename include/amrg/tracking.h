@@ -47,6 +47,9 @@ struct TrackerOptions {
   bool refine = true;
   int samples_per_node = 32;       // base vertices per node, farthest-point sampled
   int icp_iterations = 6;
+  // A node whose step (translation + rotation x 5% of the diagonal) falls
+  // below this share of the diagonal keeps its correspondences from then on.
+  double settle_tolerance = 1e-3;
   // In the correspondence search a difference of 1 in μ_N counts as this
   // share of the bounding-box diagonal (μ is nearly pose invariant: it keeps
   // a region from sliding along a limb).
@@ -146,7 +149,12 @@ class Tracker {
   const TrackSegment& current() const;
   const TrackerStats& stats() const;
 
-  // Ends tracking: every segment, in order (the tracker is then empty).
+  // Segments that are complete (a later frame started a new one), in order;
+  // they are handed over and no longer kept (long streams: flush them).
+  std::vector<TrackSegment> TakeClosedSegments();
+
+  // Ends tracking: every segment not yet taken, in order (the tracker is then
+  // empty and may start again).
   std::vector<TrackSegment> Finish();
 
  private:
