@@ -127,6 +127,14 @@ int main(int argc, char** argv) {
                                " frames, fewer than the " + std::to_string(frames.size()) + " tracked");
     }
 
+    auto ply_path = [&](size_t t) {
+      char name[64];
+      std::snprintf(name, sizeof name, "track_%04zu.ply", t);
+      return (fs::path(ply_dir) / name).string();
+    };
+    if (!ply_dir.empty())  // refuse before any work, not at frame t
+      for (size_t t = 0; t < frames.size(); ++t) AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(ply_path(t), common.force));
+
     Tracker tracker(tracker_options);
     cli::Progress progress("track", frames.size());
     double read_ms = 0, graph_ms = 0, track_ms = 0;
@@ -154,13 +162,8 @@ int main(int argc, char** argv) {
         if (truth_frame.positions.size() != frame->positions.size()) consistent_truth = false;
         truth.push_back(std::move(truth_frame.positions));
       }
-      if (!ply_dir.empty()) {
-        char name[64];
-        std::snprintf(name, sizeof name, "track_%04zu.ply", t);
-        const std::string path = (fs::path(ply_dir) / name).string();
-        AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(path, common.force));
-        AMRG_RETURN_IF_ERROR(WriteFileAtomic(path, PosePly(tracker.current(), static_cast<int>(t))));
-      }
+      if (!ply_dir.empty())
+        AMRG_RETURN_IF_ERROR(WriteFileAtomic(ply_path(t), PosePly(tracker.current(), static_cast<int>(t))));
       cli::Log(cli::LogLevel::kDetail, "frame %zu: %zu nodes in the graph, %.1f ms to track", t,
                graph.finest().nodes.size(), track_ms);
       progress.Update(t + 1);
