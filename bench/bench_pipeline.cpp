@@ -1,0 +1,64 @@
+// End to end: encode ms per frame and decode-to-memory frames per second on
+// a generated 20k-triangle sequence (issue 4's speed targets). Run:
+//   build/bench_pipeline --benchmark_out=pipeline.json --benchmark_out_format=json
+#include <benchmark/benchmark.h>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "amrg/codec.h"
+#include "amrg/io.h"
+#include "amrg/synth.h"
+
+namespace {
+
+using namespace amrg;
+constexpr int kFrames = 10;
+
+// The generated sequence, written once to a temporary directory.
+const std::string& FramesDir() {
+  static const std::string dir = [] {
+    const std::string d = (std::filesystem::temp_directory_path() / "amrg_bench_pipeline").string();
+    std::filesystem::remove_all(d);
+    std::filesystem::create_directories(d);
+    SynthOptions options;
+    options.frames = kFrames;
+    options.triangles = 20000;
+    auto seq = MakeFigureSequence(options);
+    for (size_t t = 0; seq.ok() && t < seq->size(); ++t) {
+      char name[64];
+      std::snprintf(name, sizeof name, "/frame_%04zu.obj", t);
+      (void)WriteFrame((*seq)[t], d + name, WriteOptions{});
+    }
+    return d;
+  }();
+  return dir;
+}
+
+void BM_EncodePerFrame(benchmark::State& state) {
+  EncoderOptions options;
+  options.mu.threads = static_cast<int>(state.range(0));
+  for (auto _ : state) benchmark::DoNotOptimize(EncodeToBytes(FramesDir(), options));
+  state.counters["frames"] = kFrames;  // time per frame = reported time / frames
+}
+BENCHMARK(BM_EncodePerFrame)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_DecodeToMemory(benchmark::State& state) {
+  static EncodedSequence seq = [] {
+    auto s = EncodeFrames(FramesDir(), EncoderOptions{});
+    (void)BindSegments(*s);
+    return std::move(s).value();
+  }();
+  const auto method = state.range(0) ? ReconstructMethod::kPaper : ReconstructMethod::kSkin;
+  uint32_t t = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(DecodeFrame(seq, t, method));
+    t = (t + 1) % seq.frame_count;
+  }
+  state.counters["frames_per_s"] = benchmark::Counter(1, benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_DecodeToMemory)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
