@@ -25,8 +25,9 @@ double MillisSince(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
 
-// --- A static 4-d kd-tree (x, y, z, weighted μ) with a filtered
-// nearest-neighbour query: only points whose tag passes the filter count.
+// --- A static 4-d kd-tree (x, y, z, weighted μ) with a penalised
+// nearest-neighbour query. Exact at any range: used for the ground-truth
+// vertex mapping (the per-frame search uses the cheaper-to-build Grid4).
 class KdTree4 {
  public:
   using Point = std::array<float, 4>;
@@ -403,8 +404,8 @@ struct Tracker::Impl {
   std::vector<Vec3> prev_velocity;  // per finest node of prev
 
   // Frame t's search structures and scratch, reused across frames.
-  Grid4 tree;
-  std::vector<uint32_t> point_vertex;  // kd-tree point -> welded vertex
+  Grid4 grid;
+  std::vector<uint32_t> point_vertex;  // grid point -> welded vertex
   std::vector<Vec3> normals;           // per welded vertex of frame t
   std::vector<uint32_t> stamp;         // per node of frame t: == stamp_value when allowed
   uint32_t stamp_value = 0;
@@ -552,7 +553,7 @@ void Tracker::Impl::BuildSearch(const CleanMesh& mesh, const MuField& mu, const 
   }
   // Cells of about twice the mean vertex spacing: a few points each.
   const double spacing = pts.empty() ? 1.0 : std::sqrt(std::max(mesh.total_area, 1e-30) / pts.size());
-  tree.Build(pts, tags, 2.0 * spacing);
+  grid.Build(pts, tags, 2.0 * spacing);
   // Per-vertex points and the vertex adjacency, for the walks of later iterations.
   vertex_point.assign(mesh.positions.size(), KdTree4::Point{0, 0, 0, 0});
   for (size_t i = 0; i < point_vertex.size(); ++i) vertex_point[point_vertex[i]] = pts[i];
@@ -622,7 +623,7 @@ void Tracker::Impl::Correspond(size_t k, const Rigid& T, const CleanMesh& mesh, 
     if (v != kInvalidIndex) {
       v = Walk(q, v, graph.vertex_node, penalty2, &d2);
     } else {
-      const uint32_t hit = tree.Nearest(q, stamp, stamp_value, penalty2, gate2, &d2);
+      const uint32_t hit = grid.Nearest(q, stamp, stamp_value, penalty2, gate2, &d2);
       if (hit == kInvalidIndex) continue;
       v = point_vertex[hit];
     }
@@ -691,7 +692,7 @@ double Tracker::Impl::Score(size_t k, const Rigid& T) const {
     const KdTree4::Point q{static_cast<float>(y.x()), static_cast<float>(y.y()), static_cast<float>(y.z()),
                            static_cast<float>(mu_scale * smp.mu)};
     float d2 = 0;
-    const uint32_t hit = tree.Nearest(q, stamp, stamp_value, penalty2, static_cast<float>(sigma2), &d2);
+    const uint32_t hit = grid.Nearest(q, stamp, stamp_value, penalty2, static_cast<float>(sigma2), &d2);
     if (hit == kInvalidIndex || (T.R * smp.normal).dot(normals[point_vertex[hit]]) < o.min_normal_dot) {
       cost += 1;
       continue;
