@@ -169,12 +169,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     return 0;
   }
   StatusOr<NodeTracks> decoded = DecodeTracks(*encoded);
-  AMRG_FUZZ_CHECK(decoded.ok());
+  AMRG_FUZZ_CHECK_OK(decoded);
   CheckTrackRoundTrip(tracks, *decoded);
   StatusOr<std::string> again = EncodeTracks(*decoded);
-  AMRG_FUZZ_CHECK(again.ok());
+  AMRG_FUZZ_CHECK_OK(again);
   StatusOr<NodeTracks> redecoded = DecodeTracks(*again);
-  AMRG_FUZZ_CHECK(redecoded.ok());
+  AMRG_FUZZ_CHECK_OK(redecoded);
   AMRG_FUZZ_CHECK(redecoded->positions == decoded->positions);
   AMRG_FUZZ_CHECK(redecoded->status == decoded->status);
   for (size_t i = 0; i < decoded->rotations.size(); ++i)
@@ -207,14 +207,27 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     return 0;
   }
   StatusOr<EncodedSequence> read = ReadContainer(*file);
-  AMRG_FUZZ_CHECK(read.ok());
+  AMRG_FUZZ_CHECK_OK(read);
   std::string difference;
   AMRG_FUZZ_CHECK(Equal(seq, *read, &difference));
-  if (!BindSegments(*read).ok()) return 0;
+  // The binding must be derivable, except for a segment that stores neither
+  // a binding nor vertex_node (the format allows it; nothing can decode it).
+  bool underivable = false;
+  for (const EncodedSegment& s : read->segments)
+    underivable |= s.binding.vertices.empty() && s.graph.vertex_node.empty();
+  const Status bound = BindSegments(*read);
+  if (!bound.ok()) {
+    if (underivable) return 0;
+    std::fprintf(stderr, "BindSegments: %s\n", bound.message().c_str());
+    std::abort();
+  }
   for (uint32_t t = 0; t < read->frame_count; ++t) {
     for (ReconstructMethod method : {ReconstructMethod::kSkin, ReconstructMethod::kPaper}) {
       StatusOr<Frame> frame = DecodeFrame(*read, t, method);
-      AMRG_FUZZ_CHECK(frame.ok());
+      // The paper's method moves each node's submesh: it needs vertex_node.
+      const EncodedSegment& segment = read->segments[t < read->segments[0].frame_count ? 0 : 1];
+      if (method == ReconstructMethod::kPaper && segment.graph.vertex_node.empty() && !frame.ok()) continue;
+      AMRG_FUZZ_CHECK_OK(frame);
       AMRG_FUZZ_CHECK(frame->positions.size() == vertices);
       fuzz::CheckFrameInvariants(*frame);
     }

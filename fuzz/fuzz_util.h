@@ -16,6 +16,16 @@
     }                                                                              \
   } while (0)
 
+// AMRG_FUZZ_CHECK(x.ok()) that prints x's message when it fails.
+#define AMRG_FUZZ_CHECK_OK(x)                                                                  \
+  do {                                                                                         \
+    if (!(x).ok()) {                                                                           \
+      std::fprintf(stderr, "%s:%d: fuzz check failed: %s: %s\n", __FILE__, __LINE__, #x,       \
+                   (x).status().message().c_str());                                            \
+      std::abort();                                                                            \
+    }                                                                                          \
+  } while (0)
+
 namespace amrg::fuzz {
 
 // Every index of a frame the library hands out is in range, and the

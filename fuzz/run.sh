@@ -10,8 +10,8 @@
 # The log of each run is build-fuzz/TARGET.log; its last lines (execs, cov,
 # ft) are printed. A crash found: add the input to fuzz/corpus/TARGET/ as a
 # regression once it is fixed (replay_TARGET then runs it in ctest).
-# Environment: JOBS (build parallelism, default 2), FUZZ_ARGS (more
-# libFuzzer flags).
+# Environment: JOBS (build parallelism, default 2), NO_BUILD=1 (run the
+# binaries already in build-fuzz/), FUZZ_ARGS (more libFuzzer flags).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SECONDS_PER_TARGET="${1:-180}"
@@ -19,9 +19,11 @@ shift || true
 TARGETS=("$@")
 if [ ${#TARGETS[@]} -eq 0 ]; then TARGETS=(container obj_reader ply_reader roundtrip); fi
 BUILD=build-fuzz
-cmake -S . -B "$BUILD" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-  -DAMRG_BUILD_FUZZ=ON -DAMRG_BUILD_TESTS=OFF -DAMRG_BUILD_TOOLS=OFF -DAMRG_BUILD_BENCH=OFF >/dev/null
-cmake --build "$BUILD" -j"${JOBS:-2}" --target $(printf 'fuzz_%s ' "${TARGETS[@]}")
+if [ "${NO_BUILD:-0}" != 1 ]; then
+  cmake -S . -B "$BUILD" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DAMRG_BUILD_FUZZ=ON -DAMRG_BUILD_TESTS=OFF -DAMRG_BUILD_TOOLS=OFF -DAMRG_BUILD_BENCH=OFF >/dev/null
+  cmake --build "$BUILD" -j"${JOBS:-2}" --target $(printf 'fuzz_%s ' "${TARGETS[@]}")
+fi
 for t in "${TARGETS[@]}"; do
   mkdir -p "$BUILD/corpus/$t" "$BUILD/artifacts/$t"
   dict=()
@@ -32,7 +34,7 @@ for t in "${TARGETS[@]}"; do
     -max_total_time="$SECONDS_PER_TARGET" -timeout=20 -rss_limit_mb=3072 -max_len=65536 \
     -print_final_stats=1 -artifact_prefix="$BUILD/artifacts/$t/" ${FUZZ_ARGS:-} \
     > "$BUILD/$t.log" 2>&1 || rc=$?
-  grep -E '^#[0-9]+ .*(DONE|cov:)' "$BUILD/$t.log" | tail -1 || true
+  grep -E '^#[0-9]+\s.*(DONE|cov:)' "$BUILD/$t.log" | tail -1 || true
   grep -E '^stat::number_of_executed_units|^stat::peak_rss_mb' "$BUILD/$t.log" || true
   if [ "$rc" != 0 ]; then
     echo "fuzz_$t: exit $rc; see $BUILD/$t.log and $BUILD/artifacts/$t/"

@@ -913,11 +913,14 @@ constexpr size_t kMaxInflatedBytes = size_t(4) << 30;  // 4 GiB: refuse gzip bom
 
 StatusOr<std::string> Gunzip(const std::string& in, const std::string& path) {
   std::string out;
-  // The gzip trailer holds the size mod 2^32: a good first guess.
+  // The gzip trailer holds the size mod 2^32: a good first guess, but only
+  // a guess (a corrupted or hostile trailer can say anything), so it is
+  // capped by what deflate can expand to (at most 1032:1).
   if (in.size() >= 18) {
     uint32_t isize;
     std::memcpy(&isize, in.data() + in.size() - 4, 4);
-    out.reserve(std::min<size_t>(std::max<size_t>(isize, in.size()), size_t(1) << 30));
+    const size_t cap = std::min<size_t>(in.size() * 1032, size_t(1) << 30);
+    out.reserve(std::min<size_t>(std::max<size_t>(isize, in.size()), cap));
   }
   z_stream zs;
   std::memset(&zs, 0, sizeof(zs));

@@ -10,8 +10,10 @@
 // The tools are run from AMRG_TOOLS_DIR; the tests skip when they are not
 // built.
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -341,7 +343,7 @@ class BadEncoderInput : public ::testing::Test {
 
 TEST_F(BadEncoderInput, MissingDirectoryIsAUsageError) {
   const RunResult r = Encode("", dir_.File("no_such_dir"));
-  EXPECT_GE(r.exit_code, 100) << "CLI11's ExistingDirectory check: " << r;
+  EXPECT_EQ(r.exit_code, 105) << "CLI11's ExistingDirectory check (a ValidationError): " << r;
   EXPECT_NE(r.err.find("no_such_dir"), std::string::npos) << r;
   EXPECT_FALSE(fs::exists(output()));
 }
@@ -576,9 +578,10 @@ TEST_F(BadEncoderInput, FrameWithNoFacesIsInvalidData) {
   EXPECT_NE(r.err.find("no faces"), std::string::npos) << r;
 }
 
-// The MTL names a texture image that does not exist: an error naming it
-// (the texture would be lost otherwise). A missing MTL means no texture.
-TEST_F(BadEncoderInput, MissingTextureIsAnErrorNamingItAndMissingMtlMeansNoTexture) {
+// The MTL names a texture image that does not exist, or that is no image:
+// bad input, naming the image (the texture would be lost otherwise). A
+// missing MTL means no texture.
+TEST_F(BadEncoderInput, MissingOrUnreadableTextureIsAnErrorAndMissingMtlMeansNoTexture) {
   WriteFigureFrames(frames(), 2);
   for (int t = 0; t < 2; ++t) {
     const std::string path = frames() + "/frame_000" + std::to_string(t) + ".obj";
@@ -589,12 +592,16 @@ TEST_F(BadEncoderInput, MissingTextureIsAnErrorNamingItAndMissingMtlMeansNoTextu
   fs::remove(output());
   WriteBytes(frames() + "/figure.mtl", "newmtl skin\nmap_Kd skin_texture.png\n");
   r = Encode();
-  EXPECT_NE(r.exit_code, 0) << r;
+  EXPECT_EQ(r.exit_code, 2) << r;
   EXPECT_NE(r.err.find("skin_texture.png"), std::string::npos) << r;
-  // An unreadable texture (a directory by that name) is an error too.
-  fs::create_directories(frames() + "/skin_texture.png");
+  WriteBytes(frames() + "/skin_texture.png", "this is not a PNG");
   r = Encode();
-  EXPECT_NE(r.exit_code, 0) << r;
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_NE(r.err.find("skin_texture.png"), std::string::npos) << r;
+  fs::remove(frames() + "/skin_texture.png");
+  fs::create_directories(frames() + "/skin_texture.png");  // a directory by that name
+  r = Encode();
+  EXPECT_EQ(r.exit_code, 2) << r;
   EXPECT_NE(r.err.find("skin_texture.png"), std::string::npos) << r;
 }
 
@@ -626,6 +633,46 @@ TEST_F(BadEncoderInput, OutputDirectoryThatCannotBeWrittenIsAnError) {
   const RunResult rep = Encode("--report " + Quote(bad));
   EXPECT_EQ(rep.exit_code, 2) << rep;
   EXPECT_FALSE(fs::exists(output())) << "refused before encoding";
+}
+
+// ---------------------------------------------------------------------------
+// Regressions found by fuzzing (their inputs are in fuzz/corpus/ too)
+// ---------------------------------------------------------------------------
+
+// The gzip trailer's size field is only a guess for the output buffer: a
+// forged one (0xFFFFFFF0 on a 50-byte file) once reserved 1 GiB. Run in a
+// child with 256 MiB of address space to spare: the read fails cleanly
+// (the trailer does not match) instead of throwing bad_alloc.
+TEST(HostileMeshFile, ForgedGzipSizeReservesNoMemory) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "address-space limits do not work under AddressSanitizer";
+#else
+  std::string gz = test::GzipBytes("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  for (int i = 0; i < 4; ++i) gz[gz.size() - 4 + i] = static_cast<char>(i == 0 ? 0xF0 : 0xFF);
+  std::fflush(nullptr);
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    long pages = 0;
+    if (std::FILE* f = std::fopen("/proc/self/statm", "r")) {
+      if (std::fscanf(f, "%ld", &pages) != 1) pages = 0;
+      std::fclose(f);
+    }
+    const rlim_t limit = static_cast<rlim_t>(pages) * ::sysconf(_SC_PAGESIZE) + (rlim_t(256) << 20);
+    const struct rlimit rl = {limit, limit};
+    if (pages == 0 || ::setrlimit(RLIMIT_AS, &rl) != 0) ::_exit(4);
+    try {
+      StatusOr<Frame> f = ParseFrame(gz, "forged.obj");
+      ::_exit(!f.ok() && f.status().code() == StatusCode::kInvalidData ? 0 : 2);
+    } catch (...) {
+      ::_exit(3);  // bad_alloc: the reserve was not capped
+    }
+  }
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "3 = bad_alloc, 2 = not an InvalidData error, 4 = setup";
+#endif
 }
 
 }  // namespace
