@@ -34,8 +34,11 @@ TEST(TrackCodec, RoundTripWithinHalfAStepPerCoordinate) {
     EXPECT_NEAR(decoded->rotations[i].norm(), 1.0, 1e-12);
   }
   EXPECT_LE(worst, 0.5 * tracks.step * (1 + 1e-9));
-  // Smallest three at 14 bits: component step 1/(√2·8191) ≈ 8.6e-5.
-  EXPECT_LT(worst_angle, 3e-4);
+  // Smallest three: component step s = 1/(√2·(2^(bits-1)-1)); each stored
+  // component is off by ≤ s/2, the implied one by ≤ 1.5 s (it is ≥ 1/2), so
+  // |Δq| ≤ √3 s and the angle ≤ 2|Δq| ≈ 3.5 s.
+  const double component_step = 1.0 / (std::sqrt(2.0) * ((1 << (tracks.rotation_bits - 1)) - 1));
+  EXPECT_LT(worst_angle, 3.5 * component_step);
 }
 
 TEST(TrackCodec, ReDecodeIsBitExactAndQuantisationIsIdempotent) {
@@ -59,7 +62,7 @@ TEST(TrackCodec, ReDecodeIsBitExactAndQuantisationIsIdempotent) {
   ASSERT_TRUE(q2.ok());
   EXPECT_EQ(q2->positions, q1->positions);
   for (size_t i = 0; i < q1->rotations.size(); ++i) {
-    EXPECT_LT(RotationAngle(q2->rotations[i], q1->rotations[i]), 2e-4);
+    EXPECT_LT(RotationAngle(q2->rotations[i], q1->rotations[i]), 1e-3);
   }
 }
 
@@ -89,7 +92,8 @@ TEST(TrackCodec, SmoothTrajectoriesCostFewBitsPerCoordinate) {
   auto without = EncodeTracks(MakeSmoothTracks(100, 60, false, 9));
   ASSERT_TRUE(with_rotations.ok() && without.ok());
   const double rot_bits = 8.0 * (with_rotations->size() - without->size()) / (3.0 * 100 * 60);
-  std::cout << "[ tracks ] rotations (smallest three, 14 bits): " << rot_bits << " bits/component\n";
+  std::cout << "[ tracks ] rotations (smallest three, " << rotating.rotation_bits << " bits): " << rot_bits
+            << " bits/component\n";
   EXPECT_LT(rot_bits, 8.0);
 }
 

@@ -135,8 +135,10 @@ struct NodeTracks {
   // Quantisation step of positions (absolute units, > 0): positions are
   // stored as round(p / step). DefaultTrackStep() gives the default.
   double step = 0;
-  // Bits per smallest-three component of rotations (8..24).
-  int rotation_bits = 14;
+  // Bits per smallest-three component of rotations (8..24). Component step
+  // 1/(√2·(2^(bits-1)-1)): 12 bits ≈ 3.5e-4, i.e. ≤ 7e-4 rad of rotation
+  // error; each bit more costs about one bit per component.
+  int rotation_bits = 12;
   std::vector<Vec3> positions;                  // node_count × frame_count
   std::vector<Eigen::Quaterniond> rotations;    // node_count × frame_count, or empty
   std::vector<TrackStatus> status;              // node_count × frame_count
