@@ -735,7 +735,7 @@ StatusOr<ParsedMesh> ParsePly(const std::string& data, const std::string& path) 
           return item_error(body.Exhausted() ? "file ends here (truncated, or the header's counts are wrong)"
                                          : "bad list length for '" + p.name + "'");
         }
-        if (cnt_d < 0 || cnt_d > 1e6) return item_error("list length " + std::to_string(cnt_d) + " is not valid");
+        if (!(cnt_d >= 0 && cnt_d <= 1e6)) return item_error("list length " + std::to_string(cnt_d) + " is not valid");
         const size_t cnt = size_t(cnt_d);
         std::vector<double>* dst = int(k) == ilist ? &list_v : int(k) == itc ? &list_tc : nullptr;
         if (dst) dst->resize(cnt);
@@ -755,7 +755,8 @@ StatusOr<ParsedMesh> ParsePly(const std::string& data, const std::string& path) 
           if (PlyTypeIsFloat(ct)) {
             m.colors.push_back(ColorFromUnit(vals[ir], vals[ig], vals[ib]));
           } else {
-            auto c8 = [](double x) { return uint8_t(std::clamp(x, 0.0, 255.0)); };
+            // ASCII files can hold any number here, NaN included.
+            auto c8 = [](double x) { return x > 0 ? uint8_t(std::min(x, 255.0)) : uint8_t(0); };
             m.colors.push_back(Rgb8{c8(vals[ir]), c8(vals[ig]), c8(vals[ib])});
           }
         }
@@ -772,8 +773,11 @@ StatusOr<ParsedMesh> ParsePly(const std::string& data, const std::string& path) 
         for (size_t j = 0; j < list_v.size(); ++j) {
           const double v = list_v[j];
           if (!(v >= 0) || v >= double(m.positions.size()) || v != std::floor(v)) {
-            return item_error("vertex index " + std::to_string(static_cast<long long>(v)) + " out of range (" +
-                              std::to_string(m.positions.size()) + " vertices)");
+            // v may be NaN or beyond any integer (ASCII): print it as a double then.
+            const std::string shown = std::fabs(v) < 9e18 && v == std::floor(v)
+                                          ? std::to_string(static_cast<long long>(v)) : std::to_string(v);
+            return item_error("vertex index " + shown + " out of range (" + std::to_string(m.positions.size()) +
+                              " vertices)");
           }
           corners[j] = uint32_t(v);
         }

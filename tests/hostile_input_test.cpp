@@ -675,5 +675,31 @@ TEST(HostileMeshFile, ForgedGzipSizeReservesNoMemory) {
 #endif
 }
 
+
+// A colour whose red is declared uchar but whose blue is float (the type of
+// red decides the conversion) with a NaN blue, and a float vertex_indices
+// list holding NaN or 1e300, once were undefined conversions (UBSan,
+// fuzz_ply_reader). Now: colour 0, and InvalidData naming the item.
+TEST(HostileMeshFile, PlyNanInMixedColourAndFloatIndicesIsHandled) {
+  const std::string header =
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+      "property uchar red\nproperty uchar green\nproperty float blue\n"
+      "element face 1\nproperty list uchar float vertex_indices\nend_header\n";
+  const std::string vertices = "0 0 0 1 2 nan\n1 0 0 1 2 300\n0 1 0 1 2 -inf\n";
+  StatusOr<Frame> f = ParseFrame(header + vertices + "3 0 1 2\n", "nan_colour.ply");
+  ASSERT_TRUE(f.ok()) << f.status().ToString();
+  ASSERT_EQ(f->colors.size(), 3u);
+  EXPECT_TRUE((f->colors[0] == Rgb8{1, 2, 0}));
+  EXPECT_TRUE((f->colors[1] == Rgb8{1, 2, 255}));
+  EXPECT_TRUE((f->colors[2] == Rgb8{1, 2, 0}));
+  for (const char* face : {"3 0 nan 2\n", "3 0 1e300 2\n", "3 0 -1e300 2\n", "3 0 1.5 2\n"}) {
+    StatusOr<Frame> bad = ParseFrame(header + vertices + face, "bad_face.ply");
+    ASSERT_FALSE(bad.ok()) << face;
+    EXPECT_EQ(bad.status().code(), StatusCode::kInvalidData) << face;
+    EXPECT_NE(bad.status().message().find("bad_face.ply: element 'face' item 0"), std::string::npos)
+        << bad.status().message();
+  }
+}
+
 }  // namespace
 }  // namespace amrg
