@@ -17,6 +17,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -265,6 +266,62 @@ TEST_F(DamagedAmrg, ExistingFrameIsRefusedBeforeAnythingIsWritten) {
   EXPECT_EQ(forced.exit_code, 0) << forced;
   EXPECT_EQ(ReadBytes(out + "/" + last), reference_[last]);
   EXPECT_EQ(ReadBytes(out + "/" + first), reference_[first]);
+}
+
+// Runs `argv` in a child whose signal mask is empty and whose SIGINT and
+// SIGTERM are at their defaults (as from a shell: the test process may
+// block signals in its threads, and a child inherits the mask); stdout and
+// stderr go to /dev/null. Returns the wait status.
+int SpawnWithDefaultSignals(const std::vector<std::string>& argv) {
+  std::fflush(nullptr);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    sigset_t none;
+    sigemptyset(&none);
+    ::sigprocmask(SIG_SETMASK, &none, nullptr);
+    std::signal(SIGINT, SIG_DFL);
+    std::signal(SIGTERM, SIG_DFL);
+    if (std::FILE* null = std::fopen("/dev/null", "w")) {
+      ::dup2(::fileno(null), 1);
+      ::dup2(::fileno(null), 2);
+    }
+    std::vector<char*> args;
+    for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    args.push_back(nullptr);
+    ::execvp(args[0], args.data());
+    ::_exit(127);
+  }
+  int status = -1;
+  if (pid > 0) ::waitpid(pid, &status, 0);
+  return status;
+}
+
+// Ctrl-C at any moment: either the decode completed, or nothing is left
+// (no frames, no staging directory, no output directory).
+TEST_F(DamagedAmrg, InterruptAtAnyMomentLeavesAllFramesOrNothing) {
+  const std::string out = dir_.File("out");
+  int complete = 0, interrupted = 0;
+  for (int us = 1000; us <= 120000; us += 3000) {
+    fs::remove_all(out);
+    char delay[32];
+    std::snprintf(delay, sizeof delay, "%.4f", us / 1e6);
+    const int rc = SpawnWithDefaultSignals({"timeout", "--preserve-status", "-s", "INT", delay, Tool("amrg-decode"),
+                                            dir_.File("valid.amrg"), "-o", out});
+    ASSERT_TRUE(WIFEXITED(rc)) << delay;
+    const int code = WEXITSTATUS(rc);
+    if (code == 0) {
+      ++complete;
+      EXPECT_EQ(ListNames(out).size(), reference_.size()) << delay << " s";
+    } else {
+      ++interrupted;
+      // 1: the handler saw it ("error: interrupted"); 130: before the handler.
+      EXPECT_TRUE(code == 1 || code == 128 + SIGINT) << delay << " s: exit " << code;
+      EXPECT_FALSE(fs::exists(out)) << delay << " s: exit " << code << ", left " << ListNames(out).size()
+                                    << " entries";
+    }
+  }
+  std::cout << "[ interrupt ] " << complete << " complete, " << interrupted << " interrupted\n";
+  EXPECT_GT(interrupted, 0) << "no interrupt landed: the test does not test anything";
 }
 
 // ---------------------------------------------------------------------------

@@ -97,6 +97,10 @@ int main(int argc, char** argv) {
       if (fs::is_directory(path)) return InvalidArgument(path + ": is a directory");
     }
 
+    // From here on SIGINT/SIGTERM only set a flag, checked between frames,
+    // so that the staging directory is always cleaned up.
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
     std::error_code ec;
     const bool created = !fs::exists(output);
     fs::create_directories(output, ec);
@@ -105,8 +109,6 @@ int main(int argc, char** argv) {
     fs::create_directory(staging, ec);
     if (ec) return IoError("cannot create " + staging.string() + ": " + ec.message());
     Staging guard(output, staging, created);
-    std::signal(SIGINT, OnSignal);
-    std::signal(SIGTERM, OnSignal);
     auto staged = [&](const std::string& name) { return (staging / name).string(); };
 
     size_t next = 0;
