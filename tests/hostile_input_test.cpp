@@ -160,7 +160,7 @@ class DamagedAmrg : public ::testing::Test {
   }
 
   // Decodes `bytes` into a fresh directory. On failure: one error line, no
-  // crash, and the output directory is absent or empty. On success: the
+  // crash, and no output directory (nor anything else) left behind. On success: the
   // frames are the reference frames, byte for byte (no silent garbage).
   // Returns the error line ("" on success).
   std::string DecodeDamaged(const std::string& bytes, const std::string& what) {
@@ -199,7 +199,7 @@ class DamagedAmrg : public ::testing::Test {
 
 // Every length of the header and of each chunk's framing (type, length,
 // CRC, the first and last payload bytes), and 200 lengths spread evenly over
-// the rest: about 600 of the file's lengths (ReadContainer itself is tested
+// the rest: about 330 of the file's lengths (ReadContainer itself is tested
 // at every length in container_test.cpp).
 TEST_F(DamagedAmrg, TruncatedFileFailsWithOneErrorLineAndLeavesNoFrames) {
   std::set<size_t> lengths;
