@@ -225,11 +225,70 @@ TEST_F(DamagedAmrg, TruncatedFileFailsWithOneErrorLineAndLeavesNoFrames) {
             << DecodeDamaged(valid_.substr(0, valid_.size() / 2), "half");
 }
 
-TEST_F(DamagedAmrg, ThousandRandomBitFlipsFailWithOneErrorLineOrDecodeIdentically) {
+// Bit-exact equality of two decoded frames (positions compared as doubles:
+// a flipped bit that decodes must change nothing).
+bool SameFrame(const Frame& a, const Frame& b) {
+  auto same_points = [](const auto& x, const auto& y) {
+    if (x.size() != y.size()) return false;
+    for (size_t i = 0; i < x.size(); ++i)
+      if (x[i] != y[i]) return false;
+    return true;
+  };
+  return same_points(a.positions, b.positions) && a.triangles == b.triangles && same_points(a.uvs, b.uvs) &&
+         a.uv_triangles == b.uv_triangles && a.colors == b.colors;
+}
+
+// The decoder's library path (what amrg-decode runs: ReadContainer,
+// BindSegments, DecodeFrame for every frame). Returns the error ("" when
+// every frame decoded) and the frames.
+std::string DecodeInProcess(const std::string& bytes, std::vector<Frame>* frames) {
+  frames->clear();
+  auto sequence = ReadContainer(bytes);
+  if (!sequence.ok()) return sequence.status().ToString();
+  if (Status s = BindSegments(*sequence); !s.ok()) return s.ToString();
+  for (uint32_t t = 0; t < sequence->frame_count; ++t) {
+    auto frame = DecodeFrame(*sequence, t, ReconstructMethod::kSkin);
+    if (!frame.ok()) return frame.status().ToString();
+    frames->push_back(std::move(*frame));
+  }
+  return "";
+}
+
+// 1000 random single-bit flips through the library: each fails with an
+// error or decodes to exactly the reference frames. In-process so that it
+// stays fast under AddressSanitizer (a process per flip took > 600 s there).
+TEST_F(DamagedAmrg, ThousandRandomBitFlipsFailOrDecodeIdenticallyInProcess) {
+  std::vector<Frame> reference;
+  ASSERT_EQ(DecodeInProcess(valid_, &reference), "");
+  ASSERT_EQ(reference.size(), 4u);
   std::mt19937_64 rng(6);
   int errors = 0, identical = 0;
-  std::map<std::string, int> kinds;  // first words of the messages
+  std::vector<Frame> got;
   for (int i = 0; i < 1000; ++i) {
+    std::string damaged = valid_;
+    const size_t bit = rng() % (damaged.size() * 8);
+    damaged[bit / 8] = static_cast<char>(damaged[bit / 8] ^ (1 << (bit % 8)));
+    const std::string e = DecodeInProcess(damaged, &got);
+    if (!e.empty()) {
+      ++errors;
+      continue;
+    }
+    ++identical;
+    ASSERT_EQ(got.size(), reference.size()) << "bit " << bit;
+    for (size_t t = 0; t < got.size(); ++t)
+      ASSERT_TRUE(SameFrame(got[t], reference[t])) << "bit " << bit << " decoded without an error to other frame " << t;
+  }
+  std::cout << "[ bit flips, in process ] " << errors << " errors, " << identical << " identical decodes\n";
+  EXPECT_GT(errors, 980);
+}
+
+// 100 random flips through amrg-decode: one error line naming where, nothing
+// left behind, or frames identical to the reference files.
+TEST_F(DamagedAmrg, RandomBitFlipsFailWithOneErrorLineOrDecodeIdentically) {
+  std::mt19937_64 rng(7);
+  int errors = 0, identical = 0;
+  std::map<std::string, int> kinds;  // first words of the messages
+  for (int i = 0; i < 100; ++i) {
     std::string damaged = valid_;
     const size_t bit = rng() % (damaged.size() * 8);
     damaged[bit / 8] = static_cast<char>(damaged[bit / 8] ^ (1 << (bit % 8)));
@@ -244,10 +303,10 @@ TEST_F(DamagedAmrg, ThousandRandomBitFlipsFailWithOneErrorLineOrDecodeIdenticall
     ++kinds[e.substr(colon + 2, std::min<size_t>(24, e.find_first_of(":(", colon + 2) - colon - 2))];
     if (HasFailure()) break;
   }
-  std::cout << "[ bit flips ] " << errors << " errors, " << identical << " identical decodes;";
+  std::cout << "[ bit flips, amrg-decode ] " << errors << " errors, " << identical << " identical decodes;";
   for (const auto& [k, n] : kinds) std::cout << " '" << k << "' " << n;
   std::cout << "\n";
-  EXPECT_GT(errors, 980);
+  EXPECT_GT(errors, 95);
 }
 
 TEST_F(DamagedAmrg, ExistingFrameIsRefusedBeforeAnythingIsWritten) {
