@@ -179,15 +179,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   AMRG_FUZZ_CHECK_OK(redecoded);
   AMRG_FUZZ_CHECK(redecoded->positions == decoded->positions);
   AMRG_FUZZ_CHECK(redecoded->status == decoded->status);
-  // Known open issue (fuzz/open/README.md): a rotation whose largest
-  // components tie within a quantisation step is not a fixed point of
-  // decode(encode()). AMRG_FUZZ_SKIP_ROTATION_TIES=1 skips such inputs, so
-  // that a fuzzing run can look for other faults meanwhile.
-  static const bool skip_ties = std::getenv("AMRG_FUZZ_SKIP_ROTATION_TIES") != nullptr;
+  // Rotations too are a fixed point (ties included: QuantizeRotationCanonical).
   for (size_t i = 0; i < decoded->rotations.size(); ++i) {
     const Eigen::Vector4d a = decoded->rotations[i].coeffs(), b = redecoded->rotations[i].coeffs();
     if (a == b) continue;
-    if (skip_ties) return 0;
     std::fprintf(stderr, "rotation %zu (bits %d): decoded (%.17g %.17g %.17g %.17g), re-decoded (%.17g %.17g %.17g %.17g)\n",
                  i, decoded->rotation_bits, a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3]);
     std::abort();

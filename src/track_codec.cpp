@@ -147,6 +147,33 @@ uint32_t LargestComponent(const std::array<double, 4>& c) {
   return k;
 }
 
+bool SameSmallestThree(const SmallestThree& a, const SmallestThree& b) {
+  return a.largest == b.largest && a.a == b.a;
+}
+
+// The encoder's quantisation of a unit quaternion: smallest three around the
+// largest component, made canonical, i.e. a fixed point of
+// quantise(dequantise(s)) with the largest component picked again from the
+// dequantised value. Without this step, components that tie within a step
+// can dequantise with the implied one smaller than another (0.5, 0.5, 0.5,
+// 0.5 at 14 bits becomes 0.50001, 0.50001, 0.50001, 0.49998), and re-encoding
+// the decoded tracks would drop a different component (found by
+// fuzz_roundtrip). The fix shrinks the largest stored component by one step
+// at a time, which raises the implied one; it ends at the latest when all
+// three are zero (the identity around `largest`, always a fixed point) and
+// costs at most a few steps, only at ties.
+SmallestThree QuantizeRotationCanonical(const std::array<double, 4>& c, int bits) {
+  SmallestThree s = QuantizeRotation(c, LargestComponent(c), bits);
+  for (;;) {
+    const std::array<double, 4> d = DequantizeRotation(s, bits);
+    if (SameSmallestThree(QuantizeRotation(d, LargestComponent(d), bits), s)) return s;
+    int big = 0;
+    for (int j = 1; j < 3; ++j)
+      if (std::llabs(s.a[j]) > std::llabs(s.a[big])) big = j;
+    s.a[big] -= s.a[big] > 0 ? 1 : -1;
+  }
+}
+
 struct RotationGrid {
   uint32_t frames = 0;
   std::vector<SmallestThree> s;  // node-major
@@ -299,7 +326,7 @@ StatusOr<std::string> EncodeTracks(const NodeTracks& tracks) {
     for (uint32_t n = 0; n < N; ++n) {
       for (uint32_t t = 0; t < T; ++t) {
         const std::array<double, 4> c = UnitWxyz(tracks.rotations[tracks.index(t, n)]);
-        rg.at(n, t) = QuantizeRotation(c, LargestComponent(c), bits);
+        rg.at(n, t) = QuantizeRotationCanonical(c, bits);
       }
     }
   }

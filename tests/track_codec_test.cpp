@@ -62,7 +62,49 @@ TEST(TrackCodec, ReDecodeIsBitExactAndQuantisationIsIdempotent) {
   ASSERT_TRUE(q2.ok());
   EXPECT_EQ(q2->positions, q1->positions);
   for (size_t i = 0; i < q1->rotations.size(); ++i) {
-    EXPECT_LT(RotationAngle(q2->rotations[i], q1->rotations[i]), 1e-3);
+    ASSERT_EQ(q2->rotations[i].coeffs(), q1->rotations[i].coeffs()) << i;
+  }
+}
+
+// Rotations whose largest components tie (or nearly) are where smallest-three
+// quantisation can pick a different implied component on re-encoding
+// (fuzz_roundtrip found (0.5, 0.5, 0.5, 0.5) at 14 bits). Quantising the
+// quantised tracks again must change no bit, at every bit depth.
+TEST(TrackCodec, QuantisationIsAFixedPointAtTies) {
+  std::vector<Eigen::Quaterniond> rotations;
+  const double h = 0.5, r = std::sqrt(0.5), t = 1.0 / std::sqrt(3.0);
+  for (double sw : {1.0, -1.0})
+    for (double sx : {1.0, -1.0}) {
+      rotations.emplace_back(h * sw, h * sx, h, h);
+      rotations.emplace_back(r * sw, r * sx, 0, 0);
+      rotations.emplace_back(0, r * sw, 0, r * sx);
+      rotations.emplace_back(t * sw, 0, t * sx, t);
+    }
+  std::mt19937 rng(3);
+  std::normal_distribution<double> tiny(0.0, 1e-5);
+  for (int i = 0; i < 400; ++i) {  // within a step of a tie
+    Eigen::Quaterniond q(h + tiny(rng), h + tiny(rng), (i % 2 ? -h : h) + tiny(rng), h + tiny(rng));
+    rotations.push_back(q.normalized());
+  }
+  NodeTracks tracks;
+  tracks.node_count = 1;
+  tracks.frame_count = static_cast<uint32_t>(rotations.size());
+  tracks.step = 1e-3;
+  tracks.positions.assign(rotations.size(), Vec3::Zero());
+  tracks.status.assign(rotations.size(), TrackStatus::kMatched);
+  tracks.rotations = rotations;
+  for (int bits = 8; bits <= 24; ++bits) {
+    tracks.rotation_bits = bits;
+    auto q1 = QuantizeTracks(tracks);
+    ASSERT_TRUE(q1.ok()) << q1.status().message();
+    auto q2 = QuantizeTracks(*q1);
+    ASSERT_TRUE(q2.ok()) << q2.status().message();
+    const double component_step = 1.0 / (std::sqrt(2.0) * ((1 << (bits - 1)) - 1));
+    for (size_t i = 0; i < rotations.size(); ++i) {
+      ASSERT_EQ(q2->rotations[i].coeffs(), q1->rotations[i].coeffs()) << "bits " << bits << ", rotation " << i;
+      // The canonical step moves a tie by a few component steps at most.
+      EXPECT_LT(RotationAngle(q1->rotations[i], rotations[i]), 8 * component_step) << bits << " " << i;
+    }
   }
 }
 
