@@ -29,7 +29,7 @@ find_package(TBB REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(draco REQUIRED)
 find_package(CGAL REQUIRED)
-find_package(TinyGLTF QUIET)
+find_package(TinyGLTF REQUIRED)
 find_package(PkgConfig REQUIRED)
 # OpenImageIO's CMake config on Debian 12 is broken (names /usr/bin/iconvert
 # and /usr/include/opencv4): take it through pkg-config instead.
@@ -43,7 +43,7 @@ target_compile_definitions(amrg PUBLIC _USE_MATH_DEFINES CGAL_DISABLE_ROUNDING_M
 target_link_libraries(amrg
   PUBLIC Eigen3::Eigen
   PRIVATE OpenMeshCore ZLIB::ZLIB TBB::tbb nlohmann_json::nlohmann_json
-          draco::draco CGAL::CGAL PkgConfig::OIIO amrg_warnings)
+          draco::draco CGAL::CGAL PkgConfig::OIIO TinyGLTF::TinyGLTF amrg_warnings)
 
 if(AMRG_BUILD_TOOLS)
   find_package(CLI11 REQUIRED)
@@ -73,7 +73,7 @@ if(AMRG_BUILD_TESTS)
   endif()
   add_executable(amrg_tests ${AMRG_TEST_SOURCES})
   target_link_libraries(amrg_tests PRIVATE amrg GTest::gtest_main nlohmann_json::nlohmann_json
-                                           ZLIB::ZLIB amrg_warnings)
+                                           ZLIB::ZLIB TinyGLTF::TinyGLTF amrg_warnings)
   target_include_directories(amrg_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/src)
   target_compile_definitions(amrg_tests PRIVATE
     AMRG_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"

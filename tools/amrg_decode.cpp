@@ -1,7 +1,10 @@
 // amrg-decode IN.amrg -o OUT_DIR [--format obj|ply] [--frames A:B] [--method skin|paper] [--force]
+// amrg-decode IN.amrg --gltf OUT.glb [--force]            (either, or both)
 //
 // Writes one mesh per frame, named like the input frames: OBJ + one shared MTL
-// + the texture, or PLY (with colour when the base mesh has it).
+// + the texture, or PLY (with colour when the base mesh has it). --gltf
+// writes the whole sequence as one skinned, animated glTF 2.0 binary
+// (docs/GLTF.md), written atomically.
 //
 // Nothing half-written: every output path is checked before any work, the
 // files are written into a staging directory OUT_DIR/.amrg-decode.<pid>/ and
@@ -18,6 +21,7 @@
 #include <set>
 
 #include "amrg/codec.h"
+#include "amrg/gltf.h"
 #include "amrg/io.h"
 #include "cli_common.h"
 
@@ -54,20 +58,33 @@ int main(int argc, char** argv) {
   CLI::App app{"amrg-decode: decode a .amrg file into one mesh per frame"};
   cli::CommonOptions common;
   cli::AddCommonOptions(app, &common);
-  std::string input, output, range, format = "obj", method_name = "skin";
+  std::string input, output, gltf, range, format = "obj", method_name = "skin";
   app.add_option("IN", input, ".amrg file")->required()->check(CLI::ExistingFile);
-  app.add_option("-o,--output", output, "output directory (created)")->required();
+  app.add_option("-o,--output", output, "output directory (created)");
+  app.add_option("--gltf", gltf, "also (or only) write the sequence as one animated, skinned .glb");
   app.add_option("--format", format, "obj or ply")->check(CLI::IsMember({"obj", "ply"}))->capture_default_str();
   app.add_option("--frames", range, "frame range A:B (inclusive, 0-based)");
   app.add_option("--method", method_name, "skin (default, crack-free) or paper (the paper's 4.2 baseline)")
       ->check(CLI::IsMember({"skin", "paper"}))->capture_default_str();
 
   return cli::RunTool(argc, argv, app, [&]() -> Status {
+    if (output.empty() && gltf.empty()) return InvalidArgument("nothing to write: give -o OUT_DIR and/or --gltf OUT.glb");
+    if (!gltf.empty()) AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(gltf, common.force));
     AMRG_ASSIGN_OR_RETURN(std::string bytes, ReadFileMaybeGzip(input));
     auto sequence = ReadContainer(bytes);
     if (!sequence.ok()) return Status(sequence.status().code(), input + ": " + sequence.status().message());
     AMRG_RETURN_IF_ERROR(BindSegments(*sequence));
     const EncodedSequence& seq = *sequence;
+    // The .glb, written atomically: alone, or after the frames have been committed.
+    auto write_gltf = [&]() -> Status {
+      cli::Timer gltf_timer;
+      GltfReport report;
+      AMRG_ASSIGN_OR_RETURN(std::string glb, ExportGltf(seq, GltfOptions{}, &report));
+      return cli::WriteGltfAndReport(gltf, glb, report, gltf_timer.Seconds());
+    };
+    if (!gltf.empty() && !range.empty())
+      return InvalidArgument("--frames applies to -o only: the .glb holds the whole sequence");
+    if (output.empty()) return write_gltf();
     uint32_t first = 0, last = seq.frame_count ? seq.frame_count - 1 : 0;
     if (!range.empty()) {
       unsigned a = 0, b = 0;
@@ -135,6 +152,6 @@ int main(int argc, char** argv) {
     std::printf("%s: wrote frames %u..%u (%u) to %s as %s, method %s, %.1f ms/frame\n", input.c_str(), first, last,
                 last - first + 1, output.c_str(), format.c_str(), method_name.c_str(),
                 1000.0 * timer.Seconds() / (last - first + 1));
-    return Status::Ok();
+    return gltf.empty() ? Status::Ok() : write_gltf();
   });
 }

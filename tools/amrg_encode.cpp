@@ -1,11 +1,13 @@
 // amrg-encode FRAMES_DIR -o OUT.amrg [--levels R] [--base-points K] [--report FILE.json]
 //             [--threads N] [--force] [-q|-v] [--position-bits B] [--track-step S]
+//             [--gltf OUT.glb]   (also export what a decoder of OUT.amrg sees as glTF)
 //
 // Encodes a frames directory into one .amrg file and prints a summary.
 #include <cstdio>
 #include <filesystem>
 
 #include "amrg/codec.h"
+#include "amrg/gltf.h"
 #include "amrg/io.h"
 #include "cli_common.h"
 
@@ -14,7 +16,7 @@ int main(int argc, char** argv) {
   CLI::App app{"amrg-encode: encode a mesh sequence (OBJ/PLY frames) into one .amrg file"};
   cli::CommonOptions common;
   cli::AddCommonOptions(app, &common);
-  std::string input, output, report_path;
+  std::string input, output, report_path, gltf;
   EncoderOptions options;
   app.add_option("FRAMES_DIR", input, "directory of frames (natural order)")->required()->check(CLI::ExistingDirectory);
   app.add_option("-o,--output", output, "output .amrg file")->required();
@@ -34,10 +36,12 @@ int main(int argc, char** argv) {
                  "0: store the texture as given; 1..100: transcode it to JPEG at that quality")
       ->check(CLI::Range(0, 100))->capture_default_str();
   app.add_option("--report", report_path, "write a JSON report");
+  app.add_option("--gltf", gltf, "also write the decoded sequence as one animated, skinned .glb (docs/GLTF.md)");
 
   return cli::RunTool(argc, argv, app, [&]() -> Status {
     AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(output, common.force));
     if (!report_path.empty()) AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(report_path, common.force));
+    if (!gltf.empty()) AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(gltf, common.force));
     options.mu.threads = common.threads;
     std::unique_ptr<cli::Progress> progress;
     options.progress = [&](size_t done, size_t total) {
@@ -83,6 +87,12 @@ int main(int argc, char** argv) {
           {"seconds", {{"read", rep.t_read}, {"clean", rep.t_clean}, {"mu", rep.t_mu}, {"graph", rep.t_graph},
                        {"track", rep.t_track}, {"pack", rep.t_pack}, {"total", seconds}}}};
       AMRG_RETURN_IF_ERROR(cli::WriteJsonFile(report_path, j));
+    }
+    if (!gltf.empty()) {
+      cli::Timer gltf_timer;
+      GltfReport gltf_report;
+      AMRG_ASSIGN_OR_RETURN(std::string glb, ExportGltfFromContainer(bytes, GltfOptions{}, &gltf_report));
+      AMRG_RETURN_IF_ERROR(cli::WriteGltfAndReport(gltf, glb, gltf_report, gltf_timer.Seconds()));
     }
     return Status::Ok();
   });

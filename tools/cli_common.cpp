@@ -154,4 +154,18 @@ void Progress::Print(size_t done, bool /*final*/) {
   printed_ = true;
 }
 
+Status WriteGltfAndReport(const std::string& path, const std::string& glb, const GltfReport& report,
+                          double seconds) {
+  AMRG_RETURN_IF_ERROR(WriteFileAtomic(path, glb));
+  std::printf("glTF: %s, %.1f KB: %zu segment(s), %zu joints, %zu vertices (%zu seam copies), %zu triangles, "
+              "%zu keyframes at %g fps%s, %.0f ms\n",
+              path.c_str(), report.bytes / 1000.0, report.segments, report.joints, report.vertices,
+              report.seam_copies, report.triangles, report.keyframes, report.fps,
+              report.fps_assumed ? " (assumed: the sequence stores none)" : "", 1000.0 * seconds);
+  if (report.texture_transcoded) Log(LogLevel::kInfo, "glTF: the texture was transcoded to JPEG");
+  if (report.static_vertices)
+    Log(LogLevel::kInfo, "glTF: %zu vertices move with no node (bound to the segment root)", report.static_vertices);
+  return Status::Ok();
+}
+
 }  // namespace amrg::cli

@@ -35,6 +35,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "amrg/gltf.h"
 #include "amrg/status.h"
 
 namespace amrg::cli {
@@ -76,6 +77,10 @@ Status CheckOutputPath(const std::string& path, bool force);
 
 // Writes `j` (pretty-printed, trailing newline) atomically.
 Status WriteJsonFile(const std::string& path, const nlohmann::json& j);
+
+// Writes `glb` atomically to `path` and prints the export's one-line summary.
+Status WriteGltfAndReport(const std::string& path, const std::string& glb, const GltfReport& report,
+                          double seconds);
 
 // Wall-clock timer, started at construction.
 class Timer {

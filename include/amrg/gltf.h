@@ -1,0 +1,54 @@
+// Export: the decoded sequence as one skinned, animated binary glTF 2.0
+// (docs/GLTF.md).
+//
+// amrg's default reconstruction (kSkin) already is linear blend skinning with
+// at most four influences per vertex, x' = Σ_j w_j (R_j(t) (x − p_j(0)) +
+// p_j(t)), so the export is exact up to float32 rounding:
+//  - one joint per node that moves a vertex, with world transform
+//    translate(p_j(t)) · R_j(t) and inverse bind matrix translate(−p_j(0));
+//    joints form a tree that follows the graph outward from the lowest-μ
+//    node, under one root joint per segment (identity; it carries the
+//    vertices no node moves, and the segment's visibility);
+//  - one animation: a translation and a rotation key per joint per frame at
+//    the sequence's fps (LINEAR), local to the parent joint;
+//  - glTF vertices 0..V−1 are the decoded frames' vertices in their order;
+//    copies made at UV seams (glTF has one UV per vertex) follow;
+//  - several segments: one mesh + skin per segment, all in the one
+//    animation; a segment's root joint is scaled to 0 (STEP keys) outside
+//    its frames, which collapses its mesh to a point.
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <string_view>
+
+#include "amrg/container.h"
+#include "amrg/status.h"
+
+namespace amrg {
+
+struct GltfOptions {
+  double fallback_fps = 30.0;  // used when the sequence's fps is unknown (0)
+  int texture_jpeg_quality = 90;  // a stored texture that is not PNG/JPEG is transcoded at this quality
+};
+
+struct GltfReport {
+  size_t segments = 0, joints = 0, vertices = 0, triangles = 0, keyframes = 0;
+  size_t seam_copies = 0;      // glTF vertices added at UV seams
+  size_t static_vertices = 0;  // base vertices no node moves (bound to the segment root)
+  double fps = 0;
+  bool fps_assumed = false;        // the sequence stores none: fallback_fps was used
+  bool texture_transcoded = false; // the stored texture was not PNG/JPEG
+  size_t bytes = 0;
+};
+
+// The .glb bytes of `sequence`, whose segments must be bound (BindSegments).
+StatusOr<std::string> ExportGltf(const EncodedSequence& sequence, const GltfOptions& options = {},
+                                 GltfReport* report = nullptr);
+
+// Convenience for a .amrg file's bytes: ReadContainer + BindSegments +
+// ExportGltf, i.e. exactly what a decoder of those bytes sees.
+StatusOr<std::string> ExportGltfFromContainer(std::string_view amrg_bytes, const GltfOptions& options = {},
+                                              GltfReport* report = nullptr);
+
+}  // namespace amrg

@@ -1,0 +1,518 @@
+// Export stage: EncodedSequence → one skinned, animated .glb (see gltf.h and
+// docs/GLTF.md). The glTF document is built as a tinygltf::Model and written
+// by TinyGLTF; this file only decides what goes in it.
+#include "amrg/gltf.h"
+
+#include <stdlib.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <map>
+#include <queue>
+#include <sstream>
+#include <unordered_map>
+
+#include <tiny_gltf.h>
+
+#include "amrg/codec.h"
+#include "amrg/reconstruct.h"
+#include "amrg/texture.h"
+
+namespace amrg {
+namespace {
+
+constexpr int kArrayBuffer = 34962;         // GL_ARRAY_BUFFER
+constexpr int kElementArrayBuffer = 34963;  // GL_ELEMENT_ARRAY_BUFFER
+
+// One growing binary buffer; every view starts 4-byte aligned (glTF requires
+// accessor offsets aligned to their component size).
+class BufferBuilder {
+ public:
+  explicit BufferBuilder(tinygltf::Model* model) : model_(model) {
+    model_->buffers.emplace_back();
+  }
+
+  // Appends `bytes` as a new buffer view; returns its index.
+  int AddView(const void* data, size_t size, int target) {
+    std::vector<unsigned char>& buf = model_->buffers[0].data;
+    while (buf.size() % 4) buf.push_back(0);
+    tinygltf::BufferView view;
+    view.buffer = 0;
+    view.byteOffset = buf.size();
+    view.byteLength = size;
+    if (target) view.target = target;
+    const auto* p = static_cast<const unsigned char*>(data);
+    buf.insert(buf.end(), p, p + size);
+    model_->bufferViews.push_back(view);
+    return static_cast<int>(model_->bufferViews.size() - 1);
+  }
+
+  // A tightly packed accessor over a new view. `type`: TINYGLTF_TYPE_*;
+  // `component`: TINYGLTF_COMPONENT_TYPE_*. min/max are set when given.
+  template <typename T>
+  int AddAccessor(const std::vector<T>& values, int components_per_element, int type, int component, int target,
+                  bool normalized = false, bool with_bounds = false) {
+    tinygltf::Accessor a;
+    a.bufferView = AddView(values.data(), values.size() * sizeof(T), target);
+    a.byteOffset = 0;
+    a.componentType = component;
+    a.type = type;
+    a.normalized = normalized;
+    a.count = values.size() / components_per_element;
+    if (with_bounds && a.count > 0) {
+      a.minValues.assign(components_per_element, std::numeric_limits<double>::infinity());
+      a.maxValues.assign(components_per_element, -std::numeric_limits<double>::infinity());
+      for (size_t i = 0; i < values.size(); ++i) {
+        const size_t c = i % components_per_element;
+        a.minValues[c] = std::min<double>(a.minValues[c], values[i]);
+        a.maxValues[c] = std::max<double>(a.maxValues[c], values[i]);
+      }
+    }
+    model_->accessors.push_back(a);
+    return static_cast<int>(model_->accessors.size() - 1);
+  }
+
+ private:
+  tinygltf::Model* model_;
+};
+
+bool IsPng(const std::string& b) { return b.size() >= 8 && std::memcmp(b.data(), "\x89PNG\r\n\x1a\n", 8) == 0; }
+bool IsJpeg(const std::string& b) { return b.size() >= 3 && std::memcmp(b.data(), "\xff\xd8\xff", 3) == 0; }
+
+// The texture as PNG or JPEG bytes (glTF core allows only these two).
+StatusOr<std::pair<std::string, std::string>> GltfImage(const EncodedTexture& texture, int quality,
+                                                        bool* transcoded) {
+  if (IsPng(texture.bytes)) return std::make_pair(texture.bytes, std::string("image/png"));
+  if (IsJpeg(texture.bytes)) return std::make_pair(texture.bytes, std::string("image/jpeg"));
+  // OpenImageIO reads files: stage the bytes under a temporary name that
+  // keeps the extension (it picks the reader by it).
+  const std::string ext = std::filesystem::path(texture.file_name).extension().string();
+  std::string path = (std::filesystem::temp_directory_path() / ("amrg-texture-XXXXXX" + ext)).string();
+  const int fd = ::mkstemps(path.data(), static_cast<int>(ext.size()));
+  if (fd < 0) return IoError("cannot create a temporary file for the texture");
+  const bool written = ::write(fd, texture.bytes.data(), texture.bytes.size()) ==
+                       static_cast<ssize_t>(texture.bytes.size());
+  ::close(fd);
+  StatusOr<std::string> jpeg = written ? TranscodeTextureToJpeg(path, quality)
+                                       : StatusOr<std::string>(IoError("cannot write " + path));
+  std::remove(path.c_str());
+  if (!jpeg.ok()) return Status(jpeg.status().code(), "texture " + texture.file_name + ": " + jpeg.status().message());
+  *transcoded = true;
+  return std::make_pair(std::move(jpeg).value(), std::string("image/jpeg"));
+}
+
+// μ position of a node for ordering: the lower end of its interval at its level.
+double NodeMu(const GraphNode& n) { return std::ldexp(static_cast<double>(n.interval), -static_cast<int>(n.level)); }
+
+// The joints of a segment: the nodes that move a vertex, ordered and
+// parented breadth first over the graph from the lowest-μ node of each
+// connected part. parent[i] is a joint index, or -1 for the segment root.
+struct JointTree {
+  std::vector<uint32_t> node;  // joint → node
+  std::vector<int> parent;     // joint → parent joint, -1 = the segment root
+};
+
+JointTree BuildJointTree(const EncodedSegment& segment) {
+  const uint32_t n = segment.tracks.node_count;
+  std::vector<char> used(n, 0);
+  for (const auto& influences : segment.binding.vertices)
+    for (const SkinInfluence& in : influences)
+      if (in.weight > 0 && in.node < n) used[in.node] = 1;
+  const auto adj = NodeNeighbors(segment.graph);
+  std::vector<uint32_t> order;  // candidate roots: lowest μ first, then index
+  for (uint32_t k = 0; k < n; ++k)
+    if (used[k]) order.push_back(k);
+  auto mu = [&](uint32_t k) { return k < segment.graph.nodes.size() ? NodeMu(segment.graph.nodes[k]) : 0.0; };
+  std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return mu(a) < mu(b); });
+  JointTree tree;
+  std::vector<int> joint_of(n, -1);
+  for (uint32_t root : order) {
+    if (joint_of[root] >= 0) continue;
+    std::queue<uint32_t> queue;
+    joint_of[root] = static_cast<int>(tree.node.size());
+    tree.node.push_back(root);
+    tree.parent.push_back(-1);
+    queue.push(root);
+    while (!queue.empty()) {
+      const uint32_t k = queue.front();
+      queue.pop();
+      if (k >= adj.size()) continue;
+      for (uint32_t j : adj[k]) {
+        if (j >= n || !used[j] || joint_of[j] >= 0) continue;
+        joint_of[j] = static_cast<int>(tree.node.size());
+        tree.node.push_back(j);
+        tree.parent.push_back(joint_of[k]);
+        queue.push(j);
+      }
+    }
+  }
+  return tree;
+}
+
+tinygltf::Value AmrgExtras(std::map<std::string, tinygltf::Value> fields) {
+  tinygltf::Value::Object amrg;
+  for (auto& [k, v] : fields) amrg[k] = std::move(v);
+  tinygltf::Value::Object root;
+  root["amrg"] = tinygltf::Value(std::move(amrg));
+  return tinygltf::Value(std::move(root));
+}
+
+struct SegmentExport {
+  int mesh_node = -1, root_joint_node = -1;
+};
+
+// The mesh, skin, joint nodes and animation channels of one segment.
+Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, double fps, int material,
+                     tinygltf::Model* model, BufferBuilder* buffers, tinygltf::Animation* animation,
+                     GltfReport* report) {
+  const EncodedSegment& segment = sequence.segments[segment_index];
+  const Frame& base = segment.base_mesh.mesh;
+  const size_t V = base.positions.size();
+  if (segment.binding.vertices.size() != V)
+    return InvalidArgument("glTF export: segment " + std::to_string(segment_index) + " is not bound (BindSegments)");
+  if (segment.tracks.frame_count != segment.frame_count || segment.tracks.node_count > segment.graph.nodes.size())
+    return InvalidData("glTF export: segment " + std::to_string(segment_index) + " has inconsistent tracks");
+
+  // ---- vertices: 0..V-1 as decoded, then one copy per extra UV at seams ----
+  const bool uvs = base.has_uvs() && !base.uvs.empty();
+  std::vector<uint32_t> source(V);  // glTF vertex → base vertex
+  std::vector<uint32_t> uv_of(V, 0);
+  for (uint32_t v = 0; v < V; ++v) source[v] = v;
+  std::vector<uint32_t> indices;
+  indices.reserve(base.triangles.size() * 3);
+  if (uvs) {
+    std::vector<char> has_uv(V, 0);
+    std::unordered_map<uint64_t, uint32_t> copy_of;  // (vertex, uv) → glTF vertex
+    for (size_t f = 0; f < base.triangles.size(); ++f) {
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t v = base.triangles[f][c], uv = base.uv_triangles[f][c];
+        if (!has_uv[v]) {
+          has_uv[v] = 1;
+          uv_of[v] = uv;
+        }
+        if (uv_of[v] == uv) {
+          indices.push_back(v);
+          continue;
+        }
+        const uint64_t key = (uint64_t{v} << 32) | uv;
+        auto [it, added] = copy_of.emplace(key, static_cast<uint32_t>(source.size()));
+        if (added) {
+          source.push_back(v);
+          uv_of.push_back(uv);
+        }
+        indices.push_back(it->second);
+      }
+    }
+  } else {
+    for (const Triangle& t : base.triangles) indices.insert(indices.end(), t.begin(), t.end());
+  }
+  const size_t G = source.size();
+
+  // Area-weighted normals of the base mesh (skinned by the engine with the joints).
+  std::vector<Vec3> normal(V, Vec3::Zero());
+  for (const Triangle& t : base.triangles) {
+    const Vec3 n = (base.positions[t[1]] - base.positions[t[0]]).cross(base.positions[t[2]] - base.positions[t[0]]);
+    for (uint32_t v : t) normal[v] += n;
+  }
+
+  std::vector<float> positions, normals, texcoords, weights;
+  std::vector<uint8_t> colors;
+  positions.reserve(G * 3);
+  normals.reserve(G * 3);
+  for (uint32_t g = 0; g < G; ++g) {
+    const uint32_t v = source[g];
+    for (int a = 0; a < 3; ++a) positions.push_back(static_cast<float>(base.positions[v][a]));
+    const double len = normal[v].norm();
+    const Vec3 n = len > 0 && std::isfinite(len) ? Vec3(normal[v] / len) : Vec3(0, 0, 1);
+    Eigen::Vector3f nf = n.cast<float>();
+    nf.normalize();
+    normals.insert(normals.end(), {nf.x(), nf.y(), nf.z()});
+    if (uvs) {
+      const Vec2& uv = base.uvs[uv_of[g]];
+      texcoords.push_back(static_cast<float>(uv.x()));
+      texcoords.push_back(static_cast<float>(1.0 - uv.y()));  // glTF's v axis points down
+    }
+    if (base.has_colors()) {
+      const Rgb8& c = base.colors[v];
+      colors.insert(colors.end(), {c.r, c.g, c.b, 255});
+    }
+  }
+
+  // ---- joints: node 0 of the skin is the segment root ----
+  const JointTree tree = BuildJointTree(segment);
+  const size_t J = tree.node.size() + 1;  // + the segment root
+  std::vector<int> joint_of_node(segment.tracks.node_count, -1);
+  for (size_t i = 0; i < tree.node.size(); ++i) joint_of_node[tree.node[i]] = static_cast<int>(i + 1);
+  std::vector<uint16_t> joints16;
+  joints16.reserve(G * 4);
+  weights.reserve(G * 4);
+  for (uint32_t g = 0; g < G; ++g) {
+    std::array<SkinInfluence, SkinBinding::kMaxInfluences> in = segment.binding.vertices[source[g]];
+    std::stable_sort(in.begin(), in.end(), [](const SkinInfluence& a, const SkinInfluence& b) { return a.weight > b.weight; });
+    double total = 0;
+    for (const SkinInfluence& i : in)
+      if (i.weight > 0 && i.node < joint_of_node.size()) total += i.weight;
+    if (total == 0) {  // the decoder leaves such a vertex where it is: the root joint does too
+      if (g < V) ++report->static_vertices;
+      joints16.insert(joints16.end(), {0, 0, 0, 0});
+      weights.insert(weights.end(), {1.0f, 0.0f, 0.0f, 0.0f});
+      continue;
+    }
+    float sum = 0;
+    for (const SkinInfluence& i : in) {
+      const bool on = i.weight > 0 && i.node < joint_of_node.size();
+      joints16.push_back(on ? static_cast<uint16_t>(joint_of_node[i.node]) : 0);
+      const float w = on ? static_cast<float>(i.weight / total) : 0.0f;
+      weights.push_back(w);
+      sum += w;
+    }
+    weights[weights.size() - 4] += 1.0f - sum;  // exact float sum 1 (the validator checks it)
+  }
+
+  // ---- the mesh ----
+  tinygltf::Primitive prim;
+  prim.mode = TINYGLTF_MODE_TRIANGLES;
+  prim.material = material;
+  prim.attributes["POSITION"] = buffers->AddAccessor(positions, 3, TINYGLTF_TYPE_VEC3, TINYGLTF_COMPONENT_TYPE_FLOAT,
+                                                     kArrayBuffer, false, true);
+  prim.attributes["NORMAL"] =
+      buffers->AddAccessor(normals, 3, TINYGLTF_TYPE_VEC3, TINYGLTF_COMPONENT_TYPE_FLOAT, kArrayBuffer);
+  if (uvs)
+    prim.attributes["TEXCOORD_0"] =
+        buffers->AddAccessor(texcoords, 2, TINYGLTF_TYPE_VEC2, TINYGLTF_COMPONENT_TYPE_FLOAT, kArrayBuffer);
+  if (!colors.empty())
+    prim.attributes["COLOR_0"] = buffers->AddAccessor(colors, 4, TINYGLTF_TYPE_VEC4,
+                                                      TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, kArrayBuffer, true);
+  if (J <= 256) {
+    std::vector<uint8_t> joints8(joints16.begin(), joints16.end());
+    prim.attributes["JOINTS_0"] = buffers->AddAccessor(joints8, 4, TINYGLTF_TYPE_VEC4,
+                                                       TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, kArrayBuffer);
+  } else {
+    prim.attributes["JOINTS_0"] = buffers->AddAccessor(joints16, 4, TINYGLTF_TYPE_VEC4,
+                                                       TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, kArrayBuffer);
+  }
+  prim.attributes["WEIGHTS_0"] =
+      buffers->AddAccessor(weights, 4, TINYGLTF_TYPE_VEC4, TINYGLTF_COMPONENT_TYPE_FLOAT, kArrayBuffer);
+  if (G <= 65535) {
+    std::vector<uint16_t> idx16(indices.begin(), indices.end());
+    prim.indices = buffers->AddAccessor(idx16, 1, TINYGLTF_TYPE_SCALAR, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT,
+                                        kElementArrayBuffer);
+  } else {
+    prim.indices = buffers->AddAccessor(indices, 1, TINYGLTF_TYPE_SCALAR, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT,
+                                        kElementArrayBuffer);
+  }
+  tinygltf::Mesh mesh;
+  mesh.name = "amrg_segment_" + std::to_string(segment_index);
+  mesh.primitives.push_back(prim);
+  model->meshes.push_back(mesh);
+
+  // ---- per-frame world transforms of every joint (exactly the decoder's) ----
+  const uint32_t T = segment.frame_count;
+  std::vector<std::vector<RigidTransform>> world(T);
+  for (uint32_t t = 0; t < T; ++t) world[t] = NodeTransforms(segment.tracks, segment.graph, t);
+
+  // Joint nodes: the root first, then the tree. The node's rest transform is
+  // its frame-0 local transform.
+  const int first_node = static_cast<int>(model->nodes.size());
+  auto node_index = [&](int joint) { return first_node + joint; };  // joint 0 = root
+  model->nodes.resize(model->nodes.size() + J);
+  tinygltf::Node& root = model->nodes[node_index(0)];
+  root.name = "amrg_segment_" + std::to_string(segment_index) + "_root";
+  for (size_t i = 0; i < tree.node.size(); ++i) {
+    tinygltf::Node& node = model->nodes[node_index(static_cast<int>(i + 1))];
+    node.name = "s" + std::to_string(segment_index) + "_node_" + std::to_string(tree.node[i]);
+    const int parent = tree.parent[i] < 0 ? 0 : tree.parent[i] + 1;
+    model->nodes[node_index(parent)].children.push_back(node_index(static_cast<int>(i + 1)));
+  }
+
+  std::vector<float> times(T);
+  for (uint32_t t = 0; t < T; ++t) times[t] = static_cast<float>((segment.first_frame + t) / fps);
+  const int time_accessor =
+      buffers->AddAccessor(times, 1, TINYGLTF_TYPE_SCALAR, TINYGLTF_COMPONENT_TYPE_FLOAT, 0, false, true);
+
+  std::vector<float> inverse_bind(J * 16, 0.0f);
+  for (size_t j = 0; j < J; ++j)
+    for (int d = 0; d < 4; ++d) inverse_bind[j * 16 + d * 5] = 1.0f;
+  std::vector<float> translation(T * 3), rotation(T * 4);
+  for (size_t i = 0; i < tree.node.size(); ++i) {
+    const uint32_t k = tree.node[i];
+    const int p = tree.parent[i] < 0 ? -1 : static_cast<int>(tree.node[tree.parent[i]]);
+    const Vec3 bind = world[0][k].from;  // p_k(0)
+    for (int a = 0; a < 3; ++a) inverse_bind[(i + 1) * 16 + 12 + a] = static_cast<float>(-bind[a]);
+    Eigen::Quaterniond previous = Eigen::Quaterniond::Identity();
+    for (uint32_t t = 0; t < T; ++t) {
+      // World: translate(p_k(t)) · R_k(t). Local to the parent P:
+      // R_P^T R_k and R_P^T (p_k(t) − p_P(t)).
+      const RigidTransform& w = world[t][k];
+      Mat3 r = w.rotation;
+      Vec3 x = w.to;
+      if (p >= 0) {
+        const RigidTransform& wp = world[t][static_cast<uint32_t>(p)];
+        r = wp.rotation.transpose() * w.rotation;
+        x = wp.rotation.transpose() * (w.to - wp.to);
+      }
+      Eigen::Quaterniond q(r);
+      q.normalize();
+      if (t > 0 && q.dot(previous) < 0) q.coeffs() = -q.coeffs();  // shortest path for LINEAR
+      previous = q;
+      for (int a = 0; a < 3; ++a) translation[t * 3 + a] = static_cast<float>(x[a]);
+      Eigen::Vector4f qf(static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z()),
+                         static_cast<float>(q.w()));
+      qf.normalize();
+      for (int a = 0; a < 4; ++a) rotation[t * 4 + a] = qf[a];
+    }
+    tinygltf::Node& node = model->nodes[node_index(static_cast<int>(i + 1))];
+    node.translation = {translation[0], translation[1], translation[2]};
+    node.rotation = {rotation[0], rotation[1], rotation[2], rotation[3]};
+    for (const char* path : {"translation", "rotation"}) {
+      const bool is_t = std::strcmp(path, "translation") == 0;
+      tinygltf::AnimationSampler sampler;
+      sampler.input = time_accessor;
+      sampler.output = is_t ? buffers->AddAccessor(translation, 3, TINYGLTF_TYPE_VEC3, TINYGLTF_COMPONENT_TYPE_FLOAT, 0)
+                            : buffers->AddAccessor(rotation, 4, TINYGLTF_TYPE_VEC4, TINYGLTF_COMPONENT_TYPE_FLOAT, 0);
+      sampler.interpolation = "LINEAR";
+      animation->samplers.push_back(sampler);
+      tinygltf::AnimationChannel channel;
+      channel.sampler = static_cast<int>(animation->samplers.size() - 1);
+      channel.target_node = node_index(static_cast<int>(i + 1));
+      channel.target_path = path;
+      animation->channels.push_back(channel);
+    }
+    report->keyframes += 2 * T;
+  }
+
+  // Visibility of the segment: its root's scale, 1 during its frames, else 0.
+  // The switches sit half a frame before the segment's first frame and after
+  // its last one: a key exactly at a frame's time would, stored as float32,
+  // land after an engine's double time for that frame and show the wrong
+  // segment there.
+  if (sequence.segments.size() > 1) {
+    std::vector<float> key_times, scales;
+    auto key = [&](double time, float s) {
+      key_times.push_back(static_cast<float>(time));
+      scales.insert(scales.end(), {s, s, s});
+    };
+    if (segment.first_frame > 0) key(0.0, 0.0f);
+    key(segment.first_frame > 0 ? (segment.first_frame - 0.5) / fps : 0.0, 1.0f);
+    if (segment.first_frame + segment.frame_count < sequence.frame_count)
+      key((segment.first_frame + segment.frame_count - 0.5) / fps, 0.0f);
+    if (segment.first_frame > 0) root.scale = {0.0, 0.0, 0.0};
+    tinygltf::AnimationSampler sampler;
+    sampler.input =
+        buffers->AddAccessor(key_times, 1, TINYGLTF_TYPE_SCALAR, TINYGLTF_COMPONENT_TYPE_FLOAT, 0, false, true);
+    sampler.output = buffers->AddAccessor(scales, 3, TINYGLTF_TYPE_VEC3, TINYGLTF_COMPONENT_TYPE_FLOAT, 0);
+    sampler.interpolation = "STEP";
+    animation->samplers.push_back(sampler);
+    tinygltf::AnimationChannel channel;
+    channel.sampler = static_cast<int>(animation->samplers.size() - 1);
+    channel.target_node = node_index(0);
+    channel.target_path = "scale";
+    animation->channels.push_back(channel);
+  }
+
+  tinygltf::Skin skin;
+  skin.name = mesh.name;
+  skin.skeleton = node_index(0);
+  for (size_t j = 0; j < J; ++j) skin.joints.push_back(node_index(static_cast<int>(j)));
+  skin.inverseBindMatrices =
+      buffers->AddAccessor(inverse_bind, 16, TINYGLTF_TYPE_MAT4, TINYGLTF_COMPONENT_TYPE_FLOAT, 0);
+  model->skins.push_back(skin);
+
+  tinygltf::Node mesh_node;
+  mesh_node.name = mesh.name;
+  mesh_node.mesh = static_cast<int>(model->meshes.size() - 1);
+  mesh_node.skin = static_cast<int>(model->skins.size() - 1);
+  mesh_node.extras = AmrgExtras({{"first_frame", tinygltf::Value(static_cast<int>(segment.first_frame))},
+                                 {"frame_count", tinygltf::Value(static_cast<int>(segment.frame_count))}});
+  model->nodes.push_back(mesh_node);
+  const int mesh_node_index = static_cast<int>(model->nodes.size() - 1);
+  model->scenes[0].nodes.push_back(mesh_node_index);
+  model->scenes[0].nodes.push_back(node_index(0));
+
+  report->joints += J;
+  report->vertices += G;
+  report->seam_copies += G - V;
+  report->triangles += base.triangles.size();
+  return Status::Ok();
+}
+
+}  // namespace
+
+StatusOr<std::string> ExportGltf(const EncodedSequence& sequence, const GltfOptions& options, GltfReport* report) {
+  GltfReport local;
+  GltfReport& r = report ? *report : local;
+  r = GltfReport{};
+  if (sequence.segments.empty() || sequence.frame_count == 0) return InvalidArgument("glTF export: no frames");
+  if (!(options.fallback_fps > 0)) return InvalidArgument("glTF export: fallback fps must be > 0");
+  const bool fps_known = sequence.fps > 0 && std::isfinite(sequence.fps);
+  const double fps = fps_known ? sequence.fps : options.fallback_fps;
+  r.fps = fps;
+  r.fps_assumed = !fps_known;
+
+  tinygltf::Model model;
+  model.asset.version = "2.0";
+  model.asset.generator = sequence.encoder.empty() ? "amrg" : "amrg (encoded by " + sequence.encoder + ")";
+  model.scenes.emplace_back();
+  model.defaultScene = 0;
+  model.scenes[0].name = "amrg";
+  model.scenes[0].extras = AmrgExtras({{"fps", tinygltf::Value(fps)},
+                                       {"fps_assumed", tinygltf::Value(!fps_known)},
+                                       {"frame_count", tinygltf::Value(static_cast<int>(sequence.frame_count))},
+                                       {"segments", tinygltf::Value(static_cast<int>(sequence.segments.size()))}});
+  BufferBuilder buffers(&model);
+
+  tinygltf::Material material;
+  material.name = "amrg";
+  material.doubleSided = true;  // captured surfaces are often open
+  material.pbrMetallicRoughness.metallicFactor = 0.0;
+  material.pbrMetallicRoughness.roughnessFactor = 1.0;
+  bool any_uvs = false;
+  for (const EncodedSegment& s : sequence.segments) any_uvs = any_uvs || s.base_mesh.mesh.has_uvs();
+  if (sequence.texture && any_uvs) {
+    AMRG_ASSIGN_OR_RETURN(auto image, GltfImage(*sequence.texture, options.texture_jpeg_quality, &r.texture_transcoded));
+    tinygltf::Image img;
+    img.name = sequence.texture->file_name;
+    img.mimeType = image.second;
+    img.bufferView = buffers.AddView(image.first.data(), image.first.size(), 0);
+    model.images.push_back(img);
+    tinygltf::Sampler sampler;
+    sampler.magFilter = TINYGLTF_TEXTURE_FILTER_LINEAR;
+    sampler.minFilter = TINYGLTF_TEXTURE_FILTER_LINEAR_MIPMAP_LINEAR;
+    sampler.wrapS = sampler.wrapT = TINYGLTF_TEXTURE_WRAP_REPEAT;
+    model.samplers.push_back(sampler);
+    tinygltf::Texture texture;
+    texture.source = 0;
+    texture.sampler = 0;
+    model.textures.push_back(texture);
+    material.pbrMetallicRoughness.baseColorTexture.index = 0;
+  }
+  model.materials.push_back(material);
+
+  tinygltf::Animation animation;
+  animation.name = "amrg";
+  for (size_t s = 0; s < sequence.segments.size(); ++s)
+    AMRG_RETURN_IF_ERROR(ExportSegment(sequence, s, fps, 0, &model, &buffers, &animation, &r));
+  if (!animation.channels.empty()) model.animations.push_back(animation);
+  r.segments = sequence.segments.size();
+
+  std::ostringstream out;
+  tinygltf::TinyGLTF writer;
+  if (!writer.WriteGltfSceneToStream(&model, out, /*prettyPrint=*/false, /*writeBinary=*/true))
+    return Internal("glTF export: TinyGLTF could not write the model");
+  std::string bytes = out.str();
+  r.bytes = bytes.size();
+  return bytes;
+}
+
+StatusOr<std::string> ExportGltfFromContainer(std::string_view amrg_bytes, const GltfOptions& options,
+                                              GltfReport* report) {
+  AMRG_ASSIGN_OR_RETURN(EncodedSequence sequence, ReadContainer(amrg_bytes));
+  AMRG_RETURN_IF_ERROR(BindSegments(sequence));
+  return ExportGltf(sequence, options, report);
+}
+
+}  // namespace amrg
