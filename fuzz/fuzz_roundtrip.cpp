@@ -218,18 +218,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   AMRG_FUZZ_CHECK_OK(read);
   std::string difference;
   AMRG_FUZZ_CHECK(Equal(seq, *read, &difference));
-  // The binding must be derivable, except for a segment that stores no
-  // binding and no vertex with a node (the format allows it; nothing can
-  // decode it: docs/HOSTILE_INPUT.md "Open").
-  bool underivable = false;
-  for (const EncodedSegment& s : read->segments) {
-    const bool any_node = std::any_of(s.graph.vertex_node.begin(), s.graph.vertex_node.end(),
-                                      [](uint32_t n) { return n != kInvalidIndex; });
-    underivable |= s.binding.vertices.empty() && !any_node;
-  }
+  // Whatever the writer accepts can be bound (it refuses a segment with no
+  // binding and no vertex with a node).
   const Status bound = BindSegments(*read);
   if (!bound.ok()) {
-    if (underivable) return 0;
     std::fprintf(stderr, "BindSegments: %s\n", bound.message().c_str());
     std::abort();
   }

@@ -72,6 +72,13 @@ std::string PrintableType(std::string_view four) {
   return s;
 }
 
+// A segment without a SKIN chunk is bound at decode from vertex_node: it
+// needs at least one vertex with a node.
+bool AnyVertexHasANode(const GraphDescription& graph) {
+  const uint32_t nodes = static_cast<uint32_t>(graph.nodes.size());
+  return std::any_of(graph.vertex_node.begin(), graph.vertex_node.end(), [&](uint32_t n) { return n < nodes; });
+}
+
 bool PrintableAscii(std::string_view s) {
   return std::all_of(s.begin(), s.end(), [](char c) { return c >= 0x20 && c <= 0x7E; });
 }
@@ -255,6 +262,10 @@ Status ValidateSequence(const EncodedSequence& s) {
       return InvalidArgument(w + ".graph.vertex_node has " + std::to_string(g.graph.vertex_node.size()) +
                              " entries, the base mesh " + std::to_string(*vertices) + " vertices");
     }
+    if (g.binding.vertices.empty() && !AnyVertexHasANode(g.graph)) {
+      return InvalidArgument(w + " stores no binding and no vertex with a node (graph.vertex_node): "
+                                 "no decoder could derive its skin");
+    }
     AMRG_RETURN_IF_ERROR(ValidateExtra(g.extra_chunks, w));
   }
   if (next != s.frame_count) {
@@ -402,6 +413,8 @@ Status CloseSegment(OpenSegment* open, EncodedSequence* s) {
                                          " vertices for a base mesh of " + std::to_string(vertices));
     }
   }
+  if (g.binding.vertices.empty() && !AnyVertexHasANode(g.graph))
+    return ChunkError(*open->grph, "no SKIN chunk and no vertex with a node: the segment cannot be decoded");
   s->segments.push_back(std::move(g));
   return Status::Ok();
 }

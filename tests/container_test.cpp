@@ -380,6 +380,39 @@ TEST(Container, WriterRejectsWhatTheReaderWouldReject) {
   }
 }
 
+// A segment without a SKIN chunk is bound at decode from vertex_node; with no
+// vertex that has a node nothing can decode it. The writer refuses it, and
+// the reader reports it at read time (not later, at BindSegments).
+TEST(Container, SegmentThatNoDecoderCouldBindIsRefused) {
+  EncodedSequence s = MakeTestSequence();
+  s.segments[0].binding.vertices.clear();
+  std::fill(s.segments[0].graph.vertex_node.begin(), s.segments[0].graph.vertex_node.end(), kInvalidIndex);
+  auto w = WriteContainer(s);
+  ASSERT_FALSE(w.ok());
+  EXPECT_NE(w.status().message().find("segments[0] stores no binding and no vertex with a node"), std::string::npos)
+      << w.status().message();
+  s.segments[0].graph.vertex_node.clear();
+  EXPECT_FALSE(WriteContainer(s).ok());
+
+  // The same segment forged into a valid file: drop its SKIN, replace its GRPH.
+  std::string bytes = Write(MakeTestSequence());
+  auto chunks = ListChunks(bytes);
+  ASSERT_TRUE(chunks.ok());
+  const ChunkInfo* skin = FindChunk(*chunks, "SKIN", 0);
+  const ChunkInfo* grph = FindChunk(*chunks, "GRPH", 0);
+  ASSERT_TRUE(skin && grph);
+  ASSERT_LT(grph->offset, skin->offset);
+  auto payload = EncodeGraph(s.segments[0].graph);
+  ASSERT_TRUE(payload.ok());
+  bytes.erase(skin->offset, 12 + skin->length);
+  bytes.replace(grph->offset, 12 + grph->length, Chunk("GRPH", *payload));
+  auto read = ReadContainer(bytes);
+  ASSERT_FALSE(read.ok());
+  EXPECT_NE(read.status().message().find("GRPH"), std::string::npos) << read.status().message();
+  EXPECT_NE(read.status().message().find("no SKIN chunk and no vertex with a node"), std::string::npos)
+      << read.status().message();
+}
+
 // Golden file: the bytes of MakeTestSequence() at this format version. A
 // change of the encoding fails here until the golden file is regenerated on
 // purpose (AMRG_UPDATE_GOLDEN=1) and the format version bumped if needed.
