@@ -41,6 +41,7 @@ done
 T="$(mktemp -d "${TMPDIR:-/tmp}/amrg-browser-check.XXXXXX")"
 trap 'rm -rf "$T"' EXIT
 START=$SECONDS
+LAST_OK=0
 passed=0
 failed=0
 
@@ -49,7 +50,9 @@ failed=0
 step() {
   local name="$1"; shift
   local t0=$SECONDS
+  LAST_OK=0
   if timeout 300 "$@" >"$T/$name.log" 2>&1; then
+    LAST_OK=1
     passed=$((passed + 1))
     echo "ok   $name ($((SECONDS - t0)) s)"
   else
@@ -71,7 +74,18 @@ expect_fail() {
     sed 's/^/     /' "$T/$name.log"
   fi
 }
-show_json() { grep -h '^{' "$T/$1.log" | sed 's/^/     /' || true; }
+# show_json NAME: a summary of skinned_positions.mjs's JSON line (after a pass;
+# a failure has already shown the whole log).
+show_json() {
+  [ "$LAST_OK" = 1 ] || return 0
+  grep -h '^{' "$T/$1.log" | node -e '
+    const r = JSON.parse(require("fs").readFileSync(0, "utf8"));
+    const c = r.image_comparison || {};
+    console.log(`     frame ${r.frame} (t = ${r.time.toFixed(4)} s, ${r.segment.name}): ${r.vertices_compared} vertices, ` +
+      `max error ${r.max_error.toExponential(2)} = ${r.max_error_share_of_diagonal.toExponential(2)} of the diagonal; ` +
+      `unlit image vs OBJ: silhouette ${(100 * c.silhouette_mismatch).toFixed(2)}%, colour ${(100 * c.colour_mismatch).toFixed(2)}%; ` +
+      `${r.seconds.toFixed(1)} s`);' || true
+}
 
 SP=(node "$HERE/skinned_positions.mjs" --chromium "$CHROMIUM")
 

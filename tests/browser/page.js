@@ -71,12 +71,14 @@ function readPixels(renderer, width, height) {
 function comparePixels(a, b) {
   const isKey = (p, i) => Math.abs(p[i] - KEY[0]) + Math.abs(p[i + 1] - KEY[1]) + Math.abs(p[i + 2] - KEY[2]) <= 6;
   let either = 0, both = 0, onlyOne = 0, differing = 0, sum = 0;
+  const meanA = [0, 0, 0], meanB = [0, 0, 0];
   for (let i = 0; i < a.length; i += 4) {
     const ka = isKey(a, i), kb = isKey(b, i);
     if (ka && kb) continue;
     ++either;
     if (ka !== kb) { ++onlyOne; continue; }
     ++both;
+    for (let k = 0; k < 3; ++k) { meanA[k] += a[i + k]; meanB[k] += b[i + k]; }
     const d = Math.max(Math.abs(a[i] - b[i]), Math.abs(a[i + 1] - b[i + 1]), Math.abs(a[i + 2] - b[i + 2]));
     sum += d;
     if (d > 64) ++differing;
@@ -86,6 +88,8 @@ function comparePixels(a, b) {
     silhouette_mismatch: either ? onlyOne / either : 0,
     colour_mismatch: both ? differing / both : 0,
     mean_abs_difference: both ? sum / both / 255 : 0,
+    // mean sRGB colour (0..255) over the pixels both cover: glTF, OBJ
+    mean_rgb: [meanA.map((x) => Math.round(both ? x / both : 0)), meanB.map((x) => Math.round(both ? x / both : 0))],
   };
 }
 

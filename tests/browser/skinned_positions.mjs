@@ -13,8 +13,12 @@
 // the vertex count of DECODED_DIR's K-th .obj in natural order. Vertex i < V
 // of the covering segment (node amrg_segment_<s>, extras.amrg.first_frame /
 // frame_count) must be vertex i of that OBJ: the largest distance divided by
-// the OBJ's bounding-box diagonal must be <= tolerance. The page renders the
-// frame and a screenshot is written to OUT.png.
+// the OBJ's bounding-box diagonal must be <= tolerance. The page also renders
+// the frame unlit twice with one camera, the glTF and the OBJ (OBJLoader +
+// MTLLoader), and the two must agree on all but --image-tolerance of the
+// pixels (silhouette, and colour: texture through the UVs, vertex colours);
+// --reference-png keeps the OBJ's rendering. Then it renders the glTF frame
+// lit, as a viewer would, and that screenshot is written to OUT.png.
 //
 // Prints one JSON line; exit 0 when within tolerance, 1 with `error: ...`
 // otherwise (2 on bad usage). Server and browser are always closed.
@@ -201,7 +205,7 @@ async function main() {
     if (c.silhouette_mismatch > opt.imageTolerance || c.colour_mismatch > opt.imageTolerance) {
       problems.push(`frame ${opt.frame}: unlit renderings of the glTF and of ${path.basename(objFile)} differ: ` +
         `silhouette ${(100 * c.silhouette_mismatch).toFixed(2)}%, colour ${(100 * c.colour_mismatch).toFixed(2)}% of the pixels ` +
-        `> ${(100 * opt.imageTolerance).toFixed(2)}%`);
+        `> ${(100 * opt.imageTolerance).toFixed(2)}% (mean colour glTF rgb(${c.mean_rgb[0]}) vs OBJ rgb(${c.mean_rgb[1]}))`);
     }
   }
   if (r.coverage < 0.002) problems.push(`the mesh covers only ${(100 * r.coverage).toFixed(3)}% of the rendering`);
