@@ -105,6 +105,14 @@ StatusOr<std::pair<std::string, std::string>> GltfImage(const EncodedTexture& te
   return std::make_pair(std::move(jpeg).value(), std::string("image/jpeg"));
 }
 
+// Vertex colours in OBJ/PLY files are sRGB-encoded; glTF's COLOR_0 is
+// linear (three.js drew them far too light until this conversion).
+uint16_t LinearFromSrgb(uint8_t value) {
+  const double c = value / 255.0;
+  const double linear = c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
+  return static_cast<uint16_t>(std::lround(linear * 65535.0));
+}
+
 // μ position of a node for ordering: the lower end of its interval at its level.
 double NodeMu(const GraphNode& n) { return std::ldexp(static_cast<double>(n.interval), -static_cast<int>(n.level)); }
 
@@ -220,7 +228,7 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
   }
 
   std::vector<float> positions, normals, texcoords, weights;
-  std::vector<uint8_t> colors;
+  std::vector<uint16_t> colors;  // linear, 16-bit: 8-bit linear would band in dark tones
   positions.reserve(G * 3);
   normals.reserve(G * 3);
   for (uint32_t g = 0; g < G; ++g) {
@@ -238,7 +246,8 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
     }
     if (base.has_colors()) {
       const Rgb8& c = base.colors[v];
-      colors.insert(colors.end(), {c.r, c.g, c.b, 255});
+      for (uint8_t channel : {c.r, c.g, c.b}) colors.push_back(LinearFromSrgb(channel));
+      colors.push_back(65535);
     }
   }
 
@@ -286,7 +295,7 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
         buffers->AddAccessor(texcoords, 2, TINYGLTF_TYPE_VEC2, TINYGLTF_COMPONENT_TYPE_FLOAT, kArrayBuffer);
   if (!colors.empty())
     prim.attributes["COLOR_0"] = buffers->AddAccessor(colors, 4, TINYGLTF_TYPE_VEC4,
-                                                      TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, kArrayBuffer, true);
+                                                      TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, kArrayBuffer, true);
   if (J <= 256) {
     std::vector<uint8_t> joints8(joints16.begin(), joints16.end());
     prim.attributes["JOINTS_0"] = buffers->AddAccessor(joints8, 4, TINYGLTF_TYPE_VEC4,

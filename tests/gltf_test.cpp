@@ -333,9 +333,16 @@ TEST(Gltf, VertexColoursUnknownFpsAndTheCli) {
   auto f0 = DecodeFrame(seq, 0, ReconstructMethod::kSkin);
   ASSERT_TRUE(f0.ok());
   const auto colors = ReadAccessor(l.model, prim.attributes.at("COLOR_0"));
+  // COLOR_0 is linear; the decoded colours are sRGB-encoded bytes.
+  auto srgb_to_linear = [](uint8_t b) {
+    const double c = b / 255.0;
+    return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
+  };
   for (size_t v = 0; v < f0->colors.size(); ++v) {
-    ASSERT_NEAR(colors[v][0] * 255.0, f0->colors[v].r, 1e-3) << v;
-    ASSERT_NEAR(colors[v][2] * 255.0, f0->colors[v].b, 1e-3) << v;
+    ASSERT_NEAR(colors[v][0], srgb_to_linear(f0->colors[v].r), 1e-4) << v;
+    ASSERT_NEAR(colors[v][1], srgb_to_linear(f0->colors[v].g), 1e-4) << v;
+    ASSERT_NEAR(colors[v][2], srgb_to_linear(f0->colors[v].b), 1e-4) << v;
+    ASSERT_EQ(colors[v][3], 1.0f) << v;
   }
   EXPECT_LT(SkinDeviation(l.model, l.mesh_node(0), 3 / 30.0, *DecodeFrame(seq, 3, ReconstructMethod::kSkin)), 1e-4);
 
