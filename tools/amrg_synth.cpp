@@ -4,7 +4,6 @@
 #include <atomic>
 #include <filesystem>
 #include <mutex>
-#include <regex>
 #include <thread>
 #include <vector>
 
@@ -24,6 +23,16 @@ std::string FrameFileName(int t, const std::string& ext) {
 }
 
 nlohmann::json ToJson(const amrg::Vec3& p) { return {p.x(), p.y(), p.z()}; }
+
+// frame_DDDD[D...].obj|ply[.gz]: the names this tool writes.
+bool IsGeneratedFrameName(const std::string& name) {
+  if (name.rfind("frame_", 0) != 0) return false;
+  size_t i = 6, digits = 0;
+  while (i < name.size() && name[i] >= '0' && name[i] <= '9') ++i, ++digits;
+  if (digits < 4) return false;
+  const std::string rest = name.substr(i);
+  return rest == ".obj" || rest == ".ply" || rest == ".obj.gz" || rest == ".ply.gz";
+}
 
 }  // namespace
 
@@ -76,12 +85,11 @@ int main(int argc, char** argv) {
     std::error_code ec;
     if (fs::exists(out_dir, ec) && !fs::is_directory(out_dir, ec))
       return amrg::InvalidArgument(out_dir + ": exists and is not a directory");
-    const std::regex ours(R"(frame_\d{4,}\.(obj|ply)(\.gz)?)");
     std::vector<fs::path> stale;
     if (fs::exists(out_dir, ec)) {
       for (const fs::directory_entry& e : fs::directory_iterator(out_dir, ec)) {
         const std::string name = e.path().filename().string();
-        if (std::regex_match(name, ours) ||
+        if (IsGeneratedFrameName(name) ||
             ((name == amrg::kFigureTextureFile || name == amrg::kFigureMtlFile) && opt.texture))
           stale.push_back(e.path());
       }
