@@ -254,6 +254,9 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
   // ---- joints: node 0 of the skin is the segment root ----
   const JointTree tree = BuildJointTree(segment);
   const size_t J = tree.node.size() + 1;  // + the segment root
+  if (J > 65536)
+    return Unsupported("glTF export: segment " + std::to_string(segment_index) + " has " + std::to_string(J) +
+                       " joints; JOINTS_0 holds at most 65536");
   std::vector<int> joint_of_node(segment.tracks.node_count, -1);
   for (size_t i = 0; i < tree.node.size(); ++i) joint_of_node[tree.node[i]] = static_cast<int>(i + 1);
   std::vector<uint16_t> joints16;
@@ -319,10 +322,7 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
   mesh.primitives.push_back(prim);
   model->meshes.push_back(mesh);
 
-  // ---- per-frame world transforms of every joint (exactly the decoder's) ----
   const uint32_t T = segment.frame_count;
-  std::vector<std::vector<RigidTransform>> world(T);
-  for (uint32_t t = 0; t < T; ++t) world[t] = NodeTransforms(segment.tracks, segment.graph, t);
 
   // Joint nodes: the root first, then the tree. The node's rest transform is
   // its frame-0 local transform.
@@ -346,43 +346,49 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
   std::vector<float> inverse_bind(J * 16, 0.0f);
   for (size_t j = 0; j < J; ++j)
     for (int d = 0; d < 4; ++d) inverse_bind[j * 16 + d * 5] = 1.0f;
-  std::vector<float> translation(T * 3), rotation(T * 4);
-  for (size_t i = 0; i < tree.node.size(); ++i) {
-    const uint32_t k = tree.node[i];
-    const int p = tree.parent[i] < 0 ? -1 : static_cast<int>(tree.node[tree.parent[i]]);
-    const Vec3 bind = world[0][k].from;  // p_k(0)
-    for (int a = 0; a < 3; ++a) inverse_bind[(i + 1) * 16 + 12 + a] = static_cast<float>(-bind[a]);
-    Eigen::Quaterniond previous = Eigen::Quaterniond::Identity();
-    for (uint32_t t = 0; t < T; ++t) {
-      // World: translate(p_k(t)) · R_k(t). Local to the parent P:
-      // R_P^T R_k and R_P^T (p_k(t) − p_P(t)).
-      const RigidTransform& w = world[t][k];
+  // Keys of every joint, frame by frame: the decoder's own node transforms
+  // (NodeTransforms), one frame at a time so that memory is the output's.
+  // World: translate(p_k(t)) · R_k(t); local to the parent P: R_P^T R_k and
+  // R_P^T (p_k(t) − p_P(t)).
+  const size_t tree_joints = tree.node.size();
+  std::vector<std::vector<float>> translation(tree_joints, std::vector<float>(T * 3));
+  std::vector<std::vector<float>> rotation(tree_joints, std::vector<float>(T * 4));
+  std::vector<Eigen::Quaterniond> previous(tree_joints, Eigen::Quaterniond::Identity());
+  for (uint32_t t = 0; t < T; ++t) {
+    const std::vector<RigidTransform> world = NodeTransforms(segment.tracks, segment.graph, t);
+    for (size_t i = 0; i < tree_joints; ++i) {
+      const RigidTransform& w = world[tree.node[i]];
+      if (t == 0)  // inverse bind: translate(−p_k(0))
+        for (int a = 0; a < 3; ++a) inverse_bind[(i + 1) * 16 + 12 + a] = static_cast<float>(-w.from[a]);
       Mat3 r = w.rotation;
       Vec3 x = w.to;
-      if (p >= 0) {
-        const RigidTransform& wp = world[t][static_cast<uint32_t>(p)];
+      if (tree.parent[i] >= 0) {
+        const RigidTransform& wp = world[tree.node[tree.parent[i]]];
         r = wp.rotation.transpose() * w.rotation;
         x = wp.rotation.transpose() * (w.to - wp.to);
       }
       Eigen::Quaterniond q(r);
       q.normalize();
-      if (t > 0 && q.dot(previous) < 0) q.coeffs() = -q.coeffs();  // shortest path for LINEAR
-      previous = q;
-      for (int a = 0; a < 3; ++a) translation[t * 3 + a] = static_cast<float>(x[a]);
+      if (t > 0 && q.dot(previous[i]) < 0) q.coeffs() = -q.coeffs();  // the short way for LINEAR
+      previous[i] = q;
+      for (int a = 0; a < 3; ++a) translation[i][t * 3 + a] = static_cast<float>(x[a]);
       Eigen::Vector4f qf(static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z()),
                          static_cast<float>(q.w()));
       qf.normalize();
-      for (int a = 0; a < 4; ++a) rotation[t * 4 + a] = qf[a];
+      for (int a = 0; a < 4; ++a) rotation[i][t * 4 + a] = qf[a];
     }
+  }
+  for (size_t i = 0; i < tree_joints; ++i) {
     tinygltf::Node& node = model->nodes[node_index(static_cast<int>(i + 1))];
-    node.translation = {translation[0], translation[1], translation[2]};
-    node.rotation = {rotation[0], rotation[1], rotation[2], rotation[3]};
+    node.translation = {translation[i][0], translation[i][1], translation[i][2]};
+    node.rotation = {rotation[i][0], rotation[i][1], rotation[i][2], rotation[i][3]};
     for (const char* path : {"translation", "rotation"}) {
       const bool is_t = std::strcmp(path, "translation") == 0;
       tinygltf::AnimationSampler sampler;
       sampler.input = time_accessor;
-      sampler.output = is_t ? buffers->AddAccessor(translation, 3, TINYGLTF_TYPE_VEC3, TINYGLTF_COMPONENT_TYPE_FLOAT, 0)
-                            : buffers->AddAccessor(rotation, 4, TINYGLTF_TYPE_VEC4, TINYGLTF_COMPONENT_TYPE_FLOAT, 0);
+      sampler.output =
+          is_t ? buffers->AddAccessor(translation[i], 3, TINYGLTF_TYPE_VEC3, TINYGLTF_COMPONENT_TYPE_FLOAT, 0)
+               : buffers->AddAccessor(rotation[i], 4, TINYGLTF_TYPE_VEC4, TINYGLTF_COMPONENT_TYPE_FLOAT, 0);
       sampler.interpolation = "LINEAR";
       animation->samplers.push_back(sampler);
       tinygltf::AnimationChannel channel;
