@@ -1,5 +1,6 @@
-// End to end: encode ms per frame and decode-to-memory frames per second on
-// a generated 20k-triangle sequence (issue 4's speed targets). Run:
+// End to end: encode ms per frame, decode-to-memory frames per second and
+// the glTF export (whole sequence) on a generated 20k-triangle sequence
+// (issue 4's speed targets). Run:
 //   build/bench_pipeline --benchmark_out=pipeline.json --benchmark_out_format=json
 #include <benchmark/benchmark.h>
 
@@ -7,6 +8,7 @@
 #include <filesystem>
 
 #include "amrg/codec.h"
+#include "amrg/gltf.h"
 #include "amrg/io.h"
 #include "amrg/synth.h"
 
@@ -35,6 +37,16 @@ const std::string& FramesDir() {
   return dir;
 }
 
+// The sequence encoded once and bound, as a decoder holds it.
+const EncodedSequence& BoundSequence() {
+  static const EncodedSequence seq = [] {
+    auto s = EncodeFrames(FramesDir(), EncoderOptions{});
+    (void)BindSegments(*s);
+    return std::move(s).value();
+  }();
+  return seq;
+}
+
 void BM_EncodePerFrame(benchmark::State& state) {
   EncoderOptions options;
   options.mu.threads = static_cast<int>(state.range(0));
@@ -44,11 +56,7 @@ void BM_EncodePerFrame(benchmark::State& state) {
 BENCHMARK(BM_EncodePerFrame)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_DecodeToMemory(benchmark::State& state) {
-  static EncodedSequence seq = [] {
-    auto s = EncodeFrames(FramesDir(), EncoderOptions{});
-    (void)BindSegments(*s);
-    return std::move(s).value();
-  }();
+  const EncodedSequence& seq = BoundSequence();
   const auto method = state.range(0) ? ReconstructMethod::kPaper : ReconstructMethod::kSkin;
   uint32_t t = 0;
   for (auto _ : state) {
@@ -58,6 +66,20 @@ void BM_DecodeToMemory(benchmark::State& state) {
   state.counters["frames_per_s"] = benchmark::Counter(1, benchmark::Counter::kIsIterationInvariantRate);
 }
 BENCHMARK(BM_DecodeToMemory)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+// The whole sequence as one .glb (ExportGltf, to memory).
+void BM_ExportGltf(benchmark::State& state) {
+  const EncodedSequence& seq = BoundSequence();
+  size_t bytes = 0;
+  for (auto _ : state) {
+    auto glb = ExportGltf(seq);
+    bytes = glb.ok() ? glb->size() : 0;
+    benchmark::DoNotOptimize(glb);
+  }
+  state.counters["frames"] = seq.frame_count;
+  state.counters["glb_bytes"] = static_cast<double>(bytes);
+}
+BENCHMARK(BM_ExportGltf)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
