@@ -116,9 +116,9 @@ uint16_t LinearFromSrgb(uint8_t value) {
 // μ position of a node for ordering: the lower end of its interval at its level.
 double NodeMu(const GraphNode& n) { return std::ldexp(static_cast<double>(n.interval), -static_cast<int>(n.level)); }
 
-// The joints of a segment: the nodes that move a vertex, ordered and
-// parented breadth first over the graph from the lowest-μ node of each
-// connected part. parent[i] is a joint index, or -1 for the segment root.
+// The joints of a segment: every tracked node, ordered and parented breadth
+// first over the graph from the lowest-μ node of each connected part.
+// parent[i] is a joint index, or -1 for the segment root.
 struct JointTree {
   std::vector<uint32_t> node;  // joint → node
   std::vector<int> parent;     // joint → parent joint, -1 = the segment root
@@ -126,14 +126,9 @@ struct JointTree {
 
 JointTree BuildJointTree(const EncodedSegment& segment) {
   const uint32_t n = segment.tracks.node_count;
-  std::vector<char> used(n, 0);
-  for (const auto& influences : segment.binding.vertices)
-    for (const SkinInfluence& in : influences)
-      if (in.weight > 0 && in.node < n) used[in.node] = 1;
   const auto adj = NodeNeighbors(segment.graph);
   std::vector<uint32_t> order;  // candidate roots: lowest μ first, then index
-  for (uint32_t k = 0; k < n; ++k)
-    if (used[k]) order.push_back(k);
+  for (uint32_t k = 0; k < n; ++k) order.push_back(k);
   auto mu = [&](uint32_t k) { return k < segment.graph.nodes.size() ? NodeMu(segment.graph.nodes[k]) : 0.0; };
   std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return mu(a) < mu(b); });
   JointTree tree;
@@ -150,7 +145,7 @@ JointTree BuildJointTree(const EncodedSegment& segment) {
       queue.pop();
       if (k >= adj.size()) continue;
       for (uint32_t j : adj[k]) {
-        if (j >= n || !used[j] || joint_of[j] >= 0) continue;
+        if (j >= n || joint_of[j] >= 0) continue;
         joint_of[j] = static_cast<int>(tree.node.size());
         tree.node.push_back(j);
         tree.parent.push_back(joint_of[k]);

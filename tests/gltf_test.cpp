@@ -257,6 +257,7 @@ TEST(Gltf, SkinnedByTheGltfRulesItIsTheDecodedSequence) {
   ASSERT_GE(node, 0);
   const tinygltf::Skin& skin = m.skins[0];
   EXPECT_EQ(skin.joints.size(), report.joints);
+  EXPECT_EQ(skin.joints.size(), seq.segments[0].tracks.node_count + 1u) << "one joint per tracked node + the root";
   // Every joint but the segment root gets a translation and a rotation channel
   // with one key per frame.
   EXPECT_EQ(m.animations[0].channels.size(), 2 * (skin.joints.size() - 1));
