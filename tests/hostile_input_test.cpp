@@ -197,20 +197,19 @@ class DamagedAmrg : public ::testing::Test {
   std::vector<ChunkInfo> chunks_;
 };
 
-// Every length of the header and of each chunk's framing (type, length,
-// CRC, the first and last payload bytes), and 200 lengths spread evenly over
-// the rest: about 330 of the file's lengths (ReadContainer itself is tested
-// at every length in container_test.cpp).
+// Truncation through amrg-decode: the CLI's part (exit code, one error line,
+// nothing left behind) is the same for every length, so a sample suffices:
+// lengths inside the header, at and inside each chunk's framing (type,
+// length, first payload byte, CRC), and 30 spread over the file, about 70 in
+// all (a process each: about 1.5 s under ASan). Every length is read in
+// process by Container.TruncationAtEveryLengthFailsCleanly.
 TEST_F(DamagedAmrg, TruncatedFileFailsWithOneErrorLineAndLeavesNoFrames) {
-  std::set<size_t> lengths;
-  for (size_t n = 0; n <= 24; ++n) lengths.insert(n);
+  std::set<size_t> lengths = {0, 1, 4, 8, 11, 12};
   for (const ChunkInfo& c : chunks_) {
-    for (size_t d = 0; d <= 12; ++d) {
-      lengths.insert(c.offset + d);
-      if (c.offset + 8 + c.length + 4 >= d) lengths.insert(c.offset + 8 + c.length + 4 - d);
-    }
+    const size_t end = c.offset + 8 + c.length + 4;
+    for (size_t n : {c.offset, c.offset + 4, c.offset + 8, c.offset + 9, end - 4, end - 1}) lengths.insert(n);
   }
-  for (size_t i = 0; i < 200; ++i) lengths.insert(valid_.size() * i / 200);
+  for (size_t i = 0; i < 30; ++i) lengths.insert(valid_.size() * i / 30);
   size_t runs = 0;
   for (size_t n : lengths) {
     if (n >= valid_.size()) continue;
@@ -271,6 +270,7 @@ TEST_F(DamagedAmrg, ThousandRandomBitFlipsFailOrDecodeIdenticallyInProcess) {
     const std::string e = DecodeInProcess(damaged, &got);
     if (!e.empty()) {
       ++errors;
+      EXPECT_TRUE(NamesWhere(e)) << "bit " << bit << ": " << e;
       continue;
     }
     ++identical;
@@ -282,13 +282,14 @@ TEST_F(DamagedAmrg, ThousandRandomBitFlipsFailOrDecodeIdenticallyInProcess) {
   EXPECT_GT(errors, 980);
 }
 
-// 100 random flips through amrg-decode: one error line naming where, nothing
-// left behind, or frames identical to the reference files.
+// 40 random flips through amrg-decode (the CLI's part; the 1000 above are
+// in process): one error line naming where, nothing left behind, or frames
+// identical to the reference files.
 TEST_F(DamagedAmrg, RandomBitFlipsFailWithOneErrorLineOrDecodeIdentically) {
   std::mt19937_64 rng(7);
   int errors = 0, identical = 0;
   std::map<std::string, int> kinds;  // first words of the messages
-  for (int i = 0; i < 100; ++i) {
+  for (int i = 0; i < 40; ++i) {
     std::string damaged = valid_;
     const size_t bit = rng() % (damaged.size() * 8);
     damaged[bit / 8] = static_cast<char>(damaged[bit / 8] ^ (1 << (bit % 8)));
@@ -306,7 +307,7 @@ TEST_F(DamagedAmrg, RandomBitFlipsFailWithOneErrorLineOrDecodeIdentically) {
   std::cout << "[ bit flips, amrg-decode ] " << errors << " errors, " << identical << " identical decodes;";
   for (const auto& [k, n] : kinds) std::cout << " '" << k << "' " << n;
   std::cout << "\n";
-  EXPECT_GT(errors, 95);
+  EXPECT_GT(errors, 36);
 }
 
 TEST_F(DamagedAmrg, ExistingFrameIsRefusedBeforeAnythingIsWritten) {
