@@ -3,9 +3,6 @@
 // by TinyGLTF; this file only decides what goes in it.
 #include "amrg/gltf.h"
 
-#include <stdlib.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -20,7 +17,6 @@
 
 #include "amrg/codec.h"
 #include "amrg/reconstruct.h"
-#include "amrg/texture.h"
 
 namespace amrg {
 namespace {
@@ -84,25 +80,18 @@ bool IsPng(const std::string& b) { return b.size() >= 8 && std::memcmp(b.data(),
 bool IsJpeg(const std::string& b) { return b.size() >= 3 && std::memcmp(b.data(), "\xff\xd8\xff", 3) == 0; }
 
 // The texture as PNG or JPEG bytes (glTF core allows only these two).
-StatusOr<std::pair<std::string, std::string>> GltfImage(const EncodedTexture& texture, int quality,
+StatusOr<std::pair<std::string, std::string>> GltfImage(const EncodedTexture& texture, const GltfOptions& options,
                                                         bool* transcoded) {
   if (IsPng(texture.bytes)) return std::make_pair(texture.bytes, std::string("image/png"));
   if (IsJpeg(texture.bytes)) return std::make_pair(texture.bytes, std::string("image/jpeg"));
-  // OpenImageIO reads files: stage the bytes under a temporary name that
-  // keeps the extension (it picks the reader by it).
-  const std::string ext = std::filesystem::path(texture.file_name).extension().string();
-  std::string path = (std::filesystem::temp_directory_path() / ("amrg-texture-XXXXXX" + ext)).string();
-  const int fd = ::mkstemps(path.data(), static_cast<int>(ext.size()));
-  if (fd < 0) return IoError("cannot create a temporary file for the texture");
-  const bool written = ::write(fd, texture.bytes.data(), texture.bytes.size()) ==
-                       static_cast<ssize_t>(texture.bytes.size());
-  ::close(fd);
-  StatusOr<std::string> jpeg = written ? TranscodeTextureToJpeg(path, quality)
-                                       : StatusOr<std::string>(IoError("cannot write " + path));
-  std::remove(path.c_str());
-  if (!jpeg.ok()) return Status(jpeg.status().code(), "texture " + texture.file_name + ": " + jpeg.status().message());
+  if (!options.texture_to_jpeg)
+    return Unsupported("glTF export: texture " + texture.file_name +
+                       " is neither PNG nor JPEG (glTF takes only these); export with amrg-encode --gltf, which "
+                       "transcodes it, or store it as JPEG (amrg-encode --texture-quality)");
+  AMRG_ASSIGN_OR_RETURN(std::string jpeg, options.texture_to_jpeg(texture));
+  if (!IsJpeg(jpeg)) return Internal("glTF export: the texture transcoder returned no JPEG");
   *transcoded = true;
-  return std::make_pair(std::move(jpeg).value(), std::string("image/jpeg"));
+  return std::make_pair(std::move(jpeg), std::string("image/jpeg"));
 }
 
 // Vertex colours in OBJ/PLY files are sRGB-encoded; glTF's COLOR_0 is
@@ -483,7 +472,7 @@ StatusOr<std::string> ExportGltf(const EncodedSequence& sequence, const GltfOpti
   bool any_uvs = false;
   for (const EncodedSegment& s : sequence.segments) any_uvs = any_uvs || s.base_mesh.mesh.has_uvs();
   if (sequence.texture && any_uvs) {
-    AMRG_ASSIGN_OR_RETURN(auto image, GltfImage(*sequence.texture, options.texture_jpeg_quality, &r.texture_transcoded));
+    AMRG_ASSIGN_OR_RETURN(auto image, GltfImage(*sequence.texture, options, &r.texture_transcoded));
     tinygltf::Image img;
     img.name = sequence.texture->file_name;
     img.mimeType = image.second;

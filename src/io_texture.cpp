@@ -1,5 +1,6 @@
 // Texture images through OpenImageIO. See include/amrg/texture.h.
 #include <OpenImageIO/imageio.h>
+#include <stdlib.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -53,6 +54,23 @@ StatusOr<std::string> TranscodeTextureToJpeg(const std::string& path, int qualit
   auto bytes = ReadFileMaybeGzip(tmp);
   std::remove(tmp.c_str());
   return bytes;
+}
+
+StatusOr<std::string> TranscodeTextureBytesToJpeg(const std::string& bytes, const std::string& file_name,
+                                                  int quality) {
+  // OpenImageIO reads files: stage the bytes under a temporary name that
+  // keeps the extension (it picks the reader by it).
+  const std::string ext = std::filesystem::path(file_name).extension().string();
+  std::string path = (std::filesystem::temp_directory_path() / ("amrg-texture-XXXXXX" + ext)).string();
+  const int fd = ::mkstemps(path.data(), static_cast<int>(ext.size()));
+  if (fd < 0) return IoError("cannot create a temporary file for texture " + file_name);
+  const bool written = ::write(fd, bytes.data(), bytes.size()) == static_cast<ssize_t>(bytes.size());
+  ::close(fd);
+  StatusOr<std::string> jpeg =
+      written ? TranscodeTextureToJpeg(path, quality) : StatusOr<std::string>(IoError("cannot write " + path));
+  std::remove(path.c_str());
+  if (!jpeg.ok()) return Status(jpeg.status().code(), "texture " + file_name + ": " + jpeg.status().message());
+  return jpeg;
 }
 
 }  // namespace amrg

@@ -15,6 +15,7 @@
 #include "amrg/gltf.h"
 #include "amrg/io.h"
 #include "amrg/synth.h"
+#include "amrg/texture.h"
 #include "test_util.h"
 
 namespace amrg {
@@ -174,6 +175,10 @@ struct Loaded {
 Loaded Load(const std::string& glb) {
   Loaded l;
   tinygltf::TinyGLTF loader;
+  // Images are checked as bytes (bufferView, mimeType), not decoded.
+  loader.SetImageLoader([](tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int,
+                           void*) { return true; },
+                        nullptr);
   std::string err, warn;
   const bool ok = loader.LoadBinaryFromMemory(&l.model, &err, &warn, reinterpret_cast<const unsigned char*>(glb.data()),
                                               static_cast<unsigned>(glb.size()));
@@ -398,6 +403,48 @@ TEST(Gltf, SegmentsAreShownOnlyDuringTheirFrames) {
     EXPECT_EQ(m.nodes[l.mesh_node(segment)].extras.Get("amrg").Get("first_frame").GetNumberAsInt(),
               segment == 0 ? 0 : 4);
   }
+}
+
+// glTF images are PNG or JPEG: another stored format goes through the
+// caller's transcoder (amrg-encode passes OpenImageIO's) or is refused.
+TEST(Gltf, TextureThatIsNeitherPngNorJpegIsTranscodedOrRefused) {
+  TempDir dir;
+  auto bytes = EncodeToBytes(WriteFigure(dir, "t", 3, true, false), EncoderOptions{});
+  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+  EncodedSequence seq = Decodable(*bytes);
+  const std::string png = seq.texture->bytes;
+  seq.texture->file_name = "skin.tga";
+  seq.texture->bytes = "\x00\x00\x02 not a real TGA";
+  auto refused = ExportGltf(seq);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), StatusCode::kUnsupported);
+  EXPECT_NE(refused.status().message().find("skin.tga is neither PNG nor JPEG"), std::string::npos)
+      << refused.status().message();
+
+  const std::string fake_jpeg = "\xff\xd8\xff\xe0 a JPEG from the transcoder";
+  GltfOptions options;
+  std::string seen;
+  options.texture_to_jpeg = [&](const EncodedTexture& t) -> StatusOr<std::string> {
+    seen = t.file_name;
+    return fake_jpeg;
+  };
+  GltfReport report;
+  auto glb = ExportGltf(seq, options, &report);
+  ASSERT_TRUE(glb.ok()) << glb.status().ToString();
+  EXPECT_EQ(seen, "skin.tga");
+  EXPECT_TRUE(report.texture_transcoded);
+  const Loaded l = Load(*glb);
+  ASSERT_EQ(l.model.images.size(), 1u);
+  EXPECT_EQ(l.model.images[0].mimeType, "image/jpeg");
+  const tinygltf::BufferView& iv = l.model.bufferViews.at(l.model.images[0].bufferView);
+  EXPECT_EQ(std::string(reinterpret_cast<const char*>(l.model.buffers[0].data.data() + iv.byteOffset), iv.byteLength),
+            fake_jpeg);
+
+  // The transcoder amrg-encode passes, on real image bytes.
+  auto jpeg = TranscodeTextureBytesToJpeg(png, "texture.png", 90);
+  ASSERT_TRUE(jpeg.ok()) << jpeg.status().ToString();
+  EXPECT_EQ(jpeg->substr(0, 3), "\xff\xd8\xff");
+  EXPECT_FALSE(TranscodeTextureBytesToJpeg("garbage", "x.tga", 90).ok());
 }
 
 TEST(Gltf, RefusesWhatItCannotExport) {

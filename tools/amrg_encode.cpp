@@ -9,6 +9,7 @@
 #include "amrg/codec.h"
 #include "amrg/gltf.h"
 #include "amrg/io.h"
+#include "amrg/texture.h"
 #include "cli_common.h"
 
 int main(int argc, char** argv) {
@@ -91,7 +92,11 @@ int main(int argc, char** argv) {
     if (!gltf.empty()) {
       cli::Timer gltf_timer;
       GltfReport gltf_report;
-      AMRG_ASSIGN_OR_RETURN(std::string glb, ExportGltfFromContainer(bytes, GltfOptions{}, &gltf_report));
+      GltfOptions gltf_options;
+      gltf_options.texture_to_jpeg = [](const EncodedTexture& t) {
+        return TranscodeTextureBytesToJpeg(t.bytes, t.file_name, 90);
+      };
+      AMRG_ASSIGN_OR_RETURN(std::string glb, ExportGltfFromContainer(bytes, gltf_options, &gltf_report));
       AMRG_RETURN_IF_ERROR(cli::WriteGltfAndReport(gltf, glb, gltf_report, gltf_timer.Seconds()));
     }
     return Status::Ok();

@@ -19,6 +19,7 @@
 #pragma once
 
 #include <cstddef>
+#include <functional>
 #include <string>
 #include <string_view>
 
@@ -29,7 +30,12 @@ namespace amrg {
 
 struct GltfOptions {
   double fallback_fps = 30.0;  // used when the sequence's fps is unknown (0)
-  int texture_jpeg_quality = 90;  // a stored texture that is not PNG/JPEG is transcoded at this quality
+  // glTF images are PNG or JPEG. A stored texture in another format is
+  // turned into JPEG bytes by this function (amrg-encode passes OpenImageIO's,
+  // TranscodeTextureBytesToJpeg); when it is empty, such a texture is refused
+  // (Unsupported). The exporter itself does not link OpenImageIO: loading it
+  // costs a process about 0.4 s and 125 MB of RSS.
+  std::function<StatusOr<std::string>(const EncodedTexture&)> texture_to_jpeg;
 };
 
 struct GltfReport {

@@ -19,4 +19,9 @@ StatusOr<TextureInfo> InspectTexture(const std::string& path);
 // Re-encodes the image as JPEG at `quality` (1..100); returns the JPEG bytes.
 StatusOr<std::string> TranscodeTextureToJpeg(const std::string& path, int quality);
 
+// The same for an image file's bytes; `file_name`'s extension tells
+// OpenImageIO the format (e.g. "skin.tga").
+StatusOr<std::string> TranscodeTextureBytesToJpeg(const std::string& bytes, const std::string& file_name,
+                                                  int quality);
+
 }  // namespace amrg
