@@ -7,12 +7,13 @@
 #
 #   bench/memory.sh [--build DIR] [--triangles N] [--short F] [--long F] [--out FILE.json]
 #
-# Defaults: build/, 3000 triangles, 60 and 600 frames, JSON on stdout.
-# Scratch files (about 130 KB per frame) go to a temporary directory that
+# Defaults: build/, 20000 triangles (amrg-synth's default), 60 and 600
+# frames, JSON on stdout.
+# Scratch files (about 1 MB per frame at 20000 triangles) go to a temporary directory that
 # is removed at the end. Exit 0 whatever the ratio; the JSON says "flat".
 set -euo pipefail
 cd "$(dirname "$0")/.."
-BUILD=build TRIANGLES=3000 SHORT=60 LONG=600 OUT=""
+BUILD=build TRIANGLES=20000 SHORT=60 LONG=600 OUT=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --build) BUILD="$2"; shift 2 ;;
