@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The main job on a sequence the project generates itself: builds amrg,
 # generates an articulated figure, encodes it, decodes it, and prints the
-# compression ratio and the error of the decoded frames.
+# compression ratio and the error of the decoded frames; also writes the
+# sequence as one animated glTF (out/demo/figure.glb: open it in any glTF
+# viewer).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/build.sh
@@ -9,6 +11,6 @@ OUT=out/demo
 rm -rf "$OUT"
 mkdir -p "$OUT"
 build/amrg-synth "$OUT/frames" --frames 30 --triangles 20000 --seed 1
-build/amrg-encode "$OUT/frames" -o "$OUT/figure.amrg" --report "$OUT/encode.json"
-build/amrg-decode "$OUT/figure.amrg" -o "$OUT/decoded"
+build/amrg-encode "$OUT/frames" -o "$OUT/figure.amrg" --report "$OUT/encode.json" --fps 25
+build/amrg-decode "$OUT/figure.amrg" -o "$OUT/decoded" --gltf "$OUT/figure.glb"
 build/amrg-eval "$OUT/frames" "$OUT/decoded" --bytes "$(stat -c %s "$OUT/figure.amrg")" --json "$OUT/eval.json"
