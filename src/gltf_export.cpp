@@ -15,6 +15,7 @@
 
 #include <tiny_gltf.h>
 
+#include "amrg/clean.h"
 #include "amrg/codec.h"
 #include "amrg/reconstruct.h"
 
@@ -204,12 +205,19 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
   }
   const size_t G = source.size();
 
-  // Area-weighted normals of the base mesh (skinned by the engine with the joints).
-  std::vector<Vec3> normal(V, Vec3::Zero());
-  for (const Triangle& t : base.triangles) {
-    const Vec3 n = (base.positions[t[1]] - base.positions[t[0]]).cross(base.positions[t[2]] - base.positions[t[0]]);
-    for (uint32_t v : t) normal[v] += n;
+  // Area-weighted normals of the base mesh (skinned by the engine with the
+  // joints), summed over the welded surface: a file that duplicates
+  // positions at UV seams would otherwise show its seams as creases.
+  AMRG_ASSIGN_OR_RETURN(const CleanMesh welded, CleanFrame(base));
+  std::vector<Vec3> welded_normal(welded.positions.size(), Vec3::Zero());
+  for (const Triangle& t : welded.triangles) {
+    const Vec3 n =
+        (welded.positions[t[1]] - welded.positions[t[0]]).cross(welded.positions[t[2]] - welded.positions[t[0]]);
+    for (uint32_t w : t) welded_normal[w] += n;
   }
+  std::vector<Vec3> normal(V, Vec3::Zero());
+  for (size_t v = 0; v < V; ++v)
+    if (welded.frame_to_welded[v] != kInvalidIndex) normal[v] = welded_normal[welded.frame_to_welded[v]];
 
   std::vector<float> positions, normals, texcoords, weights;
   std::vector<uint16_t> colors;  // linear, 16-bit: 8-bit linear would band in dark tones

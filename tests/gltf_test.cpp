@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <map>
 
 #include "amrg/codec.h"
 #include "amrg/gltf.h"
@@ -445,6 +446,38 @@ TEST(Gltf, TextureThatIsNeitherPngNorJpegIsTranscodedOrRefused) {
   ASSERT_TRUE(jpeg.ok()) << jpeg.status().ToString();
   EXPECT_EQ(jpeg->substr(0, 3), "\xff\xd8\xff");
   EXPECT_FALSE(TranscodeTextureBytesToJpeg("garbage", "x.tga", 90).ok());
+}
+
+// cesiumman_walk's OBJ repeats positions at its UV seams. The normals are
+// summed over the welded surface, so copies at one position get one normal
+// (no crease along the seams), and every normal is unit length.
+TEST(Gltf, NormalsAreUnitAndEqualAtDuplicatedPositions) {
+  const std::string src = test::SharedSequenceDir("cesiumman_walk");
+  if (src.empty()) GTEST_SKIP() << "../shared/data/cesiumman_walk absent";
+  TempDir dir;
+  const std::string frames = dir.File("frames");
+  std::filesystem::create_directories(frames);
+  for (const char* f : {"frame_0000.obj.gz", "frame_0001.obj.gz", "material.mtl", "tex_Image_0.jpg"})
+    std::filesystem::create_symlink(src + "/" + f, frames + "/" + f);
+  auto bytes = EncodeToBytes(frames, EncoderOptions{});
+  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+  auto glb = ExportGltfFromContainer(*bytes);
+  ASSERT_TRUE(glb.ok()) << glb.status().ToString();
+  const Loaded l = Load(*glb);
+  const tinygltf::Primitive& prim = l.model.meshes.at(0).primitives.at(0);
+  const auto pos = ReadAccessor(l.model, prim.attributes.at("POSITION"));
+  const auto nrm = ReadAccessor(l.model, prim.attributes.at("NORMAL"));
+  std::map<std::vector<float>, std::vector<float>> normal_at;
+  size_t shared = 0;
+  for (size_t v = 0; v < pos.size(); ++v) {
+    const double len = std::sqrt(nrm[v][0] * nrm[v][0] + nrm[v][1] * nrm[v][1] + nrm[v][2] * nrm[v][2]);
+    ASSERT_NEAR(len, 1.0, 1e-6) << v;
+    auto [it, added] = normal_at.emplace(pos[v], nrm[v]);
+    if (added) continue;
+    ++shared;
+    ASSERT_EQ(it->second, nrm[v]) << "vertex " << v << " shares its position but not its normal";
+  }
+  EXPECT_GT(shared, 100u) << "the test needs a mesh with duplicated positions";
 }
 
 TEST(Gltf, RefusesWhatItCannotExport) {
