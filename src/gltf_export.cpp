@@ -154,10 +154,6 @@ tinygltf::Value AmrgExtras(std::map<std::string, tinygltf::Value> fields) {
   return tinygltf::Value(std::move(root));
 }
 
-struct SegmentExport {
-  int mesh_node = -1, root_joint_node = -1;
-};
-
 // The mesh, skin, joint nodes and animation channels of one segment.
 Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, double fps, int material,
                      tinygltf::Model* model, BufferBuilder* buffers, tinygltf::Animation* animation,
@@ -169,9 +165,17 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
     return InvalidArgument("glTF export: segment " + std::to_string(segment_index) + " is not bound (BindSegments)");
   if (segment.tracks.frame_count != segment.frame_count || segment.tracks.node_count > segment.graph.nodes.size())
     return InvalidData("glTF export: segment " + std::to_string(segment_index) + " has inconsistent tracks");
+  const bool uvs = base.has_uvs() && !base.uvs.empty();
+  for (size_t f = 0; f < base.triangles.size(); ++f)
+    for (int c = 0; c < 3; ++c) {
+      const bool bad_uv =
+          uvs && (f >= base.uv_triangles.size() || base.uv_triangles[f][c] >= base.uvs.size());
+      if (base.triangles[f][c] >= V || bad_uv)
+        return InvalidData("glTF export: segment " + std::to_string(segment_index) + " triangle " + std::to_string(f) +
+                           " has an index out of range");
+    }
 
   // ---- vertices: 0..V-1 as decoded, then one copy per extra UV at seams ----
-  const bool uvs = base.has_uvs() && !base.uvs.empty();
   std::vector<uint32_t> source(V);  // glTF vertex → base vertex
   std::vector<uint32_t> uv_of(V, 0);
   for (uint32_t v = 0; v < V; ++v) source[v] = v;

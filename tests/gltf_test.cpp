@@ -484,6 +484,26 @@ TEST(Gltf, RefusesWhatItCannotExport) {
   EncodedSequence empty;
   EXPECT_EQ(ExportGltf(empty).status().code(), StatusCode::kInvalidArgument);
   EXPECT_FALSE(ExportGltfFromContainer("not a container").ok());
+
+  TempDir dir;
+  auto bytes = EncodeToBytes(WriteFigure(dir, "r", 2, false, false), EncoderOptions{});
+  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+  auto unbound = ReadContainer(*bytes);
+  ASSERT_TRUE(unbound.ok());
+  auto e = ExportGltf(*unbound);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.status().message().find("not bound"), std::string::npos) << e.status().message();
+  EncodedSequence bad = Decodable(*bytes);
+  bad.segments[0].base_mesh.mesh.triangles[7][1] = 1u << 30;
+  e = ExportGltf(bad);
+  ASSERT_FALSE(e.ok());
+  EXPECT_EQ(e.status().code(), StatusCode::kInvalidData);
+  EXPECT_NE(e.status().message().find("triangle 7 has an index out of range"), std::string::npos)
+      << e.status().message();
+  EncodedSequence fps = Decodable(*bytes);
+  GltfOptions no_fps;
+  no_fps.fallback_fps = 0;
+  EXPECT_EQ(ExportGltf(fps, no_fps).status().code(), StatusCode::kInvalidArgument);
 }
 
 }  // namespace
