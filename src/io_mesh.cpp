@@ -38,8 +38,11 @@
 #include <OpenMesh/Core/IO/importer/ImporterT.hh>
 #include <OpenMesh/Core/Mesh/DefaultTriMesh.hh>
 #include <OpenMesh/Core/System/omstream.hh>
+#include <pthread.h>
 #include <unistd.h>
 #include <zlib.h>
+
+#include <csignal>
 
 #include <algorithm>
 #include <atomic>
@@ -1239,7 +1242,32 @@ StatusOr<Frame> ParseFrame(const std::string& bytes, const std::string& name, Re
   return ParseDecompressed(bytes, name, r);
 }
 
+namespace {
+// Holds SIGINT, SIGTERM and SIGHUP back for the calling thread while a file
+// is written and renamed into place: Ctrl-C then lands after the rename
+// (the complete file is there) or before the temporary exists, never in
+// between with a partial temporary left behind.
+class TerminationSignalsHeld {
+ public:
+  TerminationSignalsHeld() {
+    sigset_t hold;
+    sigemptyset(&hold);
+    sigaddset(&hold, SIGINT);
+    sigaddset(&hold, SIGTERM);
+    sigaddset(&hold, SIGHUP);
+    ::pthread_sigmask(SIG_BLOCK, &hold, &previous_);
+  }
+  ~TerminationSignalsHeld() { ::pthread_sigmask(SIG_SETMASK, &previous_, nullptr); }
+  TerminationSignalsHeld(const TerminationSignalsHeld&) = delete;
+  TerminationSignalsHeld& operator=(const TerminationSignalsHeld&) = delete;
+
+ private:
+  sigset_t previous_;
+};
+}  // namespace
+
 Status WriteFileAtomic(const std::string& path, const std::string& bytes) {
+  const TerminationSignalsHeld held;
   static std::atomic<unsigned> counter{0};
   const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
   std::FILE* f = std::fopen(tmp.c_str(), "wb");

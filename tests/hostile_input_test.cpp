@@ -20,6 +20,7 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <random>
@@ -381,6 +382,81 @@ TEST_F(DamagedAmrg, InterruptAtAnyMomentLeavesAllFramesOrNothing) {
     }
   }
   std::cout << "[ interrupt ] " << complete << " complete, " << interrupted << " interrupted\n";
+  EXPECT_GT(interrupted, 0) << "no interrupt landed: the test does not test anything";
+}
+
+// WriteFileAtomic itself, with a write long enough (64 MB) for SIGINT to
+// land inside it: a child process writes, the parent interrupts it after 0 to
+// 60 ms. The whole file or none, never a temporary: without the signals held
+// back, an interrupt inside the write leaves path.tmp.<pid>.<n>.
+TEST(WriteFileAtomic, InterruptedWriteLeavesTheWholeFileOrNothing) {
+  TempDir dir;
+  const std::string path = dir.File("big.bin");
+  const std::string bytes(64u << 20, 'x');
+  int whole = 0, none = 0;
+  for (int ms = 0; ms <= 60; ms += 4) {
+    fs::remove(path);
+    std::fflush(nullptr);
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      sigset_t none_blocked;
+      sigemptyset(&none_blocked);
+      ::sigprocmask(SIG_SETMASK, &none_blocked, nullptr);
+      std::signal(SIGINT, SIG_DFL);
+      ::_exit(WriteFileAtomic(path, bytes).ok() ? 0 : 1);
+    }
+    ASSERT_GT(pid, 0);
+    ::usleep(static_cast<useconds_t>(ms * 1000));
+    ::kill(pid, SIGINT);
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    EXPECT_EQ(ListNames(dir.path()).size(), fs::exists(path) ? 1u : 0u) << ms << " ms: a temporary was left";
+    if (fs::exists(path)) {
+      EXPECT_EQ(fs::file_size(path), bytes.size()) << ms << " ms: a partial file";
+      ++whole;
+    } else {
+      ++none;
+    }
+  }
+  std::cout << "[ WriteFileAtomic interrupted ] " << whole << " whole, " << none << " none\n";
+}
+
+// amrg-decode --gltf alone (no staging directory: one WriteFileAtomic).
+// Ctrl-C at any moment: the whole .glb (it loads) or no file at all, and no
+// temporary next to it.
+TEST_F(DamagedAmrg, InterruptDuringGltfExportLeavesTheWholeFileOrNothing) {
+  const std::string glb = dir_.File("seq.glb");
+  int complete = 0, interrupted = 0;
+  for (int us = 1000; us <= 60000; us += 1500) {
+    fs::remove(glb);
+    char delay[32];
+    std::snprintf(delay, sizeof delay, "%.4f", us / 1e6);
+    const int rc = SpawnWithDefaultSignals(
+        {"timeout", "--preserve-status", "-s", "INT", delay, Tool("amrg-decode"), dir_.File("valid.amrg"), "--gltf", glb});
+    const int code = WIFEXITED(rc) ? WEXITSTATUS(rc) : 128 + WTERMSIG(rc);
+    for (const std::string& name : ListNames(dir_.path()))
+      EXPECT_EQ(name.find(".tmp."), std::string::npos) << delay << " s: left " << name;
+    if (code == 0) {
+      ++complete;
+      const std::string bytes = ReadBytes(glb);
+      ASSERT_GE(bytes.size(), 12u) << delay;
+      uint32_t length = 0;
+      std::memcpy(&length, bytes.data() + 8, 4);  // the GLB header's total length
+      EXPECT_EQ(bytes.substr(0, 4), "glTF") << delay;
+      EXPECT_EQ(length, bytes.size()) << delay << " s: a partial .glb";
+    } else {
+      ++interrupted;
+      EXPECT_EQ(code, 128 + SIGINT) << delay;
+      // Killed after the rename: the whole file. Before: none.
+      if (fs::exists(glb)) {
+        const std::string bytes = ReadBytes(glb);
+        uint32_t length = 0;
+        if (bytes.size() >= 12) std::memcpy(&length, bytes.data() + 8, 4);
+        EXPECT_EQ(length, bytes.size()) << delay << " s: a partial .glb after the interrupt";
+      }
+    }
+  }
+  std::cout << "[ interrupt --gltf ] " << complete << " complete, " << interrupted << " interrupted\n";
   EXPECT_GT(interrupted, 0) << "no interrupt landed: the test does not test anything";
 }
 

@@ -102,8 +102,10 @@ Status WriteMtl(const std::string& path, const std::string& material_name,
 StatusOr<std::string> ReadFileMaybeGzip(const std::string& path);
 
 // Atomic file write: writes `bytes` to path.tmp.<pid>.<n>, then renames onto
-// path; the temporary is removed on failure. Atomic against crashes of this
-// process (no fsync: not against power loss).
+// path; the temporary is removed on failure. SIGINT, SIGTERM and SIGHUP are
+// held back meanwhile (delivered after the rename), so Ctrl-C leaves the
+// whole file or none. Atomic against crashes of this process (no fsync: not
+// against power loss).
 Status WriteFileAtomic(const std::string& path, const std::string& bytes);
 
 }  // namespace amrg
