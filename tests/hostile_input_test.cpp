@@ -333,15 +333,20 @@ TEST_F(DamagedAmrg, ExistingFrameIsRefusedBeforeAnythingIsWritten) {
 // SIGTERM are at their defaults (as from a shell: the test process may
 // block signals in its threads, and a child inherits the mask); stdout and
 // stderr go to /dev/null. Returns the wait status.
+// In a forked child: no signal blocked, SIGINT and SIGTERM at their defaults.
+void ResetSignalsInChild() {
+  sigset_t none;
+  sigemptyset(&none);
+  ::sigprocmask(SIG_SETMASK, &none, nullptr);
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+}
+
 int SpawnWithDefaultSignals(const std::vector<std::string>& argv) {
   std::fflush(nullptr);
   const pid_t pid = ::fork();
   if (pid == 0) {
-    sigset_t none;
-    sigemptyset(&none);
-    ::sigprocmask(SIG_SETMASK, &none, nullptr);
-    std::signal(SIGINT, SIG_DFL);
-    std::signal(SIGTERM, SIG_DFL);
+    ResetSignalsInChild();
     if (std::FILE* null = std::fopen("/dev/null", "w")) {
       ::dup2(::fileno(null), 1);
       ::dup2(::fileno(null), 2);
@@ -357,6 +362,20 @@ int SpawnWithDefaultSignals(const std::vector<std::string>& argv) {
   return status;
 }
 
+// amrg-decode INPUT ARGS..., sent SIGINT after `delay` seconds (timeout -s
+// INT); returns the wait status.
+int DecodeInterruptedAfter(const std::string& delay, const std::string& input, const std::vector<std::string>& args) {
+  std::vector<std::string> argv = {"timeout", "--preserve-status", "-s", "INT", delay, Tool("amrg-decode"), input};
+  argv.insert(argv.end(), args.begin(), args.end());
+  return SpawnWithDefaultSignals(argv);
+}
+
+std::string Seconds(int microseconds) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.4f", microseconds / 1e6);
+  return text;
+}
+
 // Ctrl-C at any moment: either the decode completed, or nothing is left
 // (no frames, no staging directory, no output directory).
 TEST_F(DamagedAmrg, InterruptAtAnyMomentLeavesAllFramesOrNothing) {
@@ -364,10 +383,8 @@ TEST_F(DamagedAmrg, InterruptAtAnyMomentLeavesAllFramesOrNothing) {
   int complete = 0, interrupted = 0;
   for (int us = 1000; us <= 120000; us += 3000) {
     fs::remove_all(out);
-    char delay[32];
-    std::snprintf(delay, sizeof delay, "%.4f", us / 1e6);
-    const int rc = SpawnWithDefaultSignals({"timeout", "--preserve-status", "-s", "INT", delay, Tool("amrg-decode"),
-                                            dir_.File("valid.amrg"), "-o", out});
+    const std::string delay = Seconds(us);
+    const int rc = DecodeInterruptedAfter(delay, dir_.File("valid.amrg"), {"-o", out});
     ASSERT_TRUE(WIFEXITED(rc)) << delay;
     const int code = WEXITSTATUS(rc);
     if (code == 0) {
@@ -399,10 +416,7 @@ TEST(WriteFileAtomic, InterruptedWriteLeavesTheWholeFileOrNothing) {
     std::fflush(nullptr);
     const pid_t pid = ::fork();
     if (pid == 0) {
-      sigset_t none_blocked;
-      sigemptyset(&none_blocked);
-      ::sigprocmask(SIG_SETMASK, &none_blocked, nullptr);
-      std::signal(SIGINT, SIG_DFL);
+      ResetSignalsInChild();
       ::_exit(WriteFileAtomic(path, bytes).ok() ? 0 : 1);
     }
     ASSERT_GT(pid, 0);
@@ -421,6 +435,15 @@ TEST(WriteFileAtomic, InterruptedWriteLeavesTheWholeFileOrNothing) {
   std::cout << "[ WriteFileAtomic interrupted ] " << whole << " whole, " << none << " none\n";
 }
 
+// A .glb whose header ("glTF", version, total length) matches its size.
+bool IsWholeGlb(const std::string& path) {
+  const std::string bytes = ReadBytes(path);
+  if (bytes.size() < 12 || bytes.compare(0, 4, "glTF") != 0) return false;
+  uint32_t length = 0;
+  std::memcpy(&length, bytes.data() + 8, 4);
+  return length == bytes.size();
+}
+
 // amrg-decode --gltf alone (no staging directory: one WriteFileAtomic).
 // Ctrl-C at any moment: the whole .glb (it loads) or no file at all, and no
 // temporary next to it.
@@ -429,30 +452,20 @@ TEST_F(DamagedAmrg, InterruptDuringGltfExportLeavesTheWholeFileOrNothing) {
   int complete = 0, interrupted = 0;
   for (int us = 1000; us <= 60000; us += 1500) {
     fs::remove(glb);
-    char delay[32];
-    std::snprintf(delay, sizeof delay, "%.4f", us / 1e6);
-    const int rc = SpawnWithDefaultSignals(
-        {"timeout", "--preserve-status", "-s", "INT", delay, Tool("amrg-decode"), dir_.File("valid.amrg"), "--gltf", glb});
+    const std::string delay = Seconds(us);
+    const int rc = DecodeInterruptedAfter(delay, dir_.File("valid.amrg"), {"--gltf", glb});
     const int code = WIFEXITED(rc) ? WEXITSTATUS(rc) : 128 + WTERMSIG(rc);
     for (const std::string& name : ListNames(dir_.path()))
       EXPECT_EQ(name.find(".tmp."), std::string::npos) << delay << " s: left " << name;
     if (code == 0) {
       ++complete;
-      const std::string bytes = ReadBytes(glb);
-      ASSERT_GE(bytes.size(), 12u) << delay;
-      uint32_t length = 0;
-      std::memcpy(&length, bytes.data() + 8, 4);  // the GLB header's total length
-      EXPECT_EQ(bytes.substr(0, 4), "glTF") << delay;
-      EXPECT_EQ(length, bytes.size()) << delay << " s: a partial .glb";
+      EXPECT_TRUE(IsWholeGlb(glb)) << delay << " s: a partial .glb";
     } else {
       ++interrupted;
       EXPECT_EQ(code, 128 + SIGINT) << delay;
       // Killed after the rename: the whole file. Before: none.
       if (fs::exists(glb)) {
-        const std::string bytes = ReadBytes(glb);
-        uint32_t length = 0;
-        if (bytes.size() >= 12) std::memcpy(&length, bytes.data() + 8, 4);
-        EXPECT_EQ(length, bytes.size()) << delay << " s: a partial .glb after the interrupt";
+        EXPECT_TRUE(IsWholeGlb(glb)) << delay << " s: a partial .glb after the interrupt";
       }
     }
   }
