@@ -327,6 +327,27 @@ OneSidedError OneSided(const std::vector<SurfaceSample>& from, const SurfaceDist
   return r;
 }
 
+// Vertex v of `decoded` is taken to be vertex v of `original`; same sizes.
+VertexError VertexToVertex(const std::vector<Vec3>& original, const std::vector<Vec3>& decoded,
+                           double diagonal) {
+  VertexError e;
+  if (original.empty()) return e;
+  Vec3 mean = Vec3::Zero();
+  for (const Vec3& p : original) mean += p;
+  mean /= static_cast<double>(original.size());
+  double max2 = 0;
+  for (size_t v = 0; v < original.size(); ++v) {
+    const double d2 = (decoded[v] - original[v]).squaredNorm();
+    e.squared_error_sum += d2;
+    max2 = std::max(max2, d2);
+    e.squared_deviation_sum += (original[v] - mean).squaredNorm();
+  }
+  const double pct = 100.0 / diagonal;
+  e.rms_pct = std::sqrt(e.squared_error_sum / static_cast<double>(original.size())) * pct;
+  e.max_pct = std::sqrt(max2) * pct;
+  return e;
+}
+
 }  // namespace
 
 StatusOr<FrameError> CompareFrames(const Frame& original, const Frame& decoded,
@@ -368,6 +389,8 @@ StatusOr<FrameError> CompareFrames(const Frame& original, const Frame& decoded,
                static_cast<double>(ab.samples + ba.samples);
   fe.d1_psnr_db = std::min(Psnr(ab.d1_mse, fe.diagonal), Psnr(ba.d1_mse, fe.diagonal));
   fe.d2_psnr_db = std::min(Psnr(ab.d2_mse, fe.diagonal), Psnr(ba.d2_mse, fe.diagonal));
+  if (original.vertex_count() == decoded.vertex_count())
+    fe.vertex = VertexToVertex(original.positions, decoded.positions, fe.diagonal);
   return fe;
 }
 
@@ -534,6 +557,31 @@ SequenceError SummarizeFrames(const std::vector<FrameError>& frames) {
   s.d2_psnr_db = d2 / n;
   if (s.seam_gap_worst_frame) s.seam_gap_pct = seam_max;
   if (jit_n > 0) s.jitter_pct = std::sqrt(jit2 / static_cast<double>(jit_n));
+
+  // Vertex error: all frames or none (a partial sequence value would hide
+  // the frames whose vertices do not correspond).
+  if (std::all_of(frames.begin(), frames.end(),
+                  [](const FrameError& f) { return f.vertex.has_value(); })) {
+    SequenceVertexError v;
+    double vrms2 = 0, error2 = 0, deviation2 = 0;
+    for (size_t i = 0; i < frames.size(); ++i) {
+      const VertexError& e = *frames[i].vertex;
+      if (e.rms_pct > frames[v.rms_worst_frame].vertex->rms_pct) v.rms_worst_frame = i;
+      if (e.max_pct > frames[v.max_worst_frame].vertex->max_pct) v.max_worst_frame = i;
+      vrms2 += e.rms_pct * e.rms_pct;
+      error2 += e.squared_error_sum;
+      deviation2 += e.squared_deviation_sum;
+    }
+    v.rms_pct = std::sqrt(vrms2 / n);
+    v.max_pct = frames[v.max_worst_frame].vertex->max_pct;
+    // The deviation is > 0 for frames from CompareFrames (non-empty bounding
+    // box); only hand-made FrameErrors reach the other two cases.
+    if (deviation2 > 0)
+      v.kg_error = 100.0 * std::sqrt(error2 / deviation2);
+    else if (error2 > 0)
+      v.kg_error = std::numeric_limits<double>::infinity();
+    s.vertex = v;
+  }
   return s;
 }
 
@@ -649,6 +697,11 @@ StatusOr<SequenceReport> EvaluateSequence(FrameSource& original, FrameSource& de
   }
   if (!consistent)
     for (FrameError& fe : report.frames) fe.jitter_pct.reset();
+  // One frame without vertex correspondence makes the others' suspect too
+  // (a remeshing decoder can match a count by chance).
+  if (!std::all_of(report.frames.begin(), report.frames.end(),
+                   [](const FrameError& fe) { return fe.vertex.has_value(); }))
+    for (FrameError& fe : report.frames) fe.vertex.reset();
 
   for (const std::string& tex : textures) {
     std::error_code ec;

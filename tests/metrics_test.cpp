@@ -5,12 +5,14 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <sstream>
 
 #include "amrg/io.h"
 #include "amrg/shapes.h"
@@ -405,6 +407,145 @@ TEST(EvaluateSequence, SameNumbersForAnyThreadCount) {
   }
 }
 
+// The unit square as 4 vertices, 2 triangles, scaled by `scale`.
+Frame MakeQuad(double scale) {
+  Frame f;
+  f.positions = {Vec3(0, 0, 0), Vec3(scale, 0, 0), Vec3(0, scale, 0), Vec3(scale, scale, 0)};
+  f.triangles = {{0, 1, 3}, {0, 3, 2}};
+  return f;
+}
+
+// Frame 0: the unit quad, vertex 3 lifted by 0.8 (Σ d² = 0.64, diagonal √2,
+// mean vertex (½, ½, 0), Σ |p − m|² = 4 · ½ = 2).
+// Frame 1: the quad scaled by 2, every vertex moved by 1 in some direction
+// (Σ d² = 4, diagonal 2√2, mean (1, 1, 0), Σ |p − m|² = 4 · 2 = 8).
+// Frame 0 has the larger max, frame 1 the larger RMS.
+std::vector<Frame> QuadOriginals() { return {MakeQuad(1), MakeQuad(2)}; }
+std::vector<Frame> QuadDecoded() {
+  std::vector<Frame> d = QuadOriginals();
+  d[0].positions[3].z() += 0.8;
+  d[1].positions[0] += Vec3(0, 0, 1);
+  d[1].positions[1] += Vec3(0.6, 0.8, 0);
+  d[1].positions[2] += Vec3(0, 0, -1);
+  d[1].positions[3] += Vec3(0.8, 0, 0.6);
+  return d;
+}
+
+TEST(VertexError, HandComputedFrameAndSequence) {
+  auto so = MakeVectorFrameSource(QuadOriginals()), sd = MakeVectorFrameSource(QuadDecoded());
+  auto r = EvaluateSequence(*so, *sd, Options(2000));
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  const double s2 = std::sqrt(2.0);
+  ASSERT_TRUE(r->frames[0].vertex.has_value());
+  ASSERT_TRUE(r->frames[1].vertex.has_value());
+  const VertexError& f0 = *r->frames[0].vertex;
+  const VertexError& f1 = *r->frames[1].vertex;
+  EXPECT_NEAR(f0.rms_pct, 100.0 * std::sqrt(0.64 / 4) / s2, 1e-12);    // 28.28
+  EXPECT_NEAR(f0.max_pct, 100.0 * 0.8 / s2, 1e-12);                    // 56.57
+  EXPECT_NEAR(f1.rms_pct, 100.0 * std::sqrt(4.0 / 4) / (2 * s2), 1e-12);  // 35.36
+  EXPECT_NEAR(f1.max_pct, 100.0 * 1.0 / (2 * s2), 1e-12);               // 35.36
+  EXPECT_NEAR(f0.squared_deviation_sum, 2.0, 1e-15);
+  EXPECT_NEAR(f1.squared_deviation_sum, 8.0, 1e-15);
+
+  ASSERT_TRUE(r->sequence.vertex.has_value());
+  const SequenceVertexError& v = *r->sequence.vertex;
+  EXPECT_NEAR(v.rms_pct, std::sqrt((f0.rms_pct * f0.rms_pct + f1.rms_pct * f1.rms_pct) / 2),
+              1e-12);
+  EXPECT_EQ(v.rms_worst_frame, 1u);
+  EXPECT_NEAR(v.max_pct, 100.0 * 0.8 / s2, 1e-12);
+  EXPECT_EQ(v.max_worst_frame, 0u);
+  // Per-frame means: a mean over the whole sequence would give Σ |p − m|² =
+  // 2 + 8 + 8 · |(¼, ¼, 0)|² = 11 instead of 10.
+  EXPECT_NEAR(v.kg_error, 100.0 * std::sqrt((0.64 + 4.0) / (2.0 + 8.0)), 1e-12);  // 68.12
+}
+
+TEST(VertexError, SummarizeFramesPoolsSumsAndNamesWorstFrames) {
+  std::vector<FrameError> f(3);
+  const double rms[3] = {1, 3, 2}, mx[3] = {4, 2, 5}, err[3] = {1, 4, 2}, dev[3] = {10, 20, 6};
+  for (int i = 0; i < 3; ++i) {
+    f[i].frame = i;
+    f[i].vertex = VertexError{rms[i], mx[i], err[i], dev[i]};
+  }
+  SequenceError s = SummarizeFrames(f);
+  ASSERT_TRUE(s.vertex.has_value());
+  EXPECT_NEAR(s.vertex->rms_pct, std::sqrt((1.0 + 9.0 + 4.0) / 3.0), 1e-15);
+  EXPECT_EQ(s.vertex->rms_worst_frame, 1u);
+  EXPECT_EQ(s.vertex->max_pct, 5.0);
+  EXPECT_EQ(s.vertex->max_worst_frame, 2u);
+  EXPECT_NEAR(s.vertex->kg_error, 100.0 * std::sqrt(7.0 / 36.0), 1e-12);
+  // One frame without the vertex error: no sequence value at all.
+  f[1].vertex.reset();
+  s = SummarizeFrames(f);
+  EXPECT_FALSE(s.vertex.has_value());
+}
+
+TEST(VertexError, KarniGotsmanIsInvariantToAGlobalTranslation) {
+  std::vector<Frame> orig = MovingSpheres(4), dec = MovingSpheres(4);
+  std::mt19937 rng(11);
+  std::normal_distribution<double> g(0.0, 0.003);
+  for (Frame& f : dec)
+    for (Vec3& p : f.positions) p += Vec3(g(rng), g(rng), g(rng));
+  const Vec3 shift(12.5, -7.25, 3.0);
+  std::vector<Frame> orig_moved, dec_moved;
+  for (const Frame& f : orig) orig_moved.push_back(Translated(f, shift));
+  for (const Frame& f : dec) dec_moved.push_back(Translated(f, shift));
+  auto a = MakeVectorFrameSource(orig), b = MakeVectorFrameSource(dec);
+  auto am = MakeVectorFrameSource(orig_moved), bm = MakeVectorFrameSource(dec_moved);
+  auto r = EvaluateSequence(*a, *b, Options(2000));
+  auto rm = EvaluateSequence(*am, *bm, Options(2000));
+  ASSERT_TRUE(r.ok() && rm.ok());
+  ASSERT_TRUE(r->sequence.vertex.has_value() && rm->sequence.vertex.has_value());
+  const double kg = r->sequence.vertex->kg_error;
+  EXPECT_GT(kg, 0.1);  // noise 0.003 · √3 against a unit sphere: ≈ 0.5 %
+  EXPECT_NEAR(rm->sequence.vertex->kg_error, kg, 1e-9 * kg);
+  EXPECT_NEAR(rm->sequence.vertex->rms_pct, r->sequence.vertex->rms_pct,
+              1e-9 * r->sequence.vertex->rms_pct);
+  EXPECT_NEAR(rm->sequence.vertex->max_pct, r->sequence.vertex->max_pct,
+              1e-9 * r->sequence.vertex->max_pct);
+}
+
+TEST(VertexError, AbsentWhenAnyFrameHasAnotherVertexCount) {
+  std::vector<Frame> orig = MovingSpheres(4), dec = MovingSpheres(4);
+  dec[2] = MakeIcosphere(3);
+  auto so = MakeVectorFrameSource(orig), sd = MakeVectorFrameSource(dec);
+  auto r = EvaluateSequence(*so, *sd, Options(2000));
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_FALSE(r->sequence.vertex.has_value());
+  for (const FrameError& f : r->frames) EXPECT_FALSE(f.vertex.has_value()) << f.frame;
+  // Frame by frame, CompareFrames still gives it where the counts agree.
+  EXPECT_TRUE(CompareFrames(orig[1], dec[1], Options(2000))->vertex.has_value());
+  EXPECT_FALSE(CompareFrames(orig[2], dec[2], Options(2000))->vertex.has_value());
+}
+
+TEST(VertexError, PresentWhenCountsAgreePerFrameButChangeOverTime) {
+  // Unlike jitter, the count may change between frames.
+  const std::vector<Frame> seq = {MakeIcosphere(2), MakeIcosphere(3)};
+  auto so = MakeVectorFrameSource(seq), sd = MakeVectorFrameSource(seq);
+  auto r = EvaluateSequence(*so, *sd, Options(2000));
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_FALSE(r->sequence.jitter_pct.has_value());
+  ASSERT_TRUE(r->sequence.vertex.has_value());
+  EXPECT_EQ(r->sequence.vertex->rms_pct, 0.0);
+  EXPECT_EQ(r->sequence.vertex->max_pct, 0.0);
+  EXPECT_EQ(r->sequence.vertex->kg_error, 0.0);
+}
+
+TEST(VertexError, PermutedVerticesAreAnErrorOnlyForTheVertexMetrics) {
+  const Frame a = MakeIcosphere(3);
+  // Same surface, vertices stored in reverse order, same triangle order.
+  Frame b = a;
+  const uint32_t n = static_cast<uint32_t>(a.vertex_count());
+  for (uint32_t v = 0; v < n; ++v) b.positions[n - 1 - v] = a.positions[v];
+  for (Triangle& t : b.triangles)
+    for (uint32_t& v : t) v = n - 1 - v;
+  auto fe = CompareFrames(a, b, Options());
+  ASSERT_TRUE(fe.ok()) << fe.status().ToString();
+  EXPECT_LT(fe->hausdorff_pct, 1e-9);
+  ASSERT_TRUE(fe->vertex.has_value());
+  EXPECT_GT(fe->vertex->rms_pct, 10.0);  // vertices land across a unit sphere
+  EXPECT_GT(fe->vertex->max_pct, fe->vertex->rms_pct);
+}
+
 TEST(EvaluateSequence, RejectsFrameCountMismatch) {
   auto a = MakeVectorFrameSource(MovingSpheres(3));
   auto b = MakeVectorFrameSource(MovingSpheres(2));
@@ -503,6 +644,106 @@ TEST_F(ToolsEndToEnd, SynthThenEval) {
   std::string first;
   std::getline(e, first);
   EXPECT_EQ(first.rfind("error: ", 0), 0u) << first;
+}
+
+// The hand-computed quads of VertexError.HandComputedFrameAndSequence as OBJ
+// files: amrg-eval carries the same numbers into its summary, JSON and CSV,
+// and nulls / empty cells / one reason line when a vertex count differs.
+TEST_F(ToolsEndToEnd, EvalVertexMetrics) {
+  auto write_sequence = [&](const std::string& name, const std::vector<Frame>& frames) {
+    std::filesystem::create_directories(dir_ + "/" + name);
+    for (size_t t = 0; t < frames.size(); ++t) {
+      std::ofstream obj(dir_ + "/" + name + "/frame_" + std::to_string(t) + ".obj");
+      obj.precision(17);
+      for (const Vec3& p : frames[t].positions)
+        obj << "v " << p.x() << " " << p.y() << " " << p.z() << "\n";
+      for (const Triangle& tri : frames[t].triangles)
+        obj << "f " << tri[0] + 1 << " " << tri[1] + 1 << " " << tri[2] + 1 << "\n";
+    }
+  };
+  auto read_lines = [](const std::string& path) {
+    std::vector<std::string> lines;
+    std::ifstream in(path);
+    for (std::string line; std::getline(in, line);) lines.push_back(line);
+    return lines;
+  };
+  auto split = [](const std::string& line) {
+    std::vector<std::string> cells;
+    std::stringstream ss(line);
+    for (std::string cell; std::getline(ss, cell, ',');) cells.push_back(cell);
+    if (!line.empty() && line.back() == ',') cells.push_back("");
+    return cells;
+  };
+  std::vector<Frame> other = QuadDecoded();
+  // Frame 1 with a centre vertex: 5 vertices where the original has 4.
+  other[1].positions.push_back(Vec3(1, 1, 0));
+  other[1].triangles = {{0, 1, 4}, {1, 3, 4}, {3, 2, 4}, {2, 0, 4}};
+  write_sequence("orig", QuadOriginals());
+  write_sequence("dec", QuadDecoded());
+  write_sequence("other", other);
+  const std::string eval = tools_ + "/amrg-eval";
+
+  ASSERT_EQ(Run(eval + " " + dir_ + "/orig " + dir_ + "/dec --samples 1000 --json " + dir_ +
+                "/v.json --csv " + dir_ + "/v.csv"),
+            0);
+  nlohmann::json j;
+  std::ifstream(dir_ + "/v.json") >> j;
+  const auto& seq = j.at("sequence");
+  const double s2 = std::sqrt(2.0);
+  const double rms0 = 100.0 * 0.4 / s2, max0 = 100.0 * 0.8 / s2, rms1 = 100.0 / (2 * s2);
+  EXPECT_NEAR(seq.at("vertex_rms_pct").get<double>(), std::sqrt((rms0 * rms0 + rms1 * rms1) / 2),
+              1e-9);
+  EXPECT_NEAR(seq.at("vertex_rms_pct_worst").get<double>(), rms1, 1e-9);
+  EXPECT_EQ(seq.at("vertex_rms_pct_worst_frame"), 1);
+  EXPECT_NEAR(seq.at("vertex_max_pct").get<double>(), max0, 1e-9);
+  EXPECT_EQ(seq.at("vertex_max_pct_worst_frame"), 0);
+  EXPECT_NEAR(seq.at("vertex_kg_error").get<double>(), 100.0 * std::sqrt(0.464), 1e-9);
+  EXPECT_NEAR(j.at("frames")[0].at("vertex_max_pct").get<double>(), max0, 1e-9);
+  EXPECT_NEAR(j.at("frames")[1].at("vertex_rms_pct").get<double>(), rms1, 1e-9);
+  std::vector<std::string> csv = read_lines(dir_ + "/v.csv");
+  ASSERT_EQ(csv.size(), 3u);
+  std::vector<std::string> header = split(csv[0]);
+  ASSERT_GE(header.size(), 2u);
+  EXPECT_EQ(header[header.size() - 2], "vertex_rms_pct");
+  EXPECT_EQ(header.back(), "vertex_max_pct");
+  std::vector<std::string> row0 = split(csv[1]);
+  ASSERT_EQ(row0.size(), header.size());
+  EXPECT_NEAR(std::stod(row0[row0.size() - 2]), rms0, 1e-7);
+  EXPECT_NEAR(std::stod(row0.back()), max0, 1e-7);
+  std::vector<std::string> out = read_lines(dir_ + "/out.txt");
+  auto has_line = [&](const std::string& prefix) {
+    return std::any_of(out.begin(), out.end(), [&](const std::string& l) {
+      return l.find(prefix) != std::string::npos;
+    });
+  };
+  EXPECT_TRUE(has_line("vertex RMS"));
+  EXPECT_TRUE(has_line("vertex KG error (%)"));
+  EXPECT_FALSE(has_line("not computed"));
+
+  ASSERT_EQ(Run(eval + " " + dir_ + "/orig " + dir_ + "/other --samples 1000 --json " + dir_ +
+                "/o.json --csv " + dir_ + "/o.csv"),
+            0);
+  std::ifstream(dir_ + "/o.json") >> j;
+  for (const char* key : {"vertex_rms_pct", "vertex_rms_pct_worst", "vertex_rms_pct_worst_frame",
+                          "vertex_max_pct", "vertex_max_pct_worst_frame", "vertex_kg_error"}) {
+    ASSERT_TRUE(j["sequence"].contains(key)) << key;
+    EXPECT_TRUE(j["sequence"][key].is_null()) << key;
+  }
+  for (const auto& frame : j.at("frames")) {
+    EXPECT_TRUE(frame.at("vertex_rms_pct").is_null());
+    EXPECT_TRUE(frame.at("vertex_max_pct").is_null());
+  }
+  csv = read_lines(dir_ + "/o.csv");
+  ASSERT_EQ(csv.size(), 3u);
+  for (size_t i = 1; i < csv.size(); ++i) {
+    const std::vector<std::string> row = split(csv[i]);
+    ASSERT_EQ(row.size(), header.size()) << csv[i];
+    EXPECT_EQ(row[row.size() - 2], "");
+    EXPECT_EQ(row.back(), "");
+  }
+  out = read_lines(dir_ + "/out.txt");
+  EXPECT_TRUE(has_line("vertex metrics: not computed (frame 1: 4 original vs 5 decoded vertices)"));
+  EXPECT_FALSE(has_line("vertex RMS"));
 }
 
 }  // namespace

@@ -83,6 +83,13 @@ json ReportJson(const amrg::SequenceReport& r, const std::string& original,
       {"jitter_pct_worst", s.jitter_worst_frame ? json(*f[*s.jitter_worst_frame].jitter_pct)
                                                 : json(nullptr)},
       {"jitter_pct_worst_frame", OrNull(s.jitter_worst_frame)},
+      {"vertex_rms_pct", s.vertex ? json(s.vertex->rms_pct) : json(nullptr)},
+      {"vertex_rms_pct_worst",
+       s.vertex ? json(f[s.vertex->rms_worst_frame].vertex->rms_pct) : json(nullptr)},
+      {"vertex_rms_pct_worst_frame", s.vertex ? json(s.vertex->rms_worst_frame) : json(nullptr)},
+      {"vertex_max_pct", s.vertex ? json(s.vertex->max_pct) : json(nullptr)},
+      {"vertex_max_pct_worst_frame", s.vertex ? json(s.vertex->max_worst_frame) : json(nullptr)},
+      {"vertex_kg_error", s.vertex ? json(s.vertex->kg_error) : json(nullptr)},
   };
   json frames = json::array();
   for (const amrg::FrameError& e : f) {
@@ -95,6 +102,8 @@ json ReportJson(const amrg::SequenceReport& r, const std::string& original,
                       {"d2_psnr_db", e.d2_psnr_db},
                       {"seam_gap_pct", OrNull(e.seam_gap_pct)},
                       {"jitter_pct", OrNull(e.jitter_pct)},
+                      {"vertex_rms_pct", e.vertex ? json(e.vertex->rms_pct) : json(nullptr)},
+                      {"vertex_max_pct", e.vertex ? json(e.vertex->max_pct) : json(nullptr)},
                       {"vertices", e.vertices},
                       {"triangles", e.triangles},
                       {"decoded_vertices", e.decoded_vertices},
@@ -117,14 +126,18 @@ json ReportJson(const amrg::SequenceReport& r, const std::string& original,
 std::string ReportCsv(const amrg::SequenceReport& r) {
   std::string s =
       "frame,vertices,triangles,decoded_vertices,decoded_triangles,diagonal,hausdorff_pct,"
-      "rms_pct,mean_pct,overlap,d1_psnr_db,d2_psnr_db,seam_gap_pct,jitter_pct\n";
+      "rms_pct,mean_pct,overlap,d1_psnr_db,d2_psnr_db,seam_gap_pct,jitter_pct,vertex_rms_pct,"
+      "vertex_max_pct\n";
   for (const amrg::FrameError& e : r.frames) {
+    const std::string vertex_rms = e.vertex ? Num(e.vertex->rms_pct) : std::string();
+    const std::string vertex_max = e.vertex ? Num(e.vertex->max_pct) : std::string();
     s += std::to_string(e.frame) + "," + std::to_string(e.vertices) + "," +
          std::to_string(e.triangles) + "," + std::to_string(e.decoded_vertices) + "," +
          std::to_string(e.decoded_triangles) + "," + Num(e.diagonal) + "," +
          Num(e.hausdorff_pct) + "," + Num(e.rms_pct) + "," + Num(e.mean_pct) + "," +
          Num(e.overlap) + "," + Num(e.d1_psnr_db) + "," + Num(e.d2_psnr_db) + "," +
-         Opt(e.seam_gap_pct) + "," + Opt(e.jitter_pct) + "\n";
+         Opt(e.seam_gap_pct) + "," + Opt(e.jitter_pct) + "," + vertex_rms + "," + vertex_max +
+         "\n";
   }
   return s;
 }
@@ -175,12 +188,29 @@ void PrintTable(const amrg::SequenceReport& r) {
         "%.4f");
   else
     std::printf("  %-26s %9s  (connectivity not consistent)\n", "jitter", "n/a");
+  if (s.vertex) {
+    const amrg::SequenceVertexError& v = *s.vertex;
+    row("vertex RMS", v.rms_pct, f[v.rms_worst_frame].vertex->rms_pct, v.rms_worst_frame, "%.4f");
+    row("vertex max", v.max_pct, v.max_pct, v.max_worst_frame, "%.4f");
+    std::printf("  %-26s %9s\n", "vertex KG error (%)", Num(v.kg_error, "%.4f").c_str());
+  } else {
+    const auto differ = std::find_if(f.begin(), f.end(), [](const amrg::FrameError& e) {
+      return e.vertices != e.decoded_vertices;
+    });
+    if (differ != f.end())
+      std::printf(
+          "  vertex metrics: not computed (frame %zu: %zu original vs %zu decoded vertices)\n",
+          differ->frame, differ->vertices, differ->decoded_vertices);
+  }
   if (amrg::cli::GetLogLevel() >= amrg::cli::LogLevel::kDetail) {
-    std::printf("frame  vertices  dec.vert  hausdorff       rms      mean   overlap  D1 dB  D2 dB\n");
+    std::printf("frame  vertices  dec.vert  hausdorff       rms      mean   overlap  D1 dB  D2 dB"
+                "   vert.rms   vert.max\n");
     for (const amrg::FrameError& e : f)
-      std::printf("%5zu  %8zu  %8zu  %9.4f  %8.4f  %8.4f  %8.5f  %5.1f  %5.1f\n", e.frame,
-                  e.vertices, e.decoded_vertices, e.hausdorff_pct, e.rms_pct, e.mean_pct,
-                  e.overlap, e.d1_psnr_db, e.d2_psnr_db);
+      std::printf("%5zu  %8zu  %8zu  %9.4f  %8.4f  %8.4f  %8.5f  %5.1f  %5.1f  %9s  %9s\n",
+                  e.frame, e.vertices, e.decoded_vertices, e.hausdorff_pct, e.rms_pct, e.mean_pct,
+                  e.overlap, e.d1_psnr_db, e.d2_psnr_db,
+                  e.vertex ? Num(e.vertex->rms_pct, "%.4f").c_str() : "n/a",
+                  e.vertex ? Num(e.vertex->max_pct, "%.4f").c_str() : "n/a");
   }
 }
 
@@ -246,7 +276,8 @@ int main(int argc, char** argv) {
   CLI::App app{
       "amrg-eval: compression ratio and geometric error of a decoded sequence against the\n"
       "original (Hausdorff, RMS, mean distance in % of the bbox diagonal, overlap error,\n"
-      "D1/D2 PSNR, seam gap, temporal jitter). Definitions: docs/METRICS.md."};
+      "D1/D2 PSNR, seam gap, temporal jitter; vertex-to-vertex RMS, max and Karni-Gotsman\n"
+      "error when the vertex counts match). Definitions: docs/METRICS.md."};
   amrg::cli::CommonOptions common;
   amrg::cli::AddCommonOptions(app, &common);
   std::string original_dir, decoded_path, json_path, csv_path;

@@ -15,6 +15,9 @@
 //    squared point-to-point distance, D2 its projection on the normal of the
 //    nearest point; PSNR = 10 log10(diagonal² / MSE), capped at kPsnrCapDb;
 //    symmetric = the lower of the two directions.
+// Vertex-to-vertex error, only where both frames have the same vertex count:
+// vertex v of one is taken to be vertex v of the other (file order), and
+// |p_v − p̃_v| is measured directly; no surfaces, no sampling.
 // Everything is deterministic: the same numbers for any thread count.
 #pragma once
 
@@ -116,6 +119,16 @@ struct OneSidedError {
   double d2_mse = 0;      // point-to-plane
 };
 
+// Vertex-to-vertex error of one frame pair with equal vertex counts.
+struct VertexError {
+  double rms_pct = 0;  // 100/diagonal · √(mean_v |p_v − p̃_v|²)
+  double max_pct = 0;  // 100/diagonal · max_v |p_v − p̃_v|
+  // Absolute sums over the frame's vertices, kept for the sequence's
+  // Karni–Gotsman error (which pools all vertices of all frames).
+  double squared_error_sum = 0;      // Σ_v |p_v − p̃_v|²
+  double squared_deviation_sum = 0;  // Σ_v |p_v − m|², m = mean original vertex
+};
+
 struct FrameError {
   size_t frame = 0;
   size_t vertices = 0, triangles = 0;                  // original
@@ -129,6 +142,9 @@ struct FrameError {
   // Filled by EvaluateSequence; empty where not applicable.
   std::optional<double> seam_gap_pct;
   std::optional<double> jitter_pct;
+  // Set by CompareFrames when both frames have the same vertex count;
+  // EvaluateSequence clears it in every frame unless all frames have it.
+  std::optional<VertexError> vertex;
 };
 
 // Compares one frame pair. The frame index is left 0.
@@ -208,6 +224,17 @@ struct SizeReport {
 // Fills the ratio / bpvf fields from the byte counts (after changing them).
 void ComputeRatios(SizeReport* sizes);
 
+// Vertex-to-vertex error of a sequence (from the frames' VertexError).
+struct SequenceVertexError {
+  double rms_pct = 0;  // sqrt(mean over frames of frame rms_pct²)
+  double max_pct = 0;  // the worst frame's
+  size_t rms_worst_frame = 0, max_worst_frame = 0;
+  // Karni–Gotsman: 100 · sqrt(Σ_f squared_error_sum / Σ_f squared_deviation_sum),
+  // in percent of the original's spread about its per-frame mean (not of the
+  // diagonal).
+  double kg_error = 0;
+};
+
 // Sequence aggregates (DESIGN stage 8): Hausdorff = the worst frame's, RMS =
 // sqrt(mean of frame RMS²), the others the mean over frames; seam gap = the
 // worst frame's; jitter = sqrt(mean over frames of frame jitter²). Each with
@@ -220,6 +247,8 @@ struct SequenceError {
          overlap_worst_frame = 0, d1_worst_frame = 0, d2_worst_frame = 0;
   std::optional<double> seam_gap_pct, jitter_pct;
   std::optional<size_t> seam_gap_worst_frame, jitter_worst_frame;
+  // Only when every frame has FrameError::vertex.
+  std::optional<SequenceVertexError> vertex;
 };
 
 struct SequenceReport {
@@ -244,6 +273,9 @@ using EvalProgress = std::function<void(size_t done, size_t total)>;
 //  - Jitter, per frame 1 <= t <= T−2: only when every original and decoded
 //    frame has one and the same vertex count (consistent connectivity);
 //    sqrt(AccelerationErrorSquaredSum / V) in % of the diagonal of t.
+//  - Vertex error: only when original and decoded frame have the same vertex
+//    count in every frame t (the count may change from frame to frame);
+//    otherwise FrameError::vertex and SequenceError::vertex are empty.
 StatusOr<SequenceReport> EvaluateSequence(FrameSource& original, FrameSource& decoded,
                                           const EvalOptions& options,
                                           const EvalProgress& progress = {});
