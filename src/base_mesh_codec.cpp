@@ -99,6 +99,30 @@ Status ValidateSource(const Frame& mesh, const BaseMeshOptions& options) {
   return Status::Ok();
 }
 
+// One POSITION value per vertex, in vertex order (identity mapping until a
+// caller sets an explicit one).
+std::unique_ptr<draco::PointAttribute> PositionValues(const Frame& mesh) {
+  auto position = std::make_unique<draco::PointAttribute>();
+  position->Init(draco::GeometryAttribute::POSITION, 3, draco::DT_FLOAT32, false, mesh.positions.size());
+  for (size_t v = 0; v < mesh.positions.size(); ++v) {
+    const float p[3] = {static_cast<float>(mesh.positions[v].x()), static_cast<float>(mesh.positions[v].y()),
+                        static_cast<float>(mesh.positions[v].z())};
+    position->SetAttributeValue(draco::AttributeValueIndex(static_cast<uint32_t>(v)), p);
+  }
+  return position;
+}
+
+// One COLOR value per vertex, in vertex order.
+std::unique_ptr<draco::PointAttribute> ColorValues(const Frame& mesh) {
+  auto color = std::make_unique<draco::PointAttribute>();
+  color->Init(draco::GeometryAttribute::COLOR, 3, draco::DT_UINT8, true, mesh.colors.size());
+  for (size_t v = 0; v < mesh.colors.size(); ++v) {
+    const uint8_t c[3] = {mesh.colors[v].r, mesh.colors[v].g, mesh.colors[v].b};
+    color->SetAttributeValue(draco::AttributeValueIndex(static_cast<uint32_t>(v)), c);
+  }
+  return color;
+}
+
 // Draco stream of `mesh` (validated).
 StatusOr<std::string> EncodeDraco(const Frame& mesh, const BaseMeshOptions& options, bool with_uvs,
                                   bool with_colors) {
@@ -131,13 +155,7 @@ StatusOr<std::string> EncodeDraco(const Frame& mesh, const BaseMeshOptions& opti
     dm.AddFace({draco::PointIndex(fp[0]), draco::PointIndex(fp[1]), draco::PointIndex(fp[2])});
   }
 
-  auto position = std::make_unique<draco::PointAttribute>();
-  position->Init(draco::GeometryAttribute::POSITION, 3, draco::DT_FLOAT32, false, mesh.positions.size());
-  for (size_t v = 0; v < mesh.positions.size(); ++v) {
-    const float p[3] = {static_cast<float>(mesh.positions[v].x()), static_cast<float>(mesh.positions[v].y()),
-                        static_cast<float>(mesh.positions[v].z())};
-    position->SetAttributeValue(draco::AttributeValueIndex(static_cast<uint32_t>(v)), p);
-  }
+  auto position = PositionValues(mesh);
   position->SetExplicitMapping(points.size());
   for (size_t i = 0; i < points.size(); ++i) {
     position->SetPointMapEntry(draco::PointIndex(static_cast<uint32_t>(i)),
@@ -162,12 +180,7 @@ StatusOr<std::string> EncodeDraco(const Frame& mesh, const BaseMeshOptions& opti
   }
 
   if (with_colors) {
-    auto color = std::make_unique<draco::PointAttribute>();
-    color->Init(draco::GeometryAttribute::COLOR, 3, draco::DT_UINT8, true, mesh.colors.size());
-    for (size_t v = 0; v < mesh.colors.size(); ++v) {
-      const uint8_t c[3] = {mesh.colors[v].r, mesh.colors[v].g, mesh.colors[v].b};
-      color->SetAttributeValue(draco::AttributeValueIndex(static_cast<uint32_t>(v)), c);
-    }
+    auto color = ColorValues(mesh);
     color->SetExplicitMapping(points.size());
     for (size_t i = 0; i < points.size(); ++i) {
       color->SetPointMapEntry(draco::PointIndex(static_cast<uint32_t>(i)),
@@ -181,6 +194,32 @@ StatusOr<std::string> EncodeDraco(const Frame& mesh, const BaseMeshOptions& opti
   encoder.SetSpeedOptions(options.encoding_speed, options.encoding_speed);
   encoder.SetAttributeQuantization(position_id, options.position_bits);
   if (uv_id >= 0) encoder.SetAttributeQuantization(uv_id, options.uv_bits);
+  draco::EncoderBuffer buffer;
+  const draco::Status status = encoder.EncodeToBuffer(&buffer);
+  if (!status.ok()) return Internal(std::string("base mesh: Draco encoder failed: ") + status.error_msg());
+  return std::string(buffer.data(), buffer.size());
+}
+
+// Draco stream of `mesh` (validated) in the mesh's own layout: one point per
+// vertex in vertex order, every face in face order (degenerate ones too),
+// sequential coding, which keeps both orders. UVs travel in the CUVS stream.
+StatusOr<std::string> EncodeDracoExact(const Frame& mesh, const BaseMeshOptions& options, bool with_colors) {
+  if (mesh.triangles.empty()) return InvalidArgument("base mesh: no triangle");
+  draco::Mesh dm;
+  dm.set_num_points(static_cast<uint32_t>(mesh.positions.size()));
+  for (const Triangle& t : mesh.triangles)
+    dm.AddFace({draco::PointIndex(t[0]), draco::PointIndex(t[1]), draco::PointIndex(t[2])});
+  auto position = PositionValues(mesh);
+  const int position_id = dm.AddAttribute(std::move(position));
+  if (with_colors) {
+    auto color = ColorValues(mesh);
+    dm.AddAttribute(std::move(color));
+  }
+  draco::ExpertEncoder encoder(dm);
+  encoder.SetEncodingMethod(draco::MESH_SEQUENTIAL_ENCODING);
+  encoder.options().SetGlobalBool("compress_connectivity", true);  // else raw indices
+  encoder.SetSpeedOptions(options.encoding_speed, options.encoding_speed);
+  encoder.SetAttributeQuantization(position_id, options.position_bits);
   draco::EncoderBuffer buffer;
   const draco::Status status = encoder.EncodeToBuffer(&buffer);
   if (!status.ok()) return Internal(std::string("base mesh: Draco encoder failed: ") + status.error_msg());
@@ -319,10 +358,28 @@ StatusOr<Frame> DecodeDraco(std::string_view draco_bytes, const Prefix& p) {
   return frame;
 }
 
-StatusOr<std::pair<std::string, Frame>> EncodeAndDecode(const Frame& mesh, const BaseMeshOptions& options) {
+StatusOr<EncodedBaseMesh> EncodeAndDecode(const Frame& mesh, const BaseMeshOptions& options) {
   AMRG_RETURN_IF_ERROR(ValidateSource(mesh, options));
   const bool with_uvs = options.keep_uvs && mesh.has_uvs();
   const bool with_colors = options.keep_colors && mesh.has_colors();
+  EncodedBaseMesh out;
+  if (options.exact_layout) {
+    // BMSH holds positions (and colours) in the mesh's order, CUVS the UVs.
+    AMRG_ASSIGN_OR_RETURN(std::string draco_bytes, EncodeDracoExact(mesh, options, with_colors));
+    Prefix p;
+    p.flags = with_colors ? kBaseMeshHasColors : 0;
+    p.position_bits = static_cast<uint8_t>(options.position_bits);
+    p.vertex_count = static_cast<uint32_t>(mesh.positions.size());
+    p.triangle_count = static_cast<uint32_t>(mesh.triangles.size());
+    AMRG_ASSIGN_OR_RETURN(out.mesh, DecodeDraco(draco_bytes, p));
+    WritePrefix(p, &out.bytes);
+    out.bytes += draco_bytes;
+    if (with_uvs) {
+      AMRG_ASSIGN_OR_RETURN(out.corner_uvs, EncodeCornerUvs(mesh.uvs, mesh.uv_triangles, options.uv_bits));
+      AMRG_RETURN_IF_ERROR(DecodeCornerUvs(out.corner_uvs, p.triangle_count, &out.mesh.uvs, &out.mesh.uv_triangles));
+    }
+    return out;
+  }
   AMRG_ASSIGN_OR_RETURN(std::string draco_bytes, EncodeDraco(mesh, options, with_uvs, with_colors));
 
   // Decode our own stream to learn the canonical counts (Draco may split
@@ -346,26 +403,115 @@ StatusOr<std::pair<std::string, Frame>> EncodeAndDecode(const Frame& mesh, const
       p.uv_count > ContainerLimits::kMaxUvs) {
     return InvalidArgument("base mesh: decoded counts exceed the limits");
   }
-  AMRG_ASSIGN_OR_RETURN(Frame canonical, DecodeDraco(draco_bytes, p));
-  std::string bytes;
-  WritePrefix(p, &bytes);
-  bytes += draco_bytes;
-  return std::make_pair(std::move(bytes), std::move(canonical));
+  AMRG_ASSIGN_OR_RETURN(out.mesh, DecodeDraco(draco_bytes, p));
+  WritePrefix(p, &out.bytes);
+  out.bytes += draco_bytes;
+  return out;
 }
 
 }  // namespace
 
 StatusOr<std::string> EncodeBaseMesh(const Frame& mesh, const BaseMeshOptions& options) {
-  AMRG_ASSIGN_OR_RETURN(auto result, EncodeAndDecode(mesh, options));
-  return std::move(result.first);
+  if (options.exact_layout && options.keep_uvs && mesh.has_uvs())
+    return InvalidArgument("base mesh: an exact-layout mesh with UVs needs its CUVS stream: use EncodeBaseMeshCanonical");
+  AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh result, EncodeAndDecode(mesh, options));
+  return std::move(result.bytes);
 }
 
 StatusOr<EncodedBaseMesh> EncodeBaseMeshCanonical(const Frame& mesh, const BaseMeshOptions& options) {
-  AMRG_ASSIGN_OR_RETURN(auto result, EncodeAndDecode(mesh, options));
-  EncodedBaseMesh out;
-  out.bytes = std::move(result.first);
-  out.mesh = std::move(result.second);
+  return EncodeAndDecode(mesh, options);
+}
+
+// CUVS: the UVs as a Draco mesh of their own, sequential coding: one point
+// per UV value (TEX_COORD), one face per triangle (its corners' UV indices).
+StatusOr<std::string> EncodeCornerUvs(const std::vector<Vec2>& uvs, const std::vector<Triangle>& uv_triangles,
+                                      int uv_bits) {
+  if (uv_bits < 1 || uv_bits > 30) return InvalidArgument("corner UVs: uv_bits must be in 1..30");
+  if (uv_triangles.empty()) return InvalidArgument("corner UVs: no triangle");
+  if (uvs.size() > ContainerLimits::kMaxUvs || uv_triangles.size() > ContainerLimits::kMaxTriangles)
+    return InvalidArgument("corner UVs: counts exceed the limits");
+  draco::Mesh dm;
+  dm.set_num_points(static_cast<uint32_t>(uvs.size()));
+  for (size_t f = 0; f < uv_triangles.size(); ++f) {
+    const Triangle& t = uv_triangles[f];
+    for (uint32_t i : t)
+      if (i >= uvs.size()) return InvalidArgument("corner UVs: triangle " + std::to_string(f) + " names UV " + std::to_string(i));
+    dm.AddFace({draco::PointIndex(t[0]), draco::PointIndex(t[1]), draco::PointIndex(t[2])});
+  }
+  auto uv = std::make_unique<draco::PointAttribute>();
+  uv->Init(draco::GeometryAttribute::TEX_COORD, 2, draco::DT_FLOAT32, false, uvs.size());
+  for (size_t i = 0; i < uvs.size(); ++i) {
+    if (!FiniteFloat(uvs[i].x()) || !FiniteFloat(uvs[i].y()))
+      return InvalidArgument("corner UVs: UV " + std::to_string(i) + " is not finite (as float)");
+    const float q[2] = {static_cast<float>(uvs[i].x()), static_cast<float>(uvs[i].y())};
+    uv->SetAttributeValue(draco::AttributeValueIndex(static_cast<uint32_t>(i)), q);
+  }
+  const int uv_id = dm.AddAttribute(std::move(uv));
+  draco::ExpertEncoder encoder(dm);
+  encoder.SetEncodingMethod(draco::MESH_SEQUENTIAL_ENCODING);
+  encoder.options().SetGlobalBool("compress_connectivity", true);
+  encoder.SetAttributeQuantization(uv_id, uv_bits);
+  draco::EncoderBuffer buffer;
+  const draco::Status status = encoder.EncodeToBuffer(&buffer);
+  if (!status.ok()) return Internal(std::string("corner UVs: Draco encoder failed: ") + status.error_msg());
+  std::string out;
+  ByteWriter w(&out);
+  w.PutU8(static_cast<uint8_t>(uv_bits));
+  w.PutVarint(static_cast<uint32_t>(uvs.size()));
+  w.PutVarint(static_cast<uint32_t>(uv_triangles.size()));
+  out.append(buffer.data(), buffer.size());
   return out;
+}
+
+Status DecodeCornerUvs(std::string_view bytes, uint32_t triangle_count, std::vector<Vec2>* uvs,
+                       std::vector<Triangle>* uv_triangles) {
+  ByteReader r(bytes);
+  uint8_t uv_bits = 0;
+  uint32_t uv_count = 0, triangles = 0;
+  AMRG_RETURN_IF_ERROR(r.ReadU8(&uv_bits));
+  if (uv_bits < 1 || uv_bits > 30) return InvalidData("corner UVs: uv_bits out of 1..30");
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxUvs, "UV count", &uv_count));
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxTriangles, "triangle count", &triangles));
+  if (triangles != triangle_count)
+    return InvalidData("corner UVs: " + std::to_string(triangles) + " triangles for a base mesh of " +
+                       std::to_string(triangle_count));
+  if (uv_count == 0) return InvalidData("corner UVs: no UV");
+  const std::string_view draco_bytes = r.rest();
+  draco::DecoderBuffer buffer;
+  buffer.Init(draco_bytes.data(), draco_bytes.size());
+  auto type = draco::Decoder::GetEncodedGeometryType(&buffer);
+  if (!type.ok() || type.value() != draco::TRIANGULAR_MESH) return InvalidData("corner UVs: not a Draco triangle mesh stream");
+  draco::Decoder decoder;
+  auto decoded = decoder.DecodeMeshFromBuffer(&buffer);
+  if (!decoded.ok()) return InvalidData(std::string("corner UVs: Draco decoder: ") + decoded.status().error_msg());
+  const draco::Mesh& dm = *decoded.value();
+  const draco::PointAttribute* uv = dm.GetNamedAttribute(draco::GeometryAttribute::TEX_COORD);
+  if (uv == nullptr || uv->data_type() != draco::DT_FLOAT32 || uv->num_components() != 2)
+    return InvalidData("corner UVs: Draco stream has no float32×2 TEX_COORD attribute");
+  if (dm.num_points() != uv_count || uv->size() != uv_count || dm.num_faces() != triangle_count)
+    return InvalidData("corner UVs: Draco stream has " + std::to_string(dm.num_points()) + " points, " +
+                       std::to_string(dm.num_faces()) + " faces; the header declares " + std::to_string(uv_count) +
+                       ", " + std::to_string(triangle_count));
+  std::vector<Vec2> values(uv_count);
+  for (uint32_t i = 0; i < uv_count; ++i) {
+    const draco::AttributeValueIndex value = uv->mapped_index(draco::PointIndex(i));
+    if (value.value() >= uv->size()) return InvalidData("corner UVs: invalid value index");
+    float q[2];
+    uv->GetValue(value, q);
+    if (!std::isfinite(q[0]) || !std::isfinite(q[1])) return InvalidData("corner UVs: UV " + std::to_string(i) + " is not finite");
+    values[i] = Vec2(q[0], q[1]);
+  }
+  std::vector<Triangle> corners(triangle_count);
+  for (uint32_t f = 0; f < triangle_count; ++f) {
+    const draco::Mesh::Face& face = dm.face(draco::FaceIndex(f));
+    for (int c = 0; c < 3; ++c) {
+      if (face[c].value() >= uv_count) return InvalidData("corner UVs: triangle " + std::to_string(f) + " has an invalid UV index");
+      corners[f][c] = face[c].value();
+    }
+  }
+  *uvs = std::move(values);
+  *uv_triangles = std::move(corners);
+  return Status::Ok();
 }
 
 StatusOr<Frame> DecodeBaseMesh(std::string_view bytes) {

@@ -340,3 +340,32 @@ StatusOr<SkinBinding> DecodeSkinBinding(std::string_view bytes, uint32_t node_co
 }
 
 }  // namespace amrg
+
+namespace amrg {
+
+StatusOr<std::string> EncodeSkinParameters(const SkinParameters& p) {
+  if (p.spread_milli < 1 || p.spread_milli > SkinParameters::kMaxSpreadMilli)
+    return InvalidArgument("skin parameters: spread_milli " + std::to_string(p.spread_milli) + " outside 1.." +
+                           std::to_string(SkinParameters::kMaxSpreadMilli));
+  if (p.max_steps < 1 || p.max_steps > SkinParameters::kMaxSteps)
+    return InvalidArgument("skin parameters: max_steps " + std::to_string(p.max_steps) + " outside 1.." +
+                           std::to_string(SkinParameters::kMaxSteps));
+  std::string out;
+  internal::ByteWriter w(&out);
+  w.PutVarint(p.spread_milli);
+  w.PutVarint(p.max_steps);
+  return out;
+}
+
+StatusOr<SkinParameters> DecodeSkinParameters(std::string_view bytes) {
+  internal::ByteReader r(bytes);
+  SkinParameters p;
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(SkinParameters::kMaxSpreadMilli, "spread_milli", &p.spread_milli));
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(SkinParameters::kMaxSteps, "max_steps", &p.max_steps));
+  if (p.spread_milli == 0) return InvalidData("skin parameters: spread_milli is 0");
+  if (p.max_steps == 0) return InvalidData("skin parameters: max_steps is 0");
+  if (r.remaining() != 0) return InvalidData("skin parameters: " + std::to_string(r.remaining()) + " trailing byte(s)");
+  return p;
+}
+
+}  // namespace amrg

@@ -41,6 +41,8 @@ enum ChunkType : uint32_t {
   kChunkGraph = FourCc("GRPH"),    // segment: graph description
   kChunkSkin = FourCc("SKIN"),     // segment: skin binding (optional)
   kChunkTracks = FourCc("TRCK"),   // segment: node tracks
+  kChunkCornerUvs = FourCc("CUVS"),  // segment: UVs of an exact-layout base mesh (optional; since 1.1)
+  kChunkSkinParameters = FourCc("SKNP"),  // segment: how to derive the skin binding (optional; since 1.1)
   kChunkEnd = FourCc("END "),      // last chunk, empty
 };
 
@@ -53,7 +55,8 @@ constexpr double kMaxFps = 1e6;
 bool IsKnownType(uint32_t t) {
   switch (t) {
     case kChunkHead: case kChunkTexture: case kChunkSegment: case kChunkBaseMesh:
-    case kChunkGraph: case kChunkSkin: case kChunkTracks: case kChunkEnd:
+    case kChunkGraph: case kChunkSkin: case kChunkTracks: case kChunkCornerUvs:
+    case kChunkSkinParameters: case kChunkEnd:
       return true;
     default:
       return false;
@@ -262,6 +265,8 @@ Status ValidateSequence(const EncodedSequence& s) {
       return InvalidArgument(w + ".graph.vertex_node has " + std::to_string(g.graph.vertex_node.size()) +
                              " entries, the base mesh " + std::to_string(*vertices) + " vertices");
     }
+    if (g.skin_parameters && !g.binding.vertices.empty())
+      return InvalidArgument(w + " has skin_parameters and a stored binding: the parameters only say how to derive one");
     if (g.binding.vertices.empty() && !AnyVertexHasANode(g.graph)) {
       return InvalidArgument(w + " stores no binding and no vertex with a node (graph.vertex_node): "
                                  "no decoder could derive its skin");
@@ -371,7 +376,7 @@ Status DecodeTexture(const RawChunk& c, EncodedTexture* t) {
 struct OpenSegment {
   RawChunk segm;
   EncodedSegment seg;
-  std::optional<RawChunk> bmsh, grph, skin, trck;
+  std::optional<RawChunk> bmsh, grph, skin, trck, cuvs, sknp;
 };
 
 Status CloseSegment(OpenSegment* open, EncodedSequence* s) {
@@ -384,6 +389,14 @@ Status CloseSegment(OpenSegment* open, EncodedSequence* s) {
   g.base_mesh.mesh = std::move(mesh).value();
   g.base_mesh.bytes.assign(open->bmsh->payload.data(), open->bmsh->payload.size());
   const size_t vertices = g.base_mesh.mesh.positions.size();
+  if (open->cuvs) {
+    if (g.base_mesh.mesh.has_uvs()) return ChunkError(*open->cuvs, "CUVS chunk for a base mesh that has UVs of its own");
+    Frame& base = g.base_mesh.mesh;
+    const Status uvs = DecodeCornerUvs(open->cuvs->payload, static_cast<uint32_t>(base.triangles.size()), &base.uvs,
+                                       &base.uv_triangles);
+    if (!uvs.ok()) return ChunkError(*open->cuvs, uvs);
+    g.base_mesh.corner_uvs.assign(open->cuvs->payload.data(), open->cuvs->payload.size());
+  }
 
   auto graph = DecodeGraph(open->grph->payload);
   if (!graph.ok()) return ChunkError(*open->grph, graph.status());
@@ -412,6 +425,12 @@ Status CloseSegment(OpenSegment* open, EncodedSequence* s) {
       return ChunkError(*open->skin, "binding of " + std::to_string(g.binding.vertices.size()) +
                                          " vertices for a base mesh of " + std::to_string(vertices));
     }
+  }
+  if (open->sknp) {
+    if (open->skin) return ChunkError(*open->sknp, "SKNP chunk in a segment that stores its binding (SKIN)");
+    auto parameters = DecodeSkinParameters(open->sknp->payload);
+    if (!parameters.ok()) return ChunkError(*open->sknp, parameters.status());
+    g.skin_parameters = *parameters;
   }
   if (g.binding.vertices.empty() && !AnyVertexHasANode(g.graph))
     return ChunkError(*open->grph, "no SKIN chunk and no vertex with a node: the segment cannot be decoded");
@@ -497,12 +516,16 @@ Status ReadInto(std::string_view bytes, EncodedSequence* s) {
       case kChunkBaseMesh:
       case kChunkGraph:
       case kChunkSkin:
-      case kChunkTracks: {
+      case kChunkTracks:
+      case kChunkCornerUvs:
+      case kChunkSkinParameters: {
         if (!open) return ChunkError(c, "segment chunk outside a segment (no SEGM before it)");
         std::optional<RawChunk>& slot = type == kChunkBaseMesh ? open->bmsh
                                         : type == kChunkGraph  ? open->grph
                                         : type == kChunkSkin   ? open->skin
-                                                               : open->trck;
+                                        : type == kChunkTracks ? open->trck
+                                        : type == kChunkCornerUvs ? open->cuvs
+                                                                  : open->sknp;
         if (slot) return ChunkError(c, "a second " + PrintableType(c.type) + " chunk in segment " +
                                            std::to_string(s->segments.size()));
         slot = c;
@@ -586,6 +609,7 @@ bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const E
   if (!d.Field(n + ".first_frame", a.first_frame, b.first_frame) ||
       !d.Field(n + ".frame_count", a.frame_count, b.frame_count) ||
       !d.Field(n + ".base_mesh.bytes", a.base_mesh.bytes, b.base_mesh.bytes) ||
+      !d.Field(n + ".base_mesh.corner_uvs", a.base_mesh.corner_uvs, b.base_mesh.corner_uvs) ||
       !SameFrame(d, n + ".base_mesh.mesh", a.base_mesh.mesh, b.base_mesh.mesh)) {
     return false;
   }
@@ -608,6 +632,14 @@ bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const E
     }
     return true;
   };
+  if (a.skin_parameters.has_value() != b.skin_parameters.has_value()) {
+    d.Field(n + ".skin_parameters (present)", a.skin_parameters.has_value(), b.skin_parameters.has_value());
+    return false;
+  }
+  if (a.skin_parameters &&
+      (!d.Field(n + ".skin_parameters.spread_milli", a.skin_parameters->spread_milli, b.skin_parameters->spread_milli) ||
+       !d.Field(n + ".skin_parameters.max_steps", a.skin_parameters->max_steps, b.skin_parameters->max_steps)))
+    return false;
   if (!d.Field(n + ".binding.weight_one", a.binding.weight_one, b.binding.weight_one) ||
       !d.List(n + ".binding.vertices", a.binding.vertices, b.binding.vertices, same_influences)) {
     return false;
@@ -648,6 +680,7 @@ StatusOr<std::string> WriteContainer(const EncodedSequence& sequence, const Cont
     const std::string w = "segments[" + std::to_string(i) + "]";
     PutChunk(&out, kChunkSegment, EncodeSegmentHeader(static_cast<uint32_t>(i), g));
     PutChunk(&out, kChunkBaseMesh, g.base_mesh.bytes);
+    if (!g.base_mesh.corner_uvs.empty()) PutChunk(&out, kChunkCornerUvs, g.base_mesh.corner_uvs);
     auto graph = EncodeGraph(g.graph);
     if (!graph.ok()) return Status(graph.status().code(), w + "." + graph.status().message());
     PutChunk(&out, kChunkGraph, *graph);
@@ -655,6 +688,11 @@ StatusOr<std::string> WriteContainer(const EncodedSequence& sequence, const Cont
       auto skin = EncodeSkinBinding(g.binding, static_cast<uint32_t>(g.graph.nodes.size()));
       if (!skin.ok()) return Status(skin.status().code(), w + "." + skin.status().message());
       PutChunk(&out, kChunkSkin, *skin);
+    }
+    if (g.skin_parameters) {
+      auto parameters = EncodeSkinParameters(*g.skin_parameters);
+      if (!parameters.ok()) return Status(parameters.status().code(), w + "." + parameters.status().message());
+      PutChunk(&out, kChunkSkinParameters, *parameters);
     }
     auto tracks = EncodeTracks(g.tracks);
     if (!tracks.ok()) return Status(tracks.status().code(), w + "." + tracks.status().message());

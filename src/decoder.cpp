@@ -8,11 +8,20 @@
 
 namespace amrg {
 
+SkinOptions SegmentSkinOptions(const EncodedSegment& segment, const SkinOptions& options) {
+  SkinOptions out = options;
+  if (segment.skin_parameters) {
+    out.spread = segment.skin_parameters->spread_milli / 1000.0;
+    out.max_steps = static_cast<int>(segment.skin_parameters->max_steps);
+  }
+  return out;
+}
+
 Status BindSegments(EncodedSequence& sequence, const SkinOptions& options) {
   for (EncodedSegment& s : sequence.segments) {
     if (!s.binding.vertices.empty()) continue;
-    AMRG_ASSIGN_OR_RETURN(s.binding, ComputeSkinBinding(s.base_mesh.mesh, s.graph.vertex_node,
-                                                        s.tracks.node_count, options));
+    AMRG_ASSIGN_OR_RETURN(s.binding, ComputeSkinBinding(s.base_mesh.mesh, s.graph.vertex_node, s.tracks.node_count,
+                                                        SegmentSkinOptions(s, options)));
   }
   return Status::Ok();
 }

@@ -1,11 +1,14 @@
-// The encoder: read → clean → μ → graph → track (streaming, one frame at a
-// time) → per segment: canonical base mesh, graph description, quantised
-// tracks, skin binding. See include/amrg/codec.h.
+// The encoder: read → (consistent connectivity? fit node motion to the
+// vertices : clean → μ → graph → track), streaming, one frame at a time →
+// per segment: canonical base mesh, graph description, quantised tracks.
+// See include/amrg/codec.h.
 #include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <cmath>
 #include <filesystem>
+#include <memory>
+#include <optional>
 #include <unordered_map>
 
 #include "amrg/clean.h"
@@ -13,6 +16,7 @@
 #include "amrg/io.h"
 #include "amrg/texture.h"
 #include "amrg/version.h"
+#include "amrg/vertex_fit.h"
 
 namespace amrg {
 
@@ -91,17 +95,36 @@ std::vector<uint32_t> CanonicalVertexNodes(const Frame& canonical, const BaseFra
   return out;
 }
 
-StatusOr<EncodedSegment> PackSegment(const TrackSegment& track, const BaseFrame& base,
+// Node of each vertex of an exact-layout canonical mesh: vertex v is the base
+// frame's vertex v.
+std::vector<uint32_t> ExactVertexNodes(const BaseFrame& base, const std::unordered_map<uint32_t, uint32_t>& node_to_track) {
+  std::vector<uint32_t> out(base.frame.positions.size(), kInvalidIndex);
+  for (size_t v = 0; v < out.size(); ++v) {
+    const uint32_t w = base.frame_to_welded[v];
+    if (w == kInvalidIndex || w >= base.welded_node.size()) continue;
+    auto it = node_to_track.find(base.welded_node[w]);
+    if (it != node_to_track.end()) out[v] = it->second;
+  }
+  return out;
+}
+
+std::unordered_map<uint32_t, uint32_t> NodeToTrack(const TrackSegment& track) {
+  std::unordered_map<uint32_t, uint32_t> node_to_track;
+  for (uint32_t i = 0; i < track.nodes.size(); ++i) node_to_track[track.nodes[i].id] = i;
+  return node_to_track;
+}
+
+// The segment as stored, from its tracks and its canonical base mesh.
+StatusOr<EncodedSegment> PackSegment(const TrackSegment& track, EncodedBaseMesh base_mesh,
+                                     std::vector<uint32_t> vertex_node, double diagonal, bool store_rotations,
                                      const EncoderOptions& options) {
   EncodedSegment seg;
   seg.first_frame = static_cast<uint32_t>(track.first_frame);
   seg.frame_count = static_cast<uint32_t>(track.frame_count());
-  AMRG_ASSIGN_OR_RETURN(seg.base_mesh, EncodeBaseMeshCanonical(base.frame, options.base_mesh));
+  seg.base_mesh = std::move(base_mesh);
 
   const uint32_t n = static_cast<uint32_t>(track.nodes.size());
-  std::unordered_map<uint32_t, uint32_t> node_to_track;
-  for (uint32_t i = 0; i < n; ++i) node_to_track[track.nodes[i].id] = i;
-
+  const auto node_to_track = NodeToTrack(track);
   seg.graph.nodes.resize(n);
   for (uint32_t i = 0; i < n; ++i) {
     const NodeTrack& node = track.nodes[i];
@@ -115,17 +138,17 @@ StatusOr<EncodedSegment> PackSegment(const TrackSegment& track, const BaseFrame&
     }
     std::sort(g.lower_neighbors.begin(), g.lower_neighbors.end());
   }
-  seg.graph.vertex_node = CanonicalVertexNodes(seg.base_mesh.mesh, base, node_to_track);
+  seg.graph.vertex_node = std::move(vertex_node);
 
   NodeTracks tracks;
   tracks.node_count = n;
   tracks.frame_count = seg.frame_count;
-  tracks.step = options.track_step_share * std::max(BoundingBoxDiagonal(base.frame.positions), 1e-9);
+  tracks.step = options.track_step_share * std::max(diagonal, 1e-9);
   for (uint32_t t = 0; t < seg.frame_count; ++t)
     for (uint32_t i = 0; i < n; ++i) {
       const NodePose& pose = track.nodes[i].poses[t];
       tracks.positions.push_back(pose.position);
-      if (options.store_rotations) tracks.rotations.push_back(pose.rotation.normalized());
+      if (store_rotations) tracks.rotations.push_back(pose.rotation.normalized());
       tracks.status.push_back(pose.status);
     }
   AMRG_ASSIGN_OR_RETURN(seg.tracks, QuantizeTracks(tracks));
@@ -135,8 +158,157 @@ StatusOr<EncodedSegment> PackSegment(const TrackSegment& track, const BaseFrame&
   return seg;
 }
 
+// A tracked segment (remeshed frames): canonical base mesh in Draco's order.
+StatusOr<EncodedSegment> PackTrackedSegment(const TrackSegment& track, const BaseFrame& base,
+                                            const EncoderOptions& options) {
+  AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeBaseMeshCanonical(base.frame, options.base_mesh));
+  std::vector<uint32_t> vertex_node = CanonicalVertexNodes(base_mesh.mesh, base, NodeToTrack(track));
+  return PackSegment(track, std::move(base_mesh), std::move(vertex_node), BoundingBoxDiagonal(base.frame.positions),
+                     options.store_rotations, options);
+}
+
+constexpr uint32_t kConsistentSkinSpreadMilli = 1000;
+
+// A consistent-connectivity segment being built (vertex_fit.h): the base
+// frame's graph and canonical mesh in the input's own layout, the decoder's
+// skin binding of it, and one fitted pose per node per frame.
+class ConsistentSegment {
+ public:
+  static StatusOr<ConsistentSegment> Start(int frame_index, const Frame& frame, const CleanMesh& mesh,
+                                           const ReebGraph& graph, const EncoderOptions& options) {
+    ConsistentSegment c;
+    c.base_ = frame;
+    c.diagonal_ = BoundingBoxDiagonal(frame.positions);
+    TrackSegment& track = c.track_;
+    track.first_frame = track.base_frame = track.last_frame = frame_index;
+    track.levels = graph.levels;
+    const auto& fine = graph.finest().nodes;
+    track.nodes.resize(fine.size());
+    for (size_t k = 0; k < fine.size(); ++k) {
+      NodeTrack& node = track.nodes[k];
+      node.id = static_cast<uint32_t>(k);
+      node.interval = fine[k].interval;
+      for (int m : fine[k].neighbors) node.neighbors.push_back(static_cast<uint32_t>(m));
+    }
+    BaseMeshOptions layout = options.base_mesh;
+    layout.exact_layout = true;
+    AMRG_ASSIGN_OR_RETURN(c.base_mesh_, EncodeBaseMeshCanonical(frame, layout));
+    c.vertex_node_ = ExactVertexNodes({frame, mesh.frame_to_welded, graph.vertex_node}, NodeToTrack(track));
+    // The binding the decoder will derive (BindSegments with the SKNP
+    // parameters): weights twice as wide as for tracked segments, because
+    // the fit below targets the blend (samba, per-vertex RMS: spread 0.25
+    // 0.98 %, 0.5 0.91 %, 1.0 0.82 %, 1.5 0.86 %; tracked segments do best
+    // at 0.5).
+    c.skin_parameters_.spread_milli = kConsistentSkinSpreadMilli;
+    SkinOptions skin;
+    skin.spread = c.skin_parameters_.spread_milli / 1000.0;
+    skin.max_steps = static_cast<int>(c.skin_parameters_.max_steps);
+    AMRG_ASSIGN_OR_RETURN(SkinBinding binding, ComputeSkinBinding(c.base_mesh_.mesh, c.vertex_node_,
+                                                                  static_cast<uint32_t>(fine.size()), skin));
+    std::vector<Vec3> centres(fine.size());
+    for (size_t k = 0; k < fine.size(); ++k) centres[k] = fine[k].position;
+    AMRG_ASSIGN_OR_RETURN(VertexMotionFitter fitter,
+                          VertexMotionFitter::Create(c.base_mesh_.mesh.positions, binding, centres));
+    c.fitter_ = std::make_unique<VertexMotionFitter>(std::move(fitter));
+    for (size_t k = 0; k < fine.size(); ++k) {
+      track.nodes[k].base_position = c.fitter_->base_positions()[k];
+      NodePose pose;
+      pose.position = track.nodes[k].base_position;
+      pose.rotation_confidence = 1.0f;
+      track.nodes[k].poses.push_back(pose);
+    }
+    return c;
+  }
+
+  const Frame& base() const { return base_; }
+  size_t node_count() const { return track_.nodes.size(); }
+  size_t frame_count() const { return static_cast<size_t>(track_.frame_count()); }
+
+  // Frame `frame_index` (the next one), SameConnectivity with the base.
+  Status Add(int frame_index, const Frame& frame) {
+    if (frame_index != track_.last_frame + 1) return Internal("consistent segment: frames out of order");
+    AMRG_ASSIGN_OR_RETURN(std::vector<NodeMotion> motion, fitter_->Fit(frame.positions));
+    for (size_t k = 0; k < motion.size(); ++k) {
+      NodePose pose;
+      pose.position = motion[k].position;
+      pose.rotation = motion[k].rotation;
+      pose.rotation_confidence = 1.0f;
+      track_.nodes[k].poses.push_back(pose);
+    }
+    track_.last_frame = frame_index;
+    return Status::Ok();
+  }
+
+  StatusOr<EncodedSegment> Pack(const EncoderOptions& options) {
+    AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackSegment(track_, std::move(base_mesh_), std::move(vertex_node_),
+                                                          diagonal_, /*store_rotations=*/true, options));
+    seg.skin_parameters = skin_parameters_;
+    return seg;
+  }
+
+ private:
+  Frame base_;
+  double diagonal_ = 0;
+  TrackSegment track_;
+  EncodedBaseMesh base_mesh_;
+  std::vector<uint32_t> vertex_node_;
+  SkinParameters skin_parameters_;
+  std::unique_ptr<VertexMotionFitter> fitter_;
+};
+
+// One frame's analysis: clean, μ, Reeb graph (timed into the report).
+struct Analysis {
+  CleanMesh mesh;
+  MuField mu;
+  ReebGraph graph;
+};
+
+StatusOr<Analysis> Analyse(const Frame& frame, const std::string& name, const EncoderOptions& options,
+                           EncodeReport& rep) {
+  Analysis a;
+  auto t0 = std::chrono::steady_clock::now();
+  auto mesh = CleanFrame(frame);
+  if (!mesh.ok()) return Status(mesh.status().code(), name + ": " + mesh.status().message());
+  rep.t_clean += Seconds(t0);
+  rep.degenerate_faces += mesh->report.degenerate_faces;
+  rep.nonfinite_vertices += mesh->report.nonfinite_vertices;
+  rep.tiny_components += mesh->report.tiny_components;
+  a.mesh = std::move(mesh).value();
+
+  t0 = std::chrono::steady_clock::now();
+  auto mu = ComputeMu(a.mesh, options.mu);
+  if (!mu.ok()) return Status(mu.status().code(), name + ": " + mu.status().message());
+  rep.t_mu += Seconds(t0);
+  a.mu = std::move(mu).value();
+  t0 = std::chrono::steady_clock::now();
+  auto graph = BuildReebGraph(a.mesh, a.mu, options.reeb);
+  if (!graph.ok()) return Status(graph.status().code(), name + ": " + graph.status().message());
+  rep.t_graph += Seconds(t0);
+  a.graph = std::move(graph).value();
+  return a;
+}
+
+StatusOr<EncodedTexture> StoreTexture(const std::string& path, const EncoderOptions& options, EncodeReport& rep) {
+  AMRG_ASSIGN_OR_RETURN(TextureInfo info, InspectTexture(path));
+  rep.texture_width = info.width;
+  rep.texture_height = info.height;
+  auto bytes = options.texture_quality > 0 ? TranscodeTextureToJpeg(path, options.texture_quality)
+                                           : ReadFileMaybeGzip(path);
+  if (!bytes.ok()) return IoError("texture " + path + ": " + bytes.status().message());
+  EncodedTexture tex;
+  tex.file_name = std::filesystem::path(path).filename().string();
+  if (options.texture_quality > 0) tex.file_name = std::filesystem::path(tex.file_name).replace_extension(".jpg").string();
+  tex.media_type = MediaType(tex.file_name);
+  tex.bytes = std::move(bytes).value();
+  return tex;
+}
+
 }  // namespace
 
+// Segmentation: a frame with the same connectivity as the frame before it
+// starts (or continues) a consistent segment; any other frame goes to the
+// tracker. Deciding needs one frame of lookahead: a frame waits as `pending`
+// until the next one shows whether it is the base of a consistent run.
 StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const EncoderOptions& options,
                                        EncodeReport* report) {
   EncodeReport local;
@@ -148,9 +320,71 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
   seq.frame_count = static_cast<uint32_t>(files.size());
   seq.fps = options.fps;
   seq.encoder = std::string("amrg ") + kVersionString;
-  Tracker tracker(options.tracker);
-  std::vector<BaseFrame> bases;
+
+  std::optional<Tracker> tracker;
+  std::vector<BaseFrame> tracked_bases;
+  std::optional<ConsistentSegment> consistent;
+  std::optional<std::pair<int, Frame>> pending;
+
+  auto close_tracker = [&]() -> Status {
+    if (!tracker) return Status::Ok();
+    auto t0 = std::chrono::steady_clock::now();
+    std::vector<TrackSegment> tracks = tracker->Finish();
+    if (tracks.size() != tracked_bases.size())
+      return Internal("encoder: " + std::to_string(tracks.size()) + " segments tracked but " +
+                      std::to_string(tracked_bases.size()) + " base frames kept");
+    for (size_t s = 0; s < tracks.size(); ++s) {
+      AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackTrackedSegment(tracks[s], tracked_bases[s], options));
+      rep.predicted_node_frames += tracks[s].predicted_node_frames();
+      seq.segments.push_back(std::move(seg));
+    }
+    tracker.reset();
+    tracked_bases.clear();
+    rep.t_pack += Seconds(t0);
+    return Status::Ok();
+  };
+  auto close_consistent = [&]() -> Status {
+    if (!consistent) return Status::Ok();
+    auto t0 = std::chrono::steady_clock::now();
+    rep.consistent_segments += 1;
+    rep.consistent_frames += consistent->frame_count();
+    AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, consistent->Pack(options));
+    seq.segments.push_back(std::move(seg));
+    consistent.reset();
+    rep.t_pack += Seconds(t0);
+    return Status::Ok();
+  };
+  auto track_frame = [&](int index, Frame frame) -> Status {
+    AMRG_ASSIGN_OR_RETURN(Analysis a, Analyse(frame, files[index], options, rep));
+    if (!tracker) tracker.emplace(options.tracker);
+    auto t0 = std::chrono::steady_clock::now();
+    AMRG_RETURN_IF_ERROR(tracker->Push(index, a.mesh, a.mu, a.graph));
+    rep.t_track += Seconds(t0);
+    if (tracker->current().first_frame == index)  // the base frame of a new segment
+      tracked_bases.push_back({std::move(frame), std::move(a.mesh.frame_to_welded), std::move(a.graph.vertex_node)});
+    return Status::Ok();
+  };
+  auto start_consistent = [&](int index, const Frame& frame) -> Status {
+    AMRG_ASSIGN_OR_RETURN(Analysis a, Analyse(frame, files[index], options, rep));
+    auto t0 = std::chrono::steady_clock::now();
+    AMRG_ASSIGN_OR_RETURN(ConsistentSegment c, ConsistentSegment::Start(index, frame, a.mesh, a.graph, options));
+    consistent.emplace(std::move(c));
+    rep.t_track += Seconds(t0);
+    return Status::Ok();
+  };
+
+  auto add_consistent = [&](int index, const Frame& frame) -> Status {
+    // Not cleaned (nothing else needs it): the fit skips non-finite vertices, counted here.
+    for (const Vec3& p : frame.positions)
+      if (!std::isfinite(p.x()) || !std::isfinite(p.y()) || !std::isfinite(p.z())) ++rep.nonfinite_vertices;
+    auto t0 = std::chrono::steady_clock::now();
+    AMRG_RETURN_IF_ERROR(consistent->Add(index, frame));
+    rep.t_track += Seconds(t0);
+    return Status::Ok();
+  };
+
   for (size_t i = 0; i < files.size(); ++i) {
+    const int index = static_cast<int>(i);
     auto t0 = std::chrono::steady_clock::now();
     ReadReport read;
     auto frame = ReadFrame(files[i], &read);
@@ -160,63 +394,37 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
     rep.duplicated_vertices += read.duplicated_vertices;
     rep.canonical_bytes += 12 * frame->positions.size() + 12 * frame->triangles.size() + 8 * frame->uvs.size();
     seq.frame_names.push_back(FrameStem(files[i]));
+    if (i == 0 && !frame->texture_path.empty()) {
+      AMRG_ASSIGN_OR_RETURN(EncodedTexture tex, StoreTexture(frame->texture_path, options, rep));
+      seq.texture = std::move(tex);
+    }
 
-    t0 = std::chrono::steady_clock::now();
-    auto mesh = CleanFrame(*frame);
-    if (!mesh.ok()) return Status(mesh.status().code(), files[i] + ": " + mesh.status().message());
-    rep.t_clean += Seconds(t0);
-    rep.degenerate_faces += mesh->report.degenerate_faces;
-    rep.nonfinite_vertices += mesh->report.nonfinite_vertices;
-    rep.tiny_components += mesh->report.tiny_components;
-
-    t0 = std::chrono::steady_clock::now();
-    auto mu = ComputeMu(*mesh, options.mu);
-    if (!mu.ok()) return Status(mu.status().code(), files[i] + ": " + mu.status().message());
-    rep.t_mu += Seconds(t0);
-    t0 = std::chrono::steady_clock::now();
-    auto graph = BuildReebGraph(*mesh, *mu, options.reeb);
-    if (!graph.ok()) return Status(graph.status().code(), files[i] + ": " + graph.status().message());
-    rep.t_graph += Seconds(t0);
-
-    t0 = std::chrono::steady_clock::now();
-    AMRG_RETURN_IF_ERROR(tracker.Push(static_cast<int>(i), *mesh, *mu, *graph));
-    rep.t_track += Seconds(t0);
-    if (tracker.current().first_frame == static_cast<int>(i)) {
-      // Frame i is the base frame of a new segment: keep what packing needs.
-      if (i == 0 && !frame->texture_path.empty()) {
-        AMRG_ASSIGN_OR_RETURN(TextureInfo info, InspectTexture(frame->texture_path));
-        rep.texture_width = info.width;
-        rep.texture_height = info.height;
-        auto bytes = options.texture_quality > 0 ? TranscodeTextureToJpeg(frame->texture_path, options.texture_quality)
-                                                 : ReadFileMaybeGzip(frame->texture_path);
-        if (!bytes.ok()) return IoError("texture " + frame->texture_path + ": " + bytes.status().message());
-        EncodedTexture tex;
-        tex.file_name = std::filesystem::path(frame->texture_path).filename().string();
-        if (options.texture_quality > 0)
-          tex.file_name = std::filesystem::path(tex.file_name).replace_extension(".jpg").string();
-        tex.media_type = MediaType(tex.file_name);
-        tex.bytes = std::move(bytes).value();
-        seq.texture = std::move(tex);
+    if (consistent && SameConnectivity(consistent->base(), *frame) &&
+        consistent->node_count() * (consistent->frame_count() + 1) <= ContainerLimits::kMaxNodeFrames) {
+      AMRG_RETURN_IF_ERROR(add_consistent(index, *frame));
+    } else {
+      AMRG_RETURN_IF_ERROR(close_consistent());
+      if (pending && SameConnectivity(pending->second, *frame)) {
+        AMRG_RETURN_IF_ERROR(close_tracker());
+        AMRG_RETURN_IF_ERROR(start_consistent(pending->first, pending->second));
+        pending.reset();
+        AMRG_RETURN_IF_ERROR(add_consistent(index, *frame));
+      } else {
+        if (pending) AMRG_RETURN_IF_ERROR(track_frame(pending->first, std::move(pending->second)));
+        pending.emplace(index, std::move(frame).value());
       }
-      bases.push_back({std::move(frame).value(), mesh->frame_to_welded, graph->vertex_node});
     }
     if (options.progress) options.progress(i + 1, files.size());
   }
+  if (pending) AMRG_RETURN_IF_ERROR(track_frame(pending->first, std::move(pending->second)));
+  AMRG_RETURN_IF_ERROR(close_consistent());
+  AMRG_RETURN_IF_ERROR(close_tracker());
 
-  auto t0 = std::chrono::steady_clock::now();
-  std::vector<TrackSegment> tracks = tracker.Finish();
-  if (tracks.size() != bases.size())
-    return Internal("encoder: " + std::to_string(tracks.size()) + " segments tracked but " +
-                    std::to_string(bases.size()) + " base frames kept");
-  for (size_t s = 0; s < tracks.size(); ++s) {
-    AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackSegment(tracks[s], bases[s], options));
+  for (const EncodedSegment& seg : seq.segments) {
     rep.nodes += seg.tracks.node_count;
-    rep.predicted_node_frames += tracks[s].predicted_node_frames();
     rep.node_frames += static_cast<size_t>(seg.tracks.node_count) * seg.frame_count;
-    seq.segments.push_back(std::move(seg));
   }
   seq.source_bytes = rep.input_bytes;
-  rep.t_pack = Seconds(t0);
   rep.frames = files.size();
   rep.segments = seq.segments.size();
   return seq;

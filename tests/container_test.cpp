@@ -228,6 +228,7 @@ TEST(Container, UnknownChunksAreSkippedAndKept) {
 TEST(Container, UnknownMajorVersionIsRejectedWithItsOwnError) {
   std::string bytes = SmallFile();
   bytes[8] = static_cast<char>(kFormatMajor + 1);
+  bytes[9] = 0;
   auto read = ReadContainer(bytes);
   ASSERT_FALSE(read.ok());
   EXPECT_EQ(read.status().code(), StatusCode::kUnsupported);

@@ -91,5 +91,23 @@ TEST(FormatGolden, EncoderReproducesTheGoldenFileAndDecodeMatchesItsChecksum) {
   EXPECT_EQ(actual.str(), ReadAll(sum)) << "decoding the golden file changed";
 }
 
+// Every older minor of this major stays readable and decodes exactly as it
+// did (its checksum was written by the encoder of its own version).
+TEST(FormatGolden, OlderVersionsStillDecodeToTheirChecksums) {
+  for (int minor = 0; minor < kFormatMinor; ++minor) {
+    const std::string dir = std::string(AMRG_SOURCE_DIR) + "/tests/golden/v" + std::to_string(kFormatMajor) + "." +
+                            std::to_string(minor) + "/";
+    const std::string golden = ReadAll(dir + "figure_4f.amrg");
+    ASSERT_FALSE(golden.empty()) << "missing " << dir << "figure_4f.amrg";
+    auto seq = ReadContainer(golden);
+    ASSERT_TRUE(seq.ok()) << dir << ": " << seq.status().ToString();
+    std::ostringstream actual;
+    actual << std::hex << DecodedChecksum(*seq) << "\n";
+    EXPECT_EQ(actual.str(), ReadAll(dir + "figure_4f.checksum")) << dir << ": decoding changed";
+    auto small = ReadContainer(ReadAll(dir + "container_small.amrg"));
+    EXPECT_TRUE(small.ok()) << dir << "container_small.amrg: " << small.status().ToString();
+  }
+}
+
 }  // namespace
 }  // namespace amrg

@@ -58,6 +58,12 @@ int main(int argc, char** argv) {
     const size_t geometry = rep.bytes_total - rep.bytes_texture;
     std::printf("%s: %zu frames, %zu segments, %zu nodes, %.1f%% node-frames predicted\n", output.c_str(), rep.frames,
                 rep.segments, rep.nodes, rep.node_frames ? 100.0 * rep.predicted_node_frames / rep.node_frames : 0.0);
+    if (rep.consistent_segments)
+      std::printf("connectivity: consistent in %zu of %zu frames (%zu segment(s)): node motion fitted to the vertices, "
+                  "mu and graph on base frames only; decoded frames keep the input's vertex order, faces and UVs\n",
+                  rep.consistent_frames, rep.frames, rep.consistent_segments);
+    else
+      std::printf("connectivity: remeshed (no two consecutive frames share vertices and faces): nodes tracked\n");
     std::printf("bytes: %zu total = base mesh %zu + texture %zu + binding %zu + tracks %zu + graph %zu + framing %zu\n",
                 rep.bytes_total, rep.bytes_base_mesh, rep.bytes_texture, rep.bytes_binding, rep.bytes_tracks,
                 rep.bytes_graph,
@@ -80,6 +86,7 @@ int main(int argc, char** argv) {
       nlohmann::json j = {
           {"frames", rep.frames}, {"segments", rep.segments}, {"nodes", rep.nodes},
           {"predicted_node_frames", rep.predicted_node_frames}, {"node_frames", rep.node_frames},
+          {"consistent_segments", rep.consistent_segments}, {"consistent_frames", rep.consistent_frames},
           {"input_bytes", rep.input_bytes}, {"canonical_bytes", rep.canonical_bytes},
           {"bytes", {{"total", rep.bytes_total}, {"base_mesh", rep.bytes_base_mesh}, {"texture", rep.bytes_texture},
                      {"binding", rep.bytes_binding}, {"tracks", rep.bytes_tracks}, {"graph", rep.bytes_graph}}},

@@ -37,6 +37,10 @@ struct EncodeReport {
   uint64_t input_bytes = 0;
   uint64_t canonical_bytes = 0;    // 12 B/vertex + 12 B/triangle + 8 B/uv, all frames
   size_t predicted_node_frames = 0, node_frames = 0;
+  // Segments (and their frames) whose frames all have the base frame's
+  // vertices and faces (vertex_fit.h): motion fitted to the vertices, decoded
+  // frames in the input's vertex order, faces and UVs.
+  size_t consistent_segments = 0, consistent_frames = 0;
   // Bytes per part (payloads, summed over segments).
   size_t bytes_total = 0, bytes_base_mesh = 0, bytes_texture = 0, bytes_binding = 0,
          bytes_tracks = 0, bytes_graph = 0, bytes_colors = 0;
@@ -59,7 +63,10 @@ StatusOr<std::string> EncodeToBytes(const std::string& frames_dir, const Encoder
 // Derives the skin binding of every segment that stores none (the encoder
 // stores none: see encoder.cpp), from the canonical base mesh and the node of
 // each base vertex. Deterministic; run once after ReadContainer.
+// A segment's SKNP parameters, when it has them, override `options`.
 Status BindSegments(EncodedSequence& sequence, const SkinOptions& options = {});
+// The options BindSegments derives `segment`'s binding with.
+SkinOptions SegmentSkinOptions(const EncodedSegment& segment, const SkinOptions& options = {});
 
 // Frame `index` of the sequence (0-based over all segments): the segment's
 // base mesh (connectivity, UVs, colours) with reconstructed positions.

@@ -85,12 +85,21 @@ struct BaseMeshOptions {
   // Draco encoding speed 0 (smallest) .. 5. Speeds 6..10 are refused: Draco
   // then stores one position per UV-seam corner, which would tear the mesh.
   int encoding_speed = 0;
+  // Keep the mesh's own layout: its vertices and faces in its order (degenerate
+  // faces included), UVs per corner as given (in the CUVS stream). Draco's
+  // sequential coding, larger than edgebreaker; for consistent-connectivity
+  // segments, whose decoded frames must replace the input frames vertex for
+  // vertex.
+  bool exact_layout = false;
 };
 
 // A base mesh as stored: the BMSH chunk payload and its decode.
 struct EncodedBaseMesh {
   std::string bytes;  // EncodeBaseMesh output; written verbatim
-  Frame mesh;         // DecodeBaseMesh(bytes): the canonical base mesh
+  // CUVS payload (exact-layout meshes with UVs), written verbatim; empty
+  // otherwise. Its UVs are the canonical mesh's.
+  std::string corner_uvs;
+  Frame mesh;         // DecodeBaseMesh(bytes) (+ DecodeCornerUvs): the canonical base mesh
 };
 
 // One node of the segment's base graph, as the decoder needs it.
@@ -110,6 +119,17 @@ struct GraphDescription {
   // paper §4.2 reconstruction moves each node's submesh), or kInvalidIndex.
   // Empty when not stored.
   std::vector<uint32_t> vertex_node;
+};
+
+// How the decoder derives a segment's skin binding when it stores none (the
+// SKNP chunk; absent: the defaults of SkinOptions in reconstruct.h, spread
+// 0.5 and 400 steps). Consistent-connectivity segments, whose node motion is
+// fitted to the blend, ask for wider weights than tracked ones.
+struct SkinParameters {
+  static constexpr uint32_t kMaxSpreadMilli = 100000;  // spread ≤ 100
+  static constexpr uint32_t kMaxSteps = 100000;
+  uint32_t spread_milli = 500;  // SkinOptions::spread × 1000, 1..kMaxSpreadMilli
+  uint32_t max_steps = 400;     // SkinOptions::max_steps, 1..kMaxSteps
 };
 
 struct SkinInfluence {
@@ -163,6 +183,7 @@ struct EncodedSegment {
   EncodedBaseMesh base_mesh;  // the base mesh: the segment's first frame, canonical
   GraphDescription graph;     // node_count = graph.nodes.size() = tracks.node_count
   SkinBinding binding;        // empty or one entry per canonical base vertex
+  std::optional<SkinParameters> skin_parameters;  // SKNP; only without a stored binding
   NodeTracks tracks;          // frame_count = this->frame_count
   std::vector<ExtraChunk> extra_chunks;  // written after the segment's chunks
 };
@@ -243,9 +264,19 @@ StatusOr<Frame> DecodeBaseMesh(std::string_view bytes);
 // without its COLOR attribute. An estimate for reports (Draco codes all
 // attributes in one stream); costs one decode and two encodes.
 StatusOr<size_t> EstimateBaseMeshColorBytes(std::string_view bytes);
-// EncodeBaseMesh, then DecodeBaseMesh of its own bytes.
+// EncodeBaseMesh, then DecodeBaseMesh of its own bytes (and, for an
+// exact-layout mesh with UVs, EncodeCornerUvs + DecodeCornerUvs).
 StatusOr<EncodedBaseMesh> EncodeBaseMeshCanonical(const Frame& mesh,
                                                   const BaseMeshOptions& options = {});
+
+// Corner UVs (CUVS payload) of an exact-layout base mesh: the UV values and
+// each triangle's corner UV indices, exactly in their order (Draco sequential
+// stream, UVs quantised to uv_bits over their bounding box).
+StatusOr<std::string> EncodeCornerUvs(const std::vector<Vec2>& uvs, const std::vector<Triangle>& uv_triangles,
+                                      int uv_bits);
+// `triangle_count` is the BMSH's: the stream must hold one UV triangle each.
+Status DecodeCornerUvs(std::string_view bytes, uint32_t triangle_count, std::vector<Vec2>* uvs,
+                       std::vector<Triangle>* uv_triangles);
 
 // 1e-4 × diagonal (0.01 % of the bounding-box diagonal); 1e-6 if diagonal ≤ 0.
 double DefaultTrackStep(double bbox_diagonal);
@@ -263,6 +294,10 @@ StatusOr<NodeTracks> QuantizeTracks(const NodeTracks& tracks);
 // Graph description (GRPH payload).
 StatusOr<std::string> EncodeGraph(const GraphDescription& graph);
 StatusOr<GraphDescription> DecodeGraph(std::string_view bytes);
+
+// Skin parameters (SKNP payload).
+StatusOr<std::string> EncodeSkinParameters(const SkinParameters& parameters);
+StatusOr<SkinParameters> DecodeSkinParameters(std::string_view bytes);
 
 // Skin binding (SKIN payload). `node_count` bounds the node indices.
 StatusOr<std::string> EncodeSkinBinding(const SkinBinding& binding, uint32_t node_count);
