@@ -375,8 +375,8 @@ StatusOr<EncodedBaseMesh> EncodeAndDecode(const Frame& mesh, const BaseMeshOptio
     WritePrefix(p, &out.bytes);
     out.bytes += draco_bytes;
     if (with_uvs) {
-      AMRG_ASSIGN_OR_RETURN(out.corner_uvs, EncodeCornerUvs(mesh.uvs, mesh.uv_triangles, options.uv_bits));
-      AMRG_RETURN_IF_ERROR(DecodeCornerUvs(out.corner_uvs, p.triangle_count, &out.mesh.uvs, &out.mesh.uv_triangles));
+      AMRG_ASSIGN_OR_RETURN(out.corner_uvs, EncodeCornerUvs(mesh.uvs, mesh.uv_triangles, mesh.triangles, options.uv_bits));
+      AMRG_RETURN_IF_ERROR(DecodeCornerUvs(out.corner_uvs, out.mesh.triangles, &out.mesh.uvs, &out.mesh.uv_triangles));
     }
     return out;
   }
@@ -420,98 +420,6 @@ StatusOr<std::string> EncodeBaseMesh(const Frame& mesh, const BaseMeshOptions& o
 
 StatusOr<EncodedBaseMesh> EncodeBaseMeshCanonical(const Frame& mesh, const BaseMeshOptions& options) {
   return EncodeAndDecode(mesh, options);
-}
-
-// CUVS: the UVs as a Draco mesh of their own, sequential coding: one point
-// per UV value (TEX_COORD), one face per triangle (its corners' UV indices).
-StatusOr<std::string> EncodeCornerUvs(const std::vector<Vec2>& uvs, const std::vector<Triangle>& uv_triangles,
-                                      int uv_bits) {
-  if (uv_bits < 1 || uv_bits > 30) return InvalidArgument("corner UVs: uv_bits must be in 1..30");
-  if (uv_triangles.empty()) return InvalidArgument("corner UVs: no triangle");
-  if (uvs.size() > ContainerLimits::kMaxUvs || uv_triangles.size() > ContainerLimits::kMaxTriangles)
-    return InvalidArgument("corner UVs: counts exceed the limits");
-  draco::Mesh dm;
-  dm.set_num_points(static_cast<uint32_t>(uvs.size()));
-  for (size_t f = 0; f < uv_triangles.size(); ++f) {
-    const Triangle& t = uv_triangles[f];
-    for (uint32_t i : t)
-      if (i >= uvs.size()) return InvalidArgument("corner UVs: triangle " + std::to_string(f) + " names UV " + std::to_string(i));
-    dm.AddFace({draco::PointIndex(t[0]), draco::PointIndex(t[1]), draco::PointIndex(t[2])});
-  }
-  auto uv = std::make_unique<draco::PointAttribute>();
-  uv->Init(draco::GeometryAttribute::TEX_COORD, 2, draco::DT_FLOAT32, false, uvs.size());
-  for (size_t i = 0; i < uvs.size(); ++i) {
-    if (!FiniteFloat(uvs[i].x()) || !FiniteFloat(uvs[i].y()))
-      return InvalidArgument("corner UVs: UV " + std::to_string(i) + " is not finite (as float)");
-    const float q[2] = {static_cast<float>(uvs[i].x()), static_cast<float>(uvs[i].y())};
-    uv->SetAttributeValue(draco::AttributeValueIndex(static_cast<uint32_t>(i)), q);
-  }
-  const int uv_id = dm.AddAttribute(std::move(uv));
-  draco::ExpertEncoder encoder(dm);
-  encoder.SetEncodingMethod(draco::MESH_SEQUENTIAL_ENCODING);
-  encoder.options().SetGlobalBool("compress_connectivity", true);
-  encoder.SetAttributeQuantization(uv_id, uv_bits);
-  draco::EncoderBuffer buffer;
-  const draco::Status status = encoder.EncodeToBuffer(&buffer);
-  if (!status.ok()) return Internal(std::string("corner UVs: Draco encoder failed: ") + status.error_msg());
-  std::string out;
-  ByteWriter w(&out);
-  w.PutU8(static_cast<uint8_t>(uv_bits));
-  w.PutVarint(static_cast<uint32_t>(uvs.size()));
-  w.PutVarint(static_cast<uint32_t>(uv_triangles.size()));
-  out.append(buffer.data(), buffer.size());
-  return out;
-}
-
-Status DecodeCornerUvs(std::string_view bytes, uint32_t triangle_count, std::vector<Vec2>* uvs,
-                       std::vector<Triangle>* uv_triangles) {
-  ByteReader r(bytes);
-  uint8_t uv_bits = 0;
-  uint32_t uv_count = 0, triangles = 0;
-  AMRG_RETURN_IF_ERROR(r.ReadU8(&uv_bits));
-  if (uv_bits < 1 || uv_bits > 30) return InvalidData("corner UVs: uv_bits out of 1..30");
-  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxUvs, "UV count", &uv_count));
-  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxTriangles, "triangle count", &triangles));
-  if (triangles != triangle_count)
-    return InvalidData("corner UVs: " + std::to_string(triangles) + " triangles for a base mesh of " +
-                       std::to_string(triangle_count));
-  if (uv_count == 0) return InvalidData("corner UVs: no UV");
-  const std::string_view draco_bytes = r.rest();
-  draco::DecoderBuffer buffer;
-  buffer.Init(draco_bytes.data(), draco_bytes.size());
-  auto type = draco::Decoder::GetEncodedGeometryType(&buffer);
-  if (!type.ok() || type.value() != draco::TRIANGULAR_MESH) return InvalidData("corner UVs: not a Draco triangle mesh stream");
-  draco::Decoder decoder;
-  auto decoded = decoder.DecodeMeshFromBuffer(&buffer);
-  if (!decoded.ok()) return InvalidData(std::string("corner UVs: Draco decoder: ") + decoded.status().error_msg());
-  const draco::Mesh& dm = *decoded.value();
-  const draco::PointAttribute* uv = dm.GetNamedAttribute(draco::GeometryAttribute::TEX_COORD);
-  if (uv == nullptr || uv->data_type() != draco::DT_FLOAT32 || uv->num_components() != 2)
-    return InvalidData("corner UVs: Draco stream has no float32×2 TEX_COORD attribute");
-  if (dm.num_points() != uv_count || uv->size() != uv_count || dm.num_faces() != triangle_count)
-    return InvalidData("corner UVs: Draco stream has " + std::to_string(dm.num_points()) + " points, " +
-                       std::to_string(dm.num_faces()) + " faces; the header declares " + std::to_string(uv_count) +
-                       ", " + std::to_string(triangle_count));
-  std::vector<Vec2> values(uv_count);
-  for (uint32_t i = 0; i < uv_count; ++i) {
-    const draco::AttributeValueIndex value = uv->mapped_index(draco::PointIndex(i));
-    if (value.value() >= uv->size()) return InvalidData("corner UVs: invalid value index");
-    float q[2];
-    uv->GetValue(value, q);
-    if (!std::isfinite(q[0]) || !std::isfinite(q[1])) return InvalidData("corner UVs: UV " + std::to_string(i) + " is not finite");
-    values[i] = Vec2(q[0], q[1]);
-  }
-  std::vector<Triangle> corners(triangle_count);
-  for (uint32_t f = 0; f < triangle_count; ++f) {
-    const draco::Mesh::Face& face = dm.face(draco::FaceIndex(f));
-    for (int c = 0; c < 3; ++c) {
-      if (face[c].value() >= uv_count) return InvalidData("corner UVs: triangle " + std::to_string(f) + " has an invalid UV index");
-      corners[f][c] = face[c].value();
-    }
-  }
-  *uvs = std::move(values);
-  *uv_triangles = std::move(corners);
-  return Status::Ok();
 }
 
 StatusOr<Frame> DecodeBaseMesh(std::string_view bytes) {

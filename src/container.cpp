@@ -392,8 +392,7 @@ Status CloseSegment(OpenSegment* open, EncodedSequence* s) {
   if (open->cuvs) {
     if (g.base_mesh.mesh.has_uvs()) return ChunkError(*open->cuvs, "CUVS chunk for a base mesh that has UVs of its own");
     Frame& base = g.base_mesh.mesh;
-    const Status uvs = DecodeCornerUvs(open->cuvs->payload, static_cast<uint32_t>(base.triangles.size()), &base.uvs,
-                                       &base.uv_triangles);
+    const Status uvs = DecodeCornerUvs(open->cuvs->payload, base.triangles, &base.uvs, &base.uv_triangles);
     if (!uvs.ok()) return ChunkError(*open->cuvs, uvs);
     g.base_mesh.corner_uvs.assign(open->cuvs->payload.data(), open->cuvs->payload.size());
   }

@@ -450,7 +450,7 @@ StatusOr<PartSizes> MeasureParts(const EncodedSequence& sequence) {
   PartSizes p;
   if (sequence.texture) p.texture = sequence.texture->bytes.size();
   for (const EncodedSegment& s : sequence.segments) {
-    p.base_mesh += s.base_mesh.bytes.size();
+    p.base_mesh += s.base_mesh.bytes.size() + s.base_mesh.corner_uvs.size();  // CUVS is the base mesh's UVs
     AMRG_ASSIGN_OR_RETURN(std::string tracks, EncodeTracks(s.tracks));
     AMRG_ASSIGN_OR_RETURN(std::string graph, EncodeGraph(s.graph));
     p.tracks += tracks.size();

@@ -209,13 +209,22 @@ TEST(ConsistentCodec, CornerUvsAndSkinParametersRoundTripAndDamageIsRejected) {
   ASSERT_FALSE(base->corner_uvs.empty());
   std::vector<Vec2> uvs;
   std::vector<Triangle> corners;
-  ASSERT_TRUE(DecodeCornerUvs(base->corner_uvs, static_cast<uint32_t>(frames[0].triangles.size()), &uvs, &corners).ok());
+  ASSERT_TRUE(DecodeCornerUvs(base->corner_uvs, frames[0].triangles, &uvs, &corners).ok());
   EXPECT_EQ(corners, frames[0].uv_triangles);
-  EXPECT_FALSE(DecodeCornerUvs(base->corner_uvs, static_cast<uint32_t>(frames[0].triangles.size() + 1), &uvs, &corners).ok())
-      << "one UV triangle per base triangle";
-  EXPECT_FALSE(DecodeCornerUvs(base->corner_uvs.substr(0, base->corner_uvs.size() / 2),
-                               static_cast<uint32_t>(frames[0].triangles.size()), &uvs, &corners).ok())
+  std::vector<Triangle> more = frames[0].triangles;
+  more.push_back(more.back());
+  EXPECT_FALSE(DecodeCornerUvs(base->corner_uvs, more, &uvs, &corners).ok()) << "one UV triangle per base triangle";
+  EXPECT_FALSE(DecodeCornerUvs(base->corner_uvs.substr(0, base->corner_uvs.size() / 2), frames[0].triangles, &uvs,
+                               &corners).ok())
       << "truncated";
+  std::string damaged = base->corner_uvs;
+  damaged[damaged.size() / 2] ^= 0x55;
+  auto damaged_ok = DecodeCornerUvs(damaged, frames[0].triangles, &uvs, &corners);
+  if (damaged_ok.ok()) {
+    EXPECT_NE(corners, frames[0].uv_triangles) << "a flipped byte decodes to something else or is rejected";
+  }
+  for (size_t f = 0; f < corners.size() && damaged_ok.ok(); ++f)
+    for (uint32_t t : corners[f]) ASSERT_LT(t, uvs.size()) << "never an index out of range";
   EXPECT_FALSE(EncodeBaseMesh(frames[0], layout).ok()) << "the UVs would be lost without their CUVS stream";
 
   SkinParameters p;

@@ -270,12 +270,13 @@ StatusOr<EncodedBaseMesh> EncodeBaseMeshCanonical(const Frame& mesh,
                                                   const BaseMeshOptions& options = {});
 
 // Corner UVs (CUVS payload) of an exact-layout base mesh: the UV values and
-// each triangle's corner UV indices, exactly in their order (Draco sequential
-// stream, UVs quantised to uv_bits over their bounding box).
+// each triangle's corner UV indices, exactly in their order. Values are
+// quantised to uv_bits over their bounding box; corner indices are coded
+// against the base mesh's `triangles` (a vertex mostly keeps its UV), which
+// the decoder must pass the same.
 StatusOr<std::string> EncodeCornerUvs(const std::vector<Vec2>& uvs, const std::vector<Triangle>& uv_triangles,
-                                      int uv_bits);
-// `triangle_count` is the BMSH's: the stream must hold one UV triangle each.
-Status DecodeCornerUvs(std::string_view bytes, uint32_t triangle_count, std::vector<Vec2>* uvs,
+                                      const std::vector<Triangle>& triangles, int uv_bits);
+Status DecodeCornerUvs(std::string_view bytes, const std::vector<Triangle>& triangles, std::vector<Vec2>* uvs,
                        std::vector<Triangle>* uv_triangles);
 
 // 1e-4 × diagonal (0.01 % of the bounding-box diagonal); 1e-6 if diagonal ≤ 0.
