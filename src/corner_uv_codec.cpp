@@ -31,6 +31,14 @@ struct CornerModels {
   IntModel du, dv;
 };
 
+// Vertices the triangles index (the base mesh's vertex count, or fewer when
+// its last vertices are unreferenced).
+uint32_t IndexedVertexCount(const std::vector<Triangle>& triangles) {
+  uint32_t n = 0;
+  for (const Triangle& t : triangles) n = std::max({n, t[0] + 1, t[1] + 1, t[2] + 1});
+  return n;
+}
+
 }  // namespace
 
 StatusOr<std::string> EncodeCornerUvs(const std::vector<Vec2>& uvs, const std::vector<Triangle>& uv_triangles,
@@ -69,12 +77,7 @@ StatusOr<std::string> EncodeCornerUvs(const std::vector<Vec2>& uvs, const std::v
     EncodeSigned(&enc, &m.dv, qv - pv);
     pu = qu, pv = qv;
   }
-  const uint32_t vertices = [&] {
-    uint32_t n = 0;
-    for (const Triangle& t : triangles) n = std::max({n, t[0] + 1, t[1] + 1, t[2] + 1});
-    return n;
-  }();
-  std::vector<uint32_t> last(vertices, kInvalidIndex);
+  std::vector<uint32_t> last(IndexedVertexCount(triangles), kInvalidIndex);
   uint32_t next_new = 0;
   for (size_t f = 0; f < triangles.size(); ++f)
     for (int c = 0; c < 3; ++c) {
@@ -133,9 +136,7 @@ Status DecodeCornerUvs(std::string_view bytes, const std::vector<Triangle>& tria
       return InvalidData("corner UVs: UV " + std::to_string(i) + " is not finite");
     if (dec.overrun()) return InvalidData("corner UVs: the stream ends early");
   }
-  uint32_t vertices = 0;
-  for (const Triangle& t : triangles) vertices = std::max({vertices, t[0] + 1, t[1] + 1, t[2] + 1});
-  std::vector<uint32_t> last(vertices, kInvalidIndex);
+  std::vector<uint32_t> last(IndexedVertexCount(triangles), kInvalidIndex);
   std::vector<Triangle> corners(triangle_count);
   uint32_t next_new = 0;
   for (uint32_t f = 0; f < triangle_count; ++f) {

@@ -286,6 +286,16 @@ std::vector<Frame> MovingSpheres(int frames) {
   return seq;
 }
 
+// The frames with Gaussian noise of standard deviation `sigma` on every
+// coordinate (same seed, same noise).
+std::vector<Frame> WithNoise(std::vector<Frame> frames, unsigned seed, double sigma) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g(0.0, sigma);
+  for (Frame& f : frames)
+    for (Vec3& p : f.positions) p += Vec3(g(rng), g(rng), g(rng));
+  return frames;
+}
+
 TEST(EvaluateSequence, IdenticalSequencesHaveZeroErrorJitterAndSeams) {
   auto orig = MakeVectorFrameSource(MovingSpheres(6));
   auto dec = MakeVectorFrameSource(MovingSpheres(6), 1000, 800);
@@ -384,11 +394,7 @@ TEST(EvaluateSequence, AggregatesFollowDesign) {
 }
 
 TEST(EvaluateSequence, SameNumbersForAnyThreadCount) {
-  std::vector<Frame> orig = MovingSpheres(5), dec = MovingSpheres(5);
-  std::mt19937 rng(5);
-  std::normal_distribution<double> g(0.0, 0.002);
-  for (Frame& f : dec)
-    for (Vec3& p : f.positions) p += Vec3(g(rng), g(rng), g(rng));
+  std::vector<Frame> orig = MovingSpheres(5), dec = WithNoise(MovingSpheres(5), 5, 0.002);
   EvalOptions one = Options(8000), many = Options(8000);
   one.threads = 1;
   many.threads = 4;
@@ -480,11 +486,7 @@ TEST(VertexError, SummarizeFramesPoolsSumsAndNamesWorstFrames) {
 }
 
 TEST(VertexError, KarniGotsmanIsInvariantToAGlobalTranslation) {
-  std::vector<Frame> orig = MovingSpheres(4), dec = MovingSpheres(4);
-  std::mt19937 rng(11);
-  std::normal_distribution<double> g(0.0, 0.003);
-  for (Frame& f : dec)
-    for (Vec3& p : f.positions) p += Vec3(g(rng), g(rng), g(rng));
+  std::vector<Frame> orig = MovingSpheres(4), dec = WithNoise(MovingSpheres(4), 11, 0.003);
   const Vec3 shift(12.5, -7.25, 3.0);
   std::vector<Frame> orig_moved, dec_moved;
   for (const Frame& f : orig) orig_moved.push_back(Translated(f, shift));
