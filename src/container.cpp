@@ -43,6 +43,7 @@ enum ChunkType : uint32_t {
   kChunkTracks = FourCc("TRCK"),   // segment: node tracks
   kChunkCornerUvs = FourCc("CUVS"),  // segment: UVs of an exact-layout base mesh (optional; since 1.1)
   kChunkSkinParameters = FourCc("SKNP"),  // segment: how to derive the skin binding (optional; since 1.1)
+  kChunkCorrections = FourCc("CORR"),  // segment: per-vertex corrections (optional; since 1.2)
   kChunkEnd = FourCc("END "),      // last chunk, empty
 };
 
@@ -56,7 +57,7 @@ bool IsKnownType(uint32_t t) {
   switch (t) {
     case kChunkHead: case kChunkTexture: case kChunkSegment: case kChunkBaseMesh:
     case kChunkGraph: case kChunkSkin: case kChunkTracks: case kChunkCornerUvs:
-    case kChunkSkinParameters: case kChunkEnd:
+    case kChunkSkinParameters: case kChunkCorrections: case kChunkEnd:
       return true;
     default:
       return false;
@@ -267,6 +268,10 @@ Status ValidateSequence(const EncodedSequence& s) {
     }
     if (g.skin_parameters && !g.binding.vertices.empty())
       return InvalidArgument(w + " has skin_parameters and a stored binding: the parameters only say how to derive one");
+    if (g.corrections && (g.corrections->vertex_count != *vertices || g.corrections->frame_count != g.frame_count))
+      return InvalidArgument(w + ".corrections are for " + std::to_string(g.corrections->vertex_count) +
+                             " vertices x " + std::to_string(g.corrections->frame_count) + " frames, the segment has " +
+                             std::to_string(*vertices) + " x " + std::to_string(g.frame_count));
     if (g.binding.vertices.empty() && !AnyVertexHasANode(g.graph)) {
       return InvalidArgument(w + " stores no binding and no vertex with a node (graph.vertex_node): "
                                  "no decoder could derive its skin");
@@ -376,7 +381,7 @@ Status DecodeTexture(const RawChunk& c, EncodedTexture* t) {
 struct OpenSegment {
   RawChunk segm;
   EncodedSegment seg;
-  std::optional<RawChunk> bmsh, grph, skin, trck, cuvs, sknp;
+  std::optional<RawChunk> bmsh, grph, skin, trck, cuvs, sknp, corr;
 };
 
 Status CloseSegment(OpenSegment* open, EncodedSequence* s) {
@@ -433,6 +438,16 @@ Status CloseSegment(OpenSegment* open, EncodedSequence* s) {
   }
   if (g.binding.vertices.empty() && !AnyVertexHasANode(g.graph))
     return ChunkError(*open->grph, "no SKIN chunk and no vertex with a node: the segment cannot be decoded");
+  if (open->corr) {
+    auto corrections = DecodeVertexCorrections(open->corr->payload, g.base_mesh.mesh.triangles);
+    if (!corrections.ok()) return ChunkError(*open->corr, corrections.status());
+    if (corrections->vertex_count != vertices || corrections->frame_count != g.frame_count)
+      return ChunkError(*open->corr, "corrections of " + std::to_string(corrections->vertex_count) + " vertices x " +
+                                         std::to_string(corrections->frame_count) + " frames for a segment of " +
+                                         std::to_string(vertices) + " vertices x " + std::to_string(g.frame_count) +
+                                         " frames");
+    g.corrections = std::move(corrections).value();
+  }
   s->segments.push_back(std::move(g));
   return Status::Ok();
 }
@@ -517,14 +532,16 @@ Status ReadInto(std::string_view bytes, EncodedSequence* s) {
       case kChunkSkin:
       case kChunkTracks:
       case kChunkCornerUvs:
-      case kChunkSkinParameters: {
+      case kChunkSkinParameters:
+      case kChunkCorrections: {
         if (!open) return ChunkError(c, "segment chunk outside a segment (no SEGM before it)");
         std::optional<RawChunk>& slot = type == kChunkBaseMesh ? open->bmsh
                                         : type == kChunkGraph  ? open->grph
                                         : type == kChunkSkin   ? open->skin
                                         : type == kChunkTracks ? open->trck
                                         : type == kChunkCornerUvs ? open->cuvs
-                                                                  : open->sknp;
+                                        : type == kChunkSkinParameters ? open->sknp
+                                                                       : open->corr;
         if (slot) return ChunkError(c, "a second " + PrintableType(c.type) + " chunk in segment " +
                                            std::to_string(s->segments.size()));
         slot = c;
@@ -604,6 +621,19 @@ bool SameExtras(Diff& d, const std::string& n, const std::vector<ExtraChunk>& a,
   });
 }
 
+bool SameCorrections(Diff& d, const std::string& n, const std::optional<VertexCorrections>& a,
+                     const std::optional<VertexCorrections>& b) {
+  if (a.has_value() != b.has_value()) return d.Field(n + " (present)", a.has_value(), b.has_value());
+  if (!a) return true;
+  auto same_steps = [&d](const std::string& m, const CorrectionSteps& x, const CorrectionSteps& y) {
+    return d.Field(m + ".normal", x.normal, y.normal) && d.Field(m + ".tangent", x.tangent, y.tangent);
+  };
+  return d.List(n + ".steps", a->steps, b->steps, same_steps) &&
+         d.Field(n + ".vertex_count", a->vertex_count, b->vertex_count) &&
+         d.Field(n + ".frame_count", a->frame_count, b->frame_count) &&
+         (a->values == b->values || d.List(n + ".values", a->values, b->values));  // names the first difference
+}
+
 bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const EncodedSegment& b) {
   if (!d.Field(n + ".first_frame", a.first_frame, b.first_frame) ||
       !d.Field(n + ".frame_count", a.frame_count, b.frame_count) ||
@@ -655,7 +685,8 @@ bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const E
           d.Field(n + ".tracks.rotation_bits", s.rotation_bits, t.rotation_bits)) &&
          d.List(n + ".tracks.positions", s.positions, t.positions) &&
          d.List(n + ".tracks.rotations", s.rotations, t.rotations, same_quat) &&
-         d.List(n + ".tracks.status", s.status, t.status) && SameExtras(d, n + ".extra_chunks", a.extra_chunks, b.extra_chunks);
+         d.List(n + ".tracks.status", s.status, t.status) && SameCorrections(d, n + ".corrections", a.corrections, b.corrections) &&
+         SameExtras(d, n + ".extra_chunks", a.extra_chunks, b.extra_chunks);
 }
 
 }  // namespace
@@ -696,6 +727,11 @@ StatusOr<std::string> WriteContainer(const EncodedSequence& sequence, const Cont
     auto tracks = EncodeTracks(g.tracks);
     if (!tracks.ok()) return Status(tracks.status().code(), w + "." + tracks.status().message());
     PutChunk(&out, kChunkTracks, *tracks);
+    if (g.corrections) {
+      auto corrections = EncodeVertexCorrections(*g.corrections, g.base_mesh.mesh.triangles);
+      if (!corrections.ok()) return Status(corrections.status().code(), w + "." + corrections.status().message());
+      PutChunk(&out, kChunkCorrections, *corrections);
+    }
     for (const ExtraChunk& e : g.extra_chunks) PutChunk(&out, TypeOf(e.type), e.payload);
   }
   PutChunk(&out, kChunkEnd, {});

@@ -3,6 +3,7 @@
 #include <filesystem>
 
 #include "amrg/codec.h"
+#include "amrg/corrections.h"
 #include "amrg/io.h"
 #include "amrg/metrics.h"
 
@@ -26,11 +27,17 @@ Status BindSegments(EncodedSequence& sequence, const SkinOptions& options) {
   return Status::Ok();
 }
 
-StatusOr<Frame> DecodeFrame(const EncodedSequence& sequence, uint32_t index, ReconstructMethod method) {
+StatusOr<Frame> DecodeFrame(const EncodedSequence& sequence, uint32_t index, ReconstructMethod method,
+                            bool pose_only) {
   for (const EncodedSegment& s : sequence.segments) {
     if (index < s.first_frame || index >= s.first_frame + s.frame_count) continue;
     Frame out = s.base_mesh.mesh;
-    AMRG_RETURN_IF_ERROR(Reconstruct(s, index - s.first_frame, method, out.positions));
+    if (s.corrections && !pose_only && method == ReconstructMethod::kSkin) {
+      AMRG_RETURN_IF_ERROR(ReconstructCorrected(s, ComputeCorrectionFrames(s.base_mesh.mesh, s.binding),
+                                                index - s.first_frame, out.positions));
+    } else {
+      AMRG_RETURN_IF_ERROR(Reconstruct(s, index - s.first_frame, method, out.positions));
+    }
     return out;
   }
   return InvalidArgument("frame " + std::to_string(index) + " is not in the sequence (" +

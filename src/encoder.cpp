@@ -7,13 +7,16 @@
 #include <cstring>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <unordered_map>
 
 #include "amrg/clean.h"
 #include "amrg/codec.h"
+#include "amrg/corrections.h"
 #include "amrg/io.h"
+#include "amrg/metrics.h"
 #include "amrg/texture.h"
 #include "amrg/version.h"
 #include "amrg/vertex_fit.h"
@@ -114,21 +117,14 @@ std::unordered_map<uint32_t, uint32_t> NodeToTrack(const TrackSegment& track) {
   return node_to_track;
 }
 
-// The segment as stored, from its tracks and its canonical base mesh.
-StatusOr<EncodedSegment> PackSegment(const TrackSegment& track, EncodedBaseMesh base_mesh,
-                                     std::vector<uint32_t> vertex_node, double diagonal, bool store_rotations,
-                                     const EncoderOptions& options) {
-  EncodedSegment seg;
-  seg.first_frame = static_cast<uint32_t>(track.first_frame);
-  seg.frame_count = static_cast<uint32_t>(track.frame_count());
-  seg.base_mesh = std::move(base_mesh);
-
+// The graph nodes as stored: the tracks' nodes with their lower-μ neighbours.
+std::vector<GraphNode> StoredGraphNodes(const TrackSegment& track) {
   const uint32_t n = static_cast<uint32_t>(track.nodes.size());
   const auto node_to_track = NodeToTrack(track);
-  seg.graph.nodes.resize(n);
+  std::vector<GraphNode> nodes(n);
   for (uint32_t i = 0; i < n; ++i) {
     const NodeTrack& node = track.nodes[i];
-    GraphNode& g = seg.graph.nodes[i];
+    GraphNode& g = nodes[i];
     g.level = static_cast<uint8_t>(track.levels);
     g.interval = static_cast<uint32_t>(node.interval);
     for (uint32_t id : node.neighbors) {
@@ -138,20 +134,39 @@ StatusOr<EncodedSegment> PackSegment(const TrackSegment& track, EncodedBaseMesh 
     }
     std::sort(g.lower_neighbors.begin(), g.lower_neighbors.end());
   }
-  seg.graph.vertex_node = std::move(vertex_node);
+  return nodes;
+}
 
+// The tracks of `frames` (segment frame indices) as stored, quantised.
+StatusOr<NodeTracks> StoredTracks(const TrackSegment& track, const std::vector<uint32_t>& frames, double diagonal,
+                                  bool store_rotations, const EncoderOptions& options) {
   NodeTracks tracks;
-  tracks.node_count = n;
-  tracks.frame_count = seg.frame_count;
+  tracks.node_count = static_cast<uint32_t>(track.nodes.size());
+  tracks.frame_count = static_cast<uint32_t>(frames.size());
   tracks.step = options.track_step_share * std::max(diagonal, 1e-9);
-  for (uint32_t t = 0; t < seg.frame_count; ++t)
-    for (uint32_t i = 0; i < n; ++i) {
-      const NodePose& pose = track.nodes[i].poses[t];
+  for (uint32_t t : frames)
+    for (const NodeTrack& node : track.nodes) {
+      const NodePose& pose = node.poses[t];
       tracks.positions.push_back(pose.position);
       if (store_rotations) tracks.rotations.push_back(pose.rotation.normalized());
       tracks.status.push_back(pose.status);
     }
-  AMRG_ASSIGN_OR_RETURN(seg.tracks, QuantizeTracks(tracks));
+  return QuantizeTracks(tracks);
+}
+
+// The segment as stored, from its tracks and its canonical base mesh.
+StatusOr<EncodedSegment> PackSegment(const TrackSegment& track, EncodedBaseMesh base_mesh,
+                                     std::vector<uint32_t> vertex_node, double diagonal, bool store_rotations,
+                                     const EncoderOptions& options) {
+  EncodedSegment seg;
+  seg.first_frame = static_cast<uint32_t>(track.first_frame);
+  seg.frame_count = static_cast<uint32_t>(track.frame_count());
+  seg.base_mesh = std::move(base_mesh);
+  seg.graph.nodes = StoredGraphNodes(track);
+  seg.graph.vertex_node = std::move(vertex_node);
+  std::vector<uint32_t> frames(seg.frame_count);
+  for (uint32_t t = 0; t < seg.frame_count; ++t) frames[t] = t;
+  AMRG_ASSIGN_OR_RETURN(seg.tracks, StoredTracks(track, frames, diagonal, store_rotations, options));
   // The skin binding is not stored: the decoder derives it from the canonical
   // base mesh and vertex_node, deterministically (BindSegment). Storing it
   // cost more than the base mesh itself (28 KB vs 15 KB at 10k triangles).
@@ -169,9 +184,38 @@ StatusOr<EncodedSegment> PackTrackedSegment(const TrackSegment& track, const Bas
 
 constexpr uint32_t kConsistentSkinSpreadMilli = 1000;
 
+// Base mesh position bits when corrections follow: a step no finer than the
+// corrections' normal step (frame 0's corrections absorb the rest, and every
+// later frame predicts it from frame 0), capped by the options' bits.
+int BasePositionBitsFor(const Frame& frame, double normal_step, int max_bits) {
+  Vec3 lo = Vec3::Constant(std::numeric_limits<double>::max()), hi = -lo;
+  for (const Vec3& p : frame.positions)
+    if (p.allFinite()) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  const double side = (hi - lo).maxCoeff();
+  if (!(side > 0) || !(normal_step > 0)) return max_bits;
+  const int bits = static_cast<int>(std::ceil(std::log2(side / normal_step + 1.0)));
+  return std::clamp(bits, std::min(8, max_bits), max_bits);
+}
+
+// Order-sensitive hash of positions' bits: the encoder's record of what it
+// decoded, checked against a second decode when the segment is packed.
+uint64_t HashPositions(const std::vector<Vec3>& positions) {
+  uint64_t h = 1469598103934665603ull;
+  for (const Vec3& p : positions)
+    for (int a = 0; a < 3; ++a) {
+      uint64_t bits;
+      const double x = p[a];
+      std::memcpy(&bits, &x, 8);
+      h = (h ^ bits) * 1099511628211ull;
+    }
+  return h;
+}
+
 // A consistent-connectivity segment being built (vertex_fit.h): the base
 // frame's graph and canonical mesh in the input's own layout, the decoder's
-// skin binding of it, and one fitted pose per node per frame.
+// skin binding of it, one fitted pose per node per frame and, unless pose
+// only, each frame's corrections (corrections.h), quantised against what the
+// decoder will reconstruct.
 class ConsistentSegment {
  public:
   static StatusOr<ConsistentSegment> Start(int frame_index, const Frame& frame, const CleanMesh& mesh,
@@ -179,6 +223,7 @@ class ConsistentSegment {
     ConsistentSegment c;
     c.base_ = frame;
     c.diagonal_ = BoundingBoxDiagonal(frame.positions);
+    c.options_ = &options;
     TrackSegment& track = c.track_;
     track.first_frame = track.base_frame = track.last_frame = frame_index;
     track.levels = graph.levels;
@@ -190,8 +235,11 @@ class ConsistentSegment {
       node.interval = fine[k].interval;
       for (int m : fine[k].neighbors) node.neighbors.push_back(static_cast<uint32_t>(m));
     }
+    c.graph_.nodes = StoredGraphNodes(track);
     BaseMeshOptions layout = options.base_mesh;
     layout.exact_layout = true;
+    if (!options.pose_only)
+      layout.position_bits = BasePositionBitsFor(frame, c.StepsFor(frame).normal, layout.position_bits);
     AMRG_ASSIGN_OR_RETURN(c.base_mesh_, EncodeBaseMeshCanonical(frame, layout));
     c.vertex_node_ = ExactVertexNodes({frame, mesh.frame_to_welded, graph.vertex_node}, NodeToTrack(track));
     // The binding the decoder will derive (BindSegments with the SKNP
@@ -203,31 +251,83 @@ class ConsistentSegment {
     SkinOptions skin;
     skin.spread = c.skin_parameters_.spread_milli / 1000.0;
     skin.max_steps = static_cast<int>(c.skin_parameters_.max_steps);
-    AMRG_ASSIGN_OR_RETURN(SkinBinding binding, ComputeSkinBinding(c.base_mesh_.mesh, c.vertex_node_,
-                                                                  static_cast<uint32_t>(fine.size()), skin));
+    AMRG_ASSIGN_OR_RETURN(c.binding_, ComputeSkinBinding(c.base_mesh_.mesh, c.vertex_node_,
+                                                         static_cast<uint32_t>(fine.size()), skin));
     std::vector<Vec3> centres(fine.size());
     for (size_t k = 0; k < fine.size(); ++k) centres[k] = fine[k].position;
     AMRG_ASSIGN_OR_RETURN(VertexMotionFitter fitter,
-                          VertexMotionFitter::Create(c.base_mesh_.mesh.positions, binding, centres));
+                          VertexMotionFitter::Create(c.base_mesh_.mesh.positions, c.binding_, centres));
     c.fitter_ = std::make_unique<VertexMotionFitter>(std::move(fitter));
+    std::vector<NodeMotion> rest(fine.size());
     for (size_t k = 0; k < fine.size(); ++k) {
       track.nodes[k].base_position = c.fitter_->base_positions()[k];
-      NodePose pose;
-      pose.position = track.nodes[k].base_position;
-      pose.rotation_confidence = 1.0f;
-      track.nodes[k].poses.push_back(pose);
+      rest[k].position = track.nodes[k].base_position;
     }
+    if (!options.pose_only) {
+      c.frames_ = ComputeCorrectionFrames(c.base_mesh_.mesh, c.binding_);
+      c.corrections_.emplace();
+      c.corrections_->vertex_count = static_cast<uint32_t>(frame.positions.size());
+    }
+    AMRG_RETURN_IF_ERROR(c.Record(frame, rest));
     return c;
   }
 
   const Frame& base() const { return base_; }
   size_t node_count() const { return track_.nodes.size(); }
   size_t frame_count() const { return static_cast<size_t>(track_.frame_count()); }
+  // Whether one more frame fits the container's per-segment limits.
+  bool HasRoomForAFrame() const {
+    return node_count() * (frame_count() + 1) <= ContainerLimits::kMaxNodeFrames &&
+           base_.positions.size() * (frame_count() + 1) <= ContainerLimits::kMaxCorrectionVertexFrames;
+  }
 
   // Frame `frame_index` (the next one), SameConnectivity with the base.
   Status Add(int frame_index, const Frame& frame) {
     if (frame_index != track_.last_frame + 1) return Internal("consistent segment: frames out of order");
     AMRG_ASSIGN_OR_RETURN(std::vector<NodeMotion> motion, fitter_->Fit(frame.positions));
+    track_.last_frame = frame_index;
+    return Record(frame, motion);
+  }
+
+  // The largest distance of a decoded vertex to its input vertex, per frame,
+  // in % of the frame's bounding-box diagonal (≥ the Hausdorff distance of
+  // the surfaces: the faces are the same).
+  const std::vector<double>& max_error_pct() const { return max_error_pct_; }
+
+  // The packed segment and, per frame, the bytes its corrections take.
+  StatusOr<EncodedSegment> Pack(std::vector<size_t>* correction_bytes) {
+    AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackSegment(track_, std::move(base_mesh_), std::move(vertex_node_),
+                                                          diagonal_, /*store_rotations=*/true, *options_));
+    seg.skin_parameters = skin_parameters_;
+    correction_bytes->assign(frame_count(), 0);
+    if (!corrections_) return seg;
+    corrections_->frame_count = seg.frame_count;
+    seg.corrections = std::move(*corrections_);
+    AMRG_RETURN_IF_ERROR(
+        EncodeVertexCorrections(*seg.corrections, seg.base_mesh.mesh.triangles, correction_bytes).status());
+    // The closed loop's proof: the decoder's path (whole tracks, ReconstructCorrected)
+    // gives bit for bit the positions the corrections were quantised against.
+    seg.binding = binding_;
+    std::vector<Vec3> decoded;
+    for (uint32_t t = 0; t < seg.frame_count; ++t) {
+      AMRG_RETURN_IF_ERROR(ReconstructCorrected(seg, frames_, t, decoded));
+      if (HashPositions(decoded) != decoded_hash_[t])
+        return Internal("encoder: segment frame " + std::to_string(t) +
+                        " decodes differently from what its corrections were quantised against");
+    }
+    seg.binding = SkinBinding();  // derived by the decoder
+    return seg;
+  }
+
+ private:
+  CorrectionSteps StepsFor(const Frame& frame) const {
+    const double bound = options_->max_error_pct / 100.0 * BoundingBoxDiagonal(frame.positions);
+    return StepsForBound(std::max(bound, 1e-12), options_->tangent_step_ratio);
+  }
+
+  // Appends the frame's poses; reconstructs it as the decoder will (pose
+  // layer from the quantised tracks, then its corrections) and records its error.
+  Status Record(const Frame& frame, const std::vector<NodeMotion>& motion) {
     for (size_t k = 0; k < motion.size(); ++k) {
       NodePose pose;
       pose.position = motion[k].position;
@@ -235,26 +335,66 @@ class ConsistentSegment {
       pose.rotation_confidence = 1.0f;
       track_.nodes[k].poses.push_back(pose);
     }
-    track_.last_frame = frame_index;
+    const uint32_t t = static_cast<uint32_t>(frame_count() - 1);
+    AMRG_ASSIGN_OR_RETURN(NodeTracks stored, StoredTracks(track_, {0, t}, diagonal_, true, *options_));
+    const std::vector<RigidTransform> transforms = NodeTransforms(stored, graph_, t == 0 ? 0 : 1);
+    std::vector<Vec3> decoded;
+    SkinPositions(base_mesh_.mesh.positions, binding_, transforms, decoded);
+    if (corrections_) {
+      const CorrectionSteps steps = StepsFor(frame);
+      const auto q = QuantizeCorrections(decoded, frame.positions, frames_, transforms, steps);
+      ApplyCorrections(q.data(), frames_, transforms, steps, decoded);
+      corrections_->steps.push_back(steps);
+      corrections_->values.insert(corrections_->values.end(), q.begin(), q.end());
+    }
+    decoded_hash_.push_back(HashPositions(decoded));
+    double worst = 0;
+    for (size_t v = 0; v < decoded.size() && v < frame.positions.size(); ++v) {
+      const double d = (decoded[v] - frame.positions[v]).norm();
+      if (std::isfinite(d)) worst = std::max(worst, d);
+    }
+    max_error_pct_.push_back(100.0 * worst / std::max(BoundingBoxDiagonal(frame.positions), 1e-300));
     return Status::Ok();
   }
 
-  StatusOr<EncodedSegment> Pack(const EncoderOptions& options) {
-    AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackSegment(track_, std::move(base_mesh_), std::move(vertex_node_),
-                                                          diagonal_, /*store_rotations=*/true, options));
-    seg.skin_parameters = skin_parameters_;
-    return seg;
-  }
-
- private:
   Frame base_;
   double diagonal_ = 0;
+  const EncoderOptions* options_ = nullptr;
   TrackSegment track_;
+  GraphDescription graph_;  // nodes only: what NodeTransforms reads
   EncodedBaseMesh base_mesh_;
   std::vector<uint32_t> vertex_node_;
   SkinParameters skin_parameters_;
+  SkinBinding binding_;
   std::unique_ptr<VertexMotionFitter> fitter_;
+  CorrectionFrames frames_;
+  std::optional<VertexCorrections> corrections_;
+  std::vector<uint64_t> decoded_hash_;
+  std::vector<double> max_error_pct_;
 };
+
+// The surface distance (Hausdorff, both directions, % of the input frame's
+// diagonal) of each decoded frame of a tracked segment to its input frame,
+// which is read again from `files`: the pose layer is all a tracked segment
+// has, and the report must say what it leaves.
+Status MeasureTrackedSegment(const EncodedSegment& packed, const std::vector<std::string>& files,
+                             const EncoderOptions& options, std::vector<FrameQuality>& quality) {
+  EncodedSegment seg = packed;
+  AMRG_ASSIGN_OR_RETURN(seg.binding, ComputeSkinBinding(seg.base_mesh.mesh, seg.graph.vertex_node,
+                                                        seg.tracks.node_count, SegmentSkinOptions(seg)));  // as the decoder derives it
+  EvalOptions eval;
+  eval.samples = options.tracked_error_samples;
+  eval.threads = options.mu.threads;
+  Frame decoded = seg.base_mesh.mesh;
+  for (uint32_t t = 0; t < seg.frame_count; ++t) {
+    AMRG_ASSIGN_OR_RETURN(Frame original, ReadFrame(files[seg.first_frame + t]));
+    AMRG_RETURN_IF_ERROR(Reconstruct(seg, t, ReconstructMethod::kSkin, decoded.positions));
+    AMRG_ASSIGN_OR_RETURN(FrameError error, CompareFrames(original, decoded, eval));
+    quality[seg.first_frame + t].max_error_pct = error.hausdorff_pct;
+    quality[seg.first_frame + t].sampled = true;
+  }
+  return Status::Ok();
+}
 
 // One frame's analysis: clean, μ, Reeb graph (timed into the report).
 struct Analysis {
@@ -320,6 +460,11 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
   seq.frame_count = static_cast<uint32_t>(files.size());
   seq.fps = options.fps;
   seq.encoder = std::string("amrg ") + kVersionString;
+  rep.frame_quality.assign(files.size(), FrameQuality());
+  if (!options.pose_only && !(options.max_error_pct > 0 && options.max_error_pct <= 100))
+    return InvalidArgument("max_error_pct must be in (0, 100], got " + std::to_string(options.max_error_pct));
+  if (!(options.tangent_step_ratio >= 0.1 && options.tangent_step_ratio <= 10))
+    return InvalidArgument("tangent_step_ratio must be in [0.1, 10]");
 
   std::optional<Tracker> tracker;
   std::vector<BaseFrame> tracked_bases;
@@ -335,6 +480,11 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
                       std::to_string(tracked_bases.size()) + " base frames kept");
     for (size_t s = 0; s < tracks.size(); ++s) {
       AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackTrackedSegment(tracks[s], tracked_bases[s], options));
+      if (options.tracked_error_samples > 0) {
+        const auto t1 = std::chrono::steady_clock::now();
+        AMRG_RETURN_IF_ERROR(MeasureTrackedSegment(seg, files, options, rep.frame_quality));
+        rep.t_measure += Seconds(t1);
+      }
       rep.predicted_node_frames += tracks[s].predicted_node_frames();
       seq.segments.push_back(std::move(seg));
     }
@@ -348,7 +498,15 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
     auto t0 = std::chrono::steady_clock::now();
     rep.consistent_segments += 1;
     rep.consistent_frames += consistent->frame_count();
-    AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, consistent->Pack(options));
+    rep.consistent_vertex_frames += consistent->frame_count() * consistent->base().positions.size();
+    std::vector<size_t> correction_bytes;
+    AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, consistent->Pack(&correction_bytes));
+    for (size_t t = 0; t < correction_bytes.size(); ++t) {
+      FrameQuality& q = rep.frame_quality[seg.first_frame + t];
+      q.max_error_pct = consistent->max_error_pct()[t];
+      q.correction_bytes = correction_bytes[t];
+      rep.bytes_corrections += correction_bytes[t];
+    }
     seq.segments.push_back(std::move(seg));
     consistent.reset();
     rep.t_pack += Seconds(t0);
@@ -399,8 +557,7 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
       seq.texture = std::move(tex);
     }
 
-    if (consistent && SameConnectivity(consistent->base(), *frame) &&
-        consistent->node_count() * (consistent->frame_count() + 1) <= ContainerLimits::kMaxNodeFrames) {
+    if (consistent && SameConnectivity(consistent->base(), *frame) && consistent->HasRoomForAFrame()) {
       AMRG_RETURN_IF_ERROR(add_consistent(index, *frame));
     } else {
       AMRG_RETURN_IF_ERROR(close_consistent());
@@ -442,6 +599,7 @@ StatusOr<std::string> EncodeToBytes(const std::string& frames_dir, const Encoder
     report->bytes_binding = parts.binding;
     report->bytes_tracks = parts.tracks;
     report->bytes_graph = parts.graph;
+    report->bytes_corrections = parts.corrections;
   }
   return bytes;
 }
@@ -455,12 +613,16 @@ StatusOr<PartSizes> MeasureParts(const EncodedSequence& sequence) {
     AMRG_ASSIGN_OR_RETURN(std::string graph, EncodeGraph(s.graph));
     p.tracks += tracks.size();
     p.graph += graph.size();
+    if (s.corrections) {
+      AMRG_ASSIGN_OR_RETURN(std::string corrections, EncodeVertexCorrections(*s.corrections, s.base_mesh.mesh.triangles));
+      p.corrections += corrections.size();
+    }
     if (!s.binding.vertices.empty()) {
       AMRG_ASSIGN_OR_RETURN(std::string skin, EncodeSkinBinding(s.binding, s.tracks.node_count));
       p.binding += skin.size();
     }
   }
-  p.total = p.base_mesh + p.texture + p.binding + p.tracks + p.graph;
+  p.total = p.base_mesh + p.texture + p.binding + p.tracks + p.graph + p.corrections;
   return p;
 }
 

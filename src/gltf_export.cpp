@@ -453,6 +453,27 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
 
 }  // namespace
 
+namespace {
+
+// What leaving the corrections out costs: pose layer against the corrected decode.
+Status MeasureUncorrectedError(const EncodedSequence& sequence, GltfReport& r) {
+  for (const EncodedSegment& s : sequence.segments) {
+    if (!s.corrections || s.binding.vertices.size() != s.base_mesh.mesh.positions.size()) continue;
+    ++r.uncorrected_segments;
+    for (uint32_t t = 0; t < s.frame_count; ++t) {
+      AMRG_ASSIGN_OR_RETURN(Frame pose, DecodeFrame(sequence, s.first_frame + t, ReconstructMethod::kSkin, true));
+      AMRG_ASSIGN_OR_RETURN(Frame full, DecodeFrame(sequence, s.first_frame + t, ReconstructMethod::kSkin, false));
+      double worst = 0;
+      for (size_t v = 0; v < pose.positions.size(); ++v) worst = std::max(worst, (pose.positions[v] - full.positions[v]).norm());
+      r.pose_layer_max_error_pct =
+          std::max(r.pose_layer_max_error_pct, 100.0 * worst / std::max(BoundingBoxDiagonal(full.positions), 1e-300));
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 StatusOr<std::string> ExportGltf(const EncodedSequence& sequence, const GltfOptions& options, GltfReport* report) {
   GltfReport local;
   GltfReport& r = report ? *report : local;
@@ -509,6 +530,7 @@ StatusOr<std::string> ExportGltf(const EncodedSequence& sequence, const GltfOpti
     AMRG_RETURN_IF_ERROR(ExportSegment(sequence, s, fps, 0, &model, &buffers, &animation, &r));
   if (!animation.channels.empty()) model.animations.push_back(animation);
   r.segments = sequence.segments.size();
+  AMRG_RETURN_IF_ERROR(MeasureUncorrectedError(sequence, r));  // segments are bound: ExportSegment checked
 
   std::ostringstream out;
   tinygltf::TinyGLTF writer;

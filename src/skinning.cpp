@@ -195,21 +195,26 @@ Status ReconstructSkin(const EncodedSegment& segment, uint32_t frame, std::vecto
   if (binding.vertices.size() != base.positions.size())
     return InvalidData("segment has no skin binding for its " + std::to_string(base.positions.size()) +
                        " base vertices");
-  const std::vector<RigidTransform> T = NodeTransforms(segment.tracks, segment.graph, frame);
+  SkinPositions(base.positions, binding, NodeTransforms(segment.tracks, segment.graph, frame), positions);
+  return Status::Ok();
+}
+
+void SkinPositions(const std::vector<Vec3>& base, const SkinBinding& binding,
+                   const std::vector<RigidTransform>& transforms, std::vector<Vec3>& positions) {
   const double one = binding.weight_one;
-  positions.resize(base.positions.size());
-  for (size_t v = 0; v < base.positions.size(); ++v) {
-    const Vec3& x = base.positions[v];
+  positions.resize(base.size());
+  for (size_t v = 0; v < base.size(); ++v) {
+    const Vec3& x = base[v];
     Vec3 p = Vec3::Zero();
     double total = 0;
-    for (const SkinInfluence& in : binding.vertices[v]) {
-      if (in.weight == 0 || in.node >= T.size()) continue;
-      p += (in.weight / one) * T[in.node].Apply(x);
-      total += in.weight / one;
-    }
+    if (v < binding.vertices.size())
+      for (const SkinInfluence& in : binding.vertices[v]) {
+        if (in.weight == 0 || in.node >= transforms.size()) continue;
+        p += (in.weight / one) * transforms[in.node].Apply(x);
+        total += in.weight / one;
+      }
     positions[v] = total > 0 ? Vec3(p / total) : x;
   }
-  return Status::Ok();
 }
 
 Status Reconstruct(const EncodedSegment& segment, uint32_t frame, ReconstructMethod method,

@@ -287,7 +287,7 @@ TEST(Gltf, SkinnedByTheGltfRulesItIsTheDecodedSequence) {
   EXPECT_EQ(m.images[0].mimeType, "image/png");
   EXPECT_EQ(std::string(reinterpret_cast<const char*>(m.buffers[0].data.data() + iv.byteOffset), iv.byteLength),
             seq.texture->bytes);
-  auto frame0 = DecodeFrame(seq, 0, ReconstructMethod::kSkin);
+  auto frame0 = DecodeFrame(seq, 0, ReconstructMethod::kSkin, /*pose_only=*/true);
   ASSERT_TRUE(frame0.ok());
   const tinygltf::Primitive& prim = m.meshes[0].primitives[0];
   const auto uv = ReadAccessor(m, prim.attributes.at("TEXCOORD_0"));
@@ -308,7 +308,7 @@ TEST(Gltf, SkinnedByTheGltfRulesItIsTheDecodedSequence) {
   // sanity is checked there.
   double worst = 0;
   for (uint32_t t = 0; t < seq.frame_count; ++t) {
-    auto decoded = DecodeFrame(seq, t, ReconstructMethod::kSkin);
+    auto decoded = DecodeFrame(seq, t, ReconstructMethod::kSkin, /*pose_only=*/true);
     ASSERT_TRUE(decoded.ok());
     const double dev = SkinDeviation(m, node, t / 25.0, *decoded);
     worst = std::max(worst, dev);
@@ -317,7 +317,7 @@ TEST(Gltf, SkinnedByTheGltfRulesItIsTheDecodedSequence) {
   std::cout << "[ glTF ] " << report.joints << " joints, " << report.vertices << " vertices (" << report.seam_copies
             << " seam copies), " << glb->size() << " bytes; largest deviation from the decoder " << worst
             << " of the diagonal\n";
-  auto mid = DecodeFrame(seq, 4, ReconstructMethod::kSkin);
+  auto mid = DecodeFrame(seq, 4, ReconstructMethod::kSkin, /*pose_only=*/true);
   EXPECT_LT(SkinDeviation(m, node, 4.5 / 25.0, *mid), 0.05);
 }
 
@@ -337,7 +337,7 @@ TEST(Gltf, VertexColoursUnknownFpsAndTheCli) {
   EXPECT_FALSE(prim.attributes.count("TEXCOORD_0"));
   EXPECT_TRUE(l.model.images.empty());
   const EncodedSequence seq = Decodable(*bytes);
-  auto f0 = DecodeFrame(seq, 0, ReconstructMethod::kSkin);
+  auto f0 = DecodeFrame(seq, 0, ReconstructMethod::kSkin, /*pose_only=*/true);
   ASSERT_TRUE(f0.ok());
   const auto colors = ReadAccessor(l.model, prim.attributes.at("COLOR_0"));
   // COLOR_0 is linear; the decoded colours are sRGB-encoded bytes.
@@ -351,7 +351,7 @@ TEST(Gltf, VertexColoursUnknownFpsAndTheCli) {
     ASSERT_NEAR(colors[v][2], srgb_to_linear(f0->colors[v].b), 1e-4) << v;
     ASSERT_EQ(colors[v][3], 1.0f) << v;
   }
-  EXPECT_LT(SkinDeviation(l.model, l.mesh_node(0), 3 / 30.0, *DecodeFrame(seq, 3, ReconstructMethod::kSkin)), 1e-4);
+  EXPECT_LT(SkinDeviation(l.model, l.mesh_node(0), 3 / 30.0, *DecodeFrame(seq, 3, ReconstructMethod::kSkin, /*pose_only=*/true)), 1e-4);
 
   // amrg-decode --gltf writes the same bytes, atomically, and refuses to
   // overwrite without --force.
@@ -398,7 +398,7 @@ TEST(Gltf, SegmentsAreShownOnlyDuringTheirFrames) {
       const int root = m.skins[k].joints[0];
       EXPECT_EQ(pose[root].s.x(), k == segment ? 1.0 : 0.0) << "frame " << t << ", segment " << k;
     }
-    auto decoded = DecodeFrame(seq, t, ReconstructMethod::kSkin);
+    auto decoded = DecodeFrame(seq, t, ReconstructMethod::kSkin, /*pose_only=*/true);
     ASSERT_TRUE(decoded.ok());
     EXPECT_LT(SkinDeviation(m, l.mesh_node(segment), t / 10.0, *decoded), 1e-4) << "frame " << t;
     EXPECT_EQ(m.nodes[l.mesh_node(segment)].extras.Get("amrg").Get("first_frame").GetNumberAsInt(),

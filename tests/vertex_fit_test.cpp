@@ -142,7 +142,9 @@ TEST(ConsistentCodec, DecodedFramesHaveTheInputsLayoutAndFollowItsVertices) {
   ASSERT_TRUE(frames[0].has_uvs()) << "the generated figure is textured";
   WriteFrames(frames, dir.File("frames"));
   EncodeReport report;
-  auto bytes = EncodeToBytes(dir.File("frames"), {}, &report);
+  EncoderOptions pose_only;  // the pose layer's own fit (corrections_test.cpp covers the bound)
+  pose_only.pose_only = true;
+  auto bytes = EncodeToBytes(dir.File("frames"), pose_only, &report);
   ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
   EXPECT_EQ(report.consistent_segments, 1u);
   EXPECT_EQ(report.consistent_frames, 8u);

@@ -1,4 +1,4 @@
-// amrg-decode IN.amrg -o OUT_DIR [--format obj|ply] [--frames A:B] [--method skin|paper] [--force]
+// amrg-decode IN.amrg -o OUT_DIR [--format obj|ply] [--frames A:B] [--method skin|paper] [--pose-only] [--force]
 // amrg-decode IN.amrg --gltf OUT.glb [--force]            (either, or both)
 //
 // Writes one mesh per frame, named like the input frames: OBJ + one shared MTL
@@ -14,6 +14,7 @@
 // decode.
 #include <unistd.h>
 
+#include <algorithm>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -64,6 +65,8 @@ int main(int argc, char** argv) {
   app.add_option("--gltf", gltf, "also (or only) write the sequence as one animated, skinned .glb");
   app.add_option("--format", format, "obj or ply")->check(CLI::IsMember({"obj", "ply"}))->capture_default_str();
   app.add_option("--frames", range, "frame range A:B (inclusive, 0-based)");
+  bool pose_only = false;
+  app.add_flag("--pose-only", pose_only, "decode the pose layer alone (skip the per-frame corrections)");
   app.add_option("--method", method_name, "skin (default, crack-free) or paper (the paper's 4.2 baseline)")
       ->check(CLI::IsMember({"skin", "paper"}))->capture_default_str();
 
@@ -138,7 +141,7 @@ int main(int argc, char** argv) {
     cli::Timer timer;
     for (uint32_t t = first; t <= last; ++t) {
       if (g_interrupted) return IoError("interrupted: nothing written to " + output);
-      AMRG_ASSIGN_OR_RETURN(Frame frame, DecodeFrame(seq, t, method));
+      AMRG_ASSIGN_OR_RETURN(Frame frame, DecodeFrame(seq, t, method, pose_only));
       AMRG_RETURN_IF_ERROR(WriteFrame(frame, staged(names[next++]), wo));
       progress.Update(t - first + 1);
     }
@@ -149,8 +152,11 @@ int main(int argc, char** argv) {
     }
     guard.Commit();
     progress.Finish();
-    std::printf("%s: wrote frames %u..%u (%u) to %s as %s, method %s, %.1f ms/frame\n", input.c_str(), first, last,
-                last - first + 1, output.c_str(), format.c_str(), method_name.c_str(),
+    const bool corrected = std::any_of(seq.segments.begin(), seq.segments.end(),
+                                       [](const EncodedSegment& s) { return s.corrections.has_value(); });
+    const char* layers = !corrected ? "" : (pose_only || method == ReconstructMethod::kPaper ? ", pose layer only" : ", corrections applied");
+    std::printf("%s: wrote frames %u..%u (%u) to %s as %s, method %s%s, %.1f ms/frame\n", input.c_str(), first, last,
+                last - first + 1, output.c_str(), format.c_str(), method_name.c_str(), layers,
                 1000.0 * timer.Seconds() / (last - first + 1));
     return gltf.empty() ? Status::Ok() : write_gltf();
   });

@@ -1,4 +1,4 @@
-// amrg-encode FRAMES_DIR -o OUT.amrg [--levels R] [--base-points K] [--report FILE.json]
+// amrg-encode FRAMES_DIR -o OUT.amrg [--max-error E | --pose-only] [--levels R] [--base-points K] [--report FILE.json]
 //             [--threads N] [--force] [-q|-v] [--position-bits B] [--track-step S]
 //             [--gltf OUT.glb]   (also export what a decoder of OUT.amrg sees as glTF)
 //
@@ -12,6 +12,56 @@
 #include "amrg/texture.h"
 #include "cli_common.h"
 
+namespace {
+
+// Per frame: the error the encoder measured on its own decode (null where
+// it measured none) and the bytes of the frame's corrections.
+nlohmann::json FrameQualityJson(const amrg::EncodeReport& rep) {
+  nlohmann::json frames = nlohmann::json::array();
+  for (const amrg::FrameQuality& q : rep.frame_quality)
+    frames.push_back({{"max_error_pct", q.max_error_pct >= 0 ? nlohmann::json(q.max_error_pct) : nlohmann::json(nullptr)},
+                      {"measured", q.max_error_pct < 0 ? "no" : (q.sampled ? "sampled Hausdorff" : "vertex distance")},
+                      {"correction_bytes", q.correction_bytes}});
+  return frames;
+}
+
+void PrintErrorSummary(const amrg::EncodeReport& rep, const amrg::EncoderOptions& options) {
+  struct Worst {
+    size_t frames = 0, frame = 0, over = 0;
+    double value = -1;
+  } consistent, tracked;
+  for (size_t t = 0; t < rep.frame_quality.size(); ++t) {
+    const amrg::FrameQuality& q = rep.frame_quality[t];
+    if (q.max_error_pct < 0) continue;
+    Worst& w = q.sampled ? tracked : consistent;
+    ++w.frames;
+    if (q.max_error_pct > w.value) w.value = q.max_error_pct, w.frame = t;
+    if (!options.pose_only && q.max_error_pct > options.max_error_pct) ++w.over;
+  }
+  char bound[64];
+  if (options.pose_only)
+    std::snprintf(bound, sizeof bound, "pose only");
+  else
+    std::snprintf(bound, sizeof bound, "bound %g %%", options.max_error_pct);
+  if (consistent.frames)
+    std::printf("error (%s): consistent frames: largest vertex distance %.4f %% of the diagonal (frame %zu, %zu "
+                "frames); corrections %.2f bits per vertex per frame\n",
+                bound, consistent.value, consistent.frame, consistent.frames,
+                rep.consistent_vertex_frames ? 8.0 * rep.bytes_corrections / double(rep.consistent_vertex_frames) : 0.0);
+  if (tracked.frames)
+    std::printf("error (%s): remeshed frames: Hausdorff up to %.4f %% of the diagonal (frame %zu, %zu frames, sampled; "
+                "the pose layer alone)\n",
+                bound, tracked.value, tracked.frame, tracked.frames);
+  if (tracked.over)
+    amrg::cli::Log(amrg::cli::LogLevel::kWarning,
+                   "%zu of %zu remeshed frames exceed the bound (%g %%): remeshed frames carry no corrections yet; "
+                   "their error is the pose layer's", tracked.over, tracked.frames, options.max_error_pct);
+  if (consistent.over)  // never: the closed loop guarantees the bound (the encoder checks its own decode)
+    amrg::cli::Log(amrg::cli::LogLevel::kWarning, "%zu consistent frames exceed the bound", consistent.over);
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   using namespace amrg;
   CLI::App app{"amrg-encode: encode a mesh sequence (OBJ/PLY frames) into one .amrg file"};
@@ -21,6 +71,17 @@ int main(int argc, char** argv) {
   EncoderOptions options;
   app.add_option("FRAMES_DIR", input, "directory of frames (natural order)")->required()->check(CLI::ExistingDirectory);
   app.add_option("-o,--output", output, "output .amrg file")->required();
+  app.add_option("--max-error,-e", options.max_error_pct,
+                 "error bound in % of each frame's bbox diagonal: every decoded frame of a consistent-connectivity "
+                 "sequence is within it of its input (per vertex, so Hausdorff too); corrections are stored to meet it")
+      ->check(CLI::Range(1e-4, 100.0))->capture_default_str();
+  app.add_flag("--pose-only", options.pose_only, "no corrections: the pose layer alone (the paper's mode, smallest files)");
+  app.add_option("--tangent-step-ratio", options.tangent_step_ratio,
+                 "corrections: tangential step / normal step (same bound; > 1 favours the surface distance)")
+      ->check(CLI::Range(0.1, 10.0))->capture_default_str();
+  app.add_option("--measure-samples", options.tracked_error_samples,
+                 "remeshed frames: samples per surface for the encoder's own Hausdorff measurement (0 = none)")
+      ->capture_default_str();
   app.add_option("--levels,-r", options.reeb.levels, "finest Reeb graph level R")->check(CLI::Range(1, 8))->capture_default_str();
   app.add_option("--base-points,-k", options.mu.base_points, "base points K for mu")->check(CLI::Range(4, 4096))->capture_default_str();
   app.add_option("--position-bits", options.base_mesh.position_bits, "base mesh position quantisation bits")
@@ -64,11 +125,13 @@ int main(int argc, char** argv) {
                   rep.consistent_frames, rep.frames, rep.consistent_segments);
     else
       std::printf("connectivity: remeshed (no two consecutive frames share vertices and faces): nodes tracked\n");
-    std::printf("bytes: %zu total = base mesh %zu + texture %zu + binding %zu + tracks %zu + graph %zu + framing %zu\n",
+    std::printf("bytes: %zu total = base mesh %zu + texture %zu + binding %zu + tracks %zu + graph %zu + "
+                "corrections %zu + framing %zu\n",
                 rep.bytes_total, rep.bytes_base_mesh, rep.bytes_texture, rep.bytes_binding, rep.bytes_tracks,
-                rep.bytes_graph,
+                rep.bytes_graph, rep.bytes_corrections,
                 rep.bytes_total - rep.bytes_base_mesh - rep.bytes_texture - rep.bytes_binding - rep.bytes_tracks -
-                    rep.bytes_graph);
+                    rep.bytes_graph - rep.bytes_corrections);
+    PrintErrorSummary(rep, options);
     std::printf("ratio: %.1f x input (%llu B), %.1f x canonical (%llu B); without texture %.1f x input\n",
                 double(rep.input_bytes) / rep.bytes_total, (unsigned long long)rep.input_bytes,
                 double(rep.canonical_bytes) / rep.bytes_total, (unsigned long long)rep.canonical_bytes,
@@ -89,11 +152,15 @@ int main(int argc, char** argv) {
           {"consistent_segments", rep.consistent_segments}, {"consistent_frames", rep.consistent_frames},
           {"input_bytes", rep.input_bytes}, {"canonical_bytes", rep.canonical_bytes},
           {"bytes", {{"total", rep.bytes_total}, {"base_mesh", rep.bytes_base_mesh}, {"texture", rep.bytes_texture},
-                     {"binding", rep.bytes_binding}, {"tracks", rep.bytes_tracks}, {"graph", rep.bytes_graph}}},
+                     {"binding", rep.bytes_binding}, {"tracks", rep.bytes_tracks}, {"graph", rep.bytes_graph},
+                     {"corrections", rep.bytes_corrections}}},
+          {"max_error_pct", options.pose_only ? nlohmann::json(nullptr) : nlohmann::json(options.max_error_pct)},
+          {"pose_only", options.pose_only},
+          {"frame_quality", FrameQualityJson(rep)},
           {"ratio_input", double(rep.input_bytes) / rep.bytes_total},
           {"ratio_canonical", double(rep.canonical_bytes) / rep.bytes_total},
           {"seconds", {{"read", rep.t_read}, {"clean", rep.t_clean}, {"mu", rep.t_mu}, {"graph", rep.t_graph},
-                       {"track", rep.t_track}, {"pack", rep.t_pack}, {"total", seconds}}}};
+                       {"track", rep.t_track}, {"pack", rep.t_pack}, {"measure", rep.t_measure}, {"total", seconds}}}};
       AMRG_RETURN_IF_ERROR(cli::WriteJsonFile(report_path, j));
     }
     if (!gltf.empty()) {

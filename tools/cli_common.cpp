@@ -163,6 +163,11 @@ Status WriteGltfAndReport(const std::string& path, const std::string& glb, const
               report.seam_copies, report.triangles, report.keyframes, report.fps,
               report.fps_assumed ? " (assumed: the sequence stores none)" : "", 1000.0 * seconds);
   if (report.texture_transcoded) Log(LogLevel::kInfo, "glTF: the texture was transcoded to JPEG");
+  if (report.uncorrected_segments)
+    Log(LogLevel::kWarning,
+        "glTF: carries the pose layer only: the per-frame corrections of %zu segment(s) are not in it; its vertices "
+        "are up to %.3f %% of the diagonal from the corrected decode (decode to OBJ/PLY for the error bound)",
+        report.uncorrected_segments, report.pose_layer_max_error_pct);
   if (report.static_vertices)
     Log(LogLevel::kInfo, "glTF: %zu vertices move with no node (bound to the segment root)", report.static_vertices);
   return Status::Ok();

@@ -25,11 +25,39 @@ struct EncoderOptions {
   // diagonal (default 1e-4 = 0.01 %).
   double track_step_share = 1e-4;
   bool store_rotations = true;     // the tracker's node rotations (else derived at decode)
+  // Error bound, in % of each frame's bounding-box diagonal: corrections
+  // (corrections.h) are stored so that every decoded frame of a
+  // consistent-connectivity segment is within it of its input frame, vertex
+  // by vertex and so in both directions of the surface distance. The base
+  // mesh's position bits follow it (capped by base_mesh.position_bits).
+  double max_error_pct = 0.1;
+  // No corrections: the pose layer alone (the paper's mode, smallest files).
+  bool pose_only = false;
+  // Tangential step / normal step of the corrections (1: one step, a sphere
+  // of error; larger: a finer normal, which the surface distance sees, for
+  // coarser tangents, which it does not).
+  double tangent_step_ratio = 2.0;
+  // Tracked (remeshed) frames: samples per surface with which the encoder
+  // measures each decoded frame's Hausdorff distance to its input (the
+  // frames are read a second time); 0 = not measured.
+  size_t tracked_error_samples = 2000;  // samba_tvm: +44 ms per frame (re-read, two AABB trees)
   double fps = 0;                  // 0 = unknown
   // 0: store the texture file as given; 1..100: transcode to JPEG at that quality.
   int texture_quality = 0;
   // Called after each frame is analysed (frame index, frame count).
   std::function<void(size_t, size_t)> progress;
+};
+
+// What the encoder measured of one decoded frame.
+struct FrameQuality {
+  // Consistent-connectivity frames: the largest distance of a decoded vertex
+  // to its input vertex, % of the frame's bbox diagonal (an upper bound of
+  // the Hausdorff distance: the faces are the same). Tracked frames (sampled
+  // = true): the Hausdorff distance itself, by area-uniform sampling (a
+  // lower estimate). < 0: not measured.
+  double max_error_pct = -1;
+  bool sampled = false;
+  size_t correction_bytes = 0;  // the frame's share of the CORR chunk
 };
 
 struct EncodeReport {
@@ -41,11 +69,14 @@ struct EncodeReport {
   // vertices and faces (vertex_fit.h): motion fitted to the vertices, decoded
   // frames in the input's vertex order, faces and UVs.
   size_t consistent_segments = 0, consistent_frames = 0;
+  size_t consistent_vertex_frames = 0;  // Σ vertices over consistent frames
   // Bytes per part (payloads, summed over segments).
   size_t bytes_total = 0, bytes_base_mesh = 0, bytes_texture = 0, bytes_binding = 0,
-         bytes_tracks = 0, bytes_graph = 0, bytes_colors = 0;
+         bytes_tracks = 0, bytes_graph = 0, bytes_colors = 0, bytes_corrections = 0;
+  std::vector<FrameQuality> frame_quality;  // per frame of the sequence
   // Seconds per stage, summed over frames.
   double t_read = 0, t_clean = 0, t_mu = 0, t_graph = 0, t_track = 0, t_pack = 0;
+  double t_measure = 0;  // of t_pack: measuring tracked frames' error
   // Per-frame repairs reported by the reader and the cleaner.
   int texture_width = 0, texture_height = 0;  // of the stored texture's source
   size_t duplicated_vertices = 0, degenerate_faces = 0, nonfinite_vertices = 0, tiny_components = 0;
@@ -69,12 +100,15 @@ Status BindSegments(EncodedSequence& sequence, const SkinOptions& options = {});
 SkinOptions SegmentSkinOptions(const EncodedSegment& segment, const SkinOptions& options = {});
 
 // Frame `index` of the sequence (0-based over all segments): the segment's
-// base mesh (connectivity, UVs, colours) with reconstructed positions.
-StatusOr<Frame> DecodeFrame(const EncodedSequence& sequence, uint32_t index, ReconstructMethod method);
+// base mesh (connectivity, UVs, colours) with reconstructed positions: the
+// pose layer, plus the segment's corrections unless `pose_only` (kPaper
+// never applies them: they are relative to the kSkin blend).
+StatusOr<Frame> DecodeFrame(const EncodedSequence& sequence, uint32_t index, ReconstructMethod method,
+                            bool pose_only = false);
 
 // Bytes of the sequence's parts as stored (payload sizes).
 struct PartSizes {
-  size_t base_mesh = 0, texture = 0, binding = 0, tracks = 0, graph = 0, total = 0;
+  size_t base_mesh = 0, texture = 0, binding = 0, tracks = 0, graph = 0, corrections = 0, total = 0;
 };
 StatusOr<PartSizes> MeasureParts(const EncodedSequence& sequence);
 

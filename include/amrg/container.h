@@ -48,6 +48,7 @@ struct ContainerLimits {
   static constexpr uint32_t kMaxUvs = 1u << 25;                // per base mesh
   static constexpr uint32_t kMaxNodes = 1u << 16;              // per segment
   static constexpr uint32_t kMaxNodeFrames = 1u << 22;         // nodes × frames, per segment
+  static constexpr uint32_t kMaxCorrectionVertexFrames = 1u << 25;  // vertices × frames, per segment
   static constexpr uint32_t kMaxLowerNeighbors = 1024;         // per node
   static constexpr uint32_t kMaxLevel = 30;                    // Reeb graph level
   static constexpr uint32_t kMaxNameBytes = 255;               // frame / texture file name
@@ -169,6 +170,25 @@ struct NodeTracks {
   const Vec3& position(uint32_t frame, uint32_t node) const { return positions[index(frame, node)]; }
 };
 
+// Quantisation steps of one frame's corrections (absolute units, > 0).
+struct CorrectionSteps {
+  double normal = 0, tangent = 0;
+};
+
+// Per-vertex corrections of a consistent-connectivity segment (CORR chunk,
+// since 1.2; corrections.h says what they mean). values[t * vertex_count + v]
+// holds vertex v's (t1, t2, n) components in segment frame t, in units of
+// that frame's steps; the decoded offset is L_v(t) · (t1·tangent, t2·tangent,
+// n·normal). Steps are per frame because the bound is relative to each
+// frame's own bounding-box diagonal.
+struct VertexCorrections {
+  static constexpr int32_t kMaxValue = 1 << 30;  // |component|
+  uint32_t vertex_count = 0;  // = the base mesh's vertex count
+  uint32_t frame_count = 0;   // = the segment's frame count
+  std::vector<CorrectionSteps> steps;          // frame_count
+  std::vector<std::array<int32_t, 3>> values;  // vertex_count × frame_count
+};
+
 // A chunk this library does not interpret, kept verbatim (type + payload).
 // Writers use it to carry future parts (e.g. per-frame residual corrections)
 // without a format break; readers put every unknown chunk here.
@@ -185,6 +205,7 @@ struct EncodedSegment {
   SkinBinding binding;        // empty or one entry per canonical base vertex
   std::optional<SkinParameters> skin_parameters;  // SKNP; only without a stored binding
   NodeTracks tracks;          // frame_count = this->frame_count
+  std::optional<VertexCorrections> corrections;  // CORR; consistent-connectivity segments only
   std::vector<ExtraChunk> extra_chunks;  // written after the segment's chunks
 };
 
@@ -278,6 +299,14 @@ StatusOr<std::string> EncodeCornerUvs(const std::vector<Vec2>& uvs, const std::v
                                       const std::vector<Triangle>& triangles, int uv_bits);
 Status DecodeCornerUvs(std::string_view bytes, const std::vector<Triangle>& triangles, std::vector<Vec2>* uvs,
                        std::vector<Triangle>* uv_triangles);
+
+// Vertex corrections (CORR payload). The contexts of the coder use the base
+// mesh's `triangles` (a vertex's neighbours), which the decoder must pass the
+// same. `frame_bytes`, if given, receives each frame's share of the payload.
+StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& corrections,
+                                              const std::vector<Triangle>& triangles,
+                                              std::vector<size_t>* frame_bytes = nullptr);
+StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, const std::vector<Triangle>& triangles);
 
 // 1e-4 × diagonal (0.01 % of the bounding-box diagonal); 1e-6 if diagonal ≤ 0.
 double DefaultTrackStep(double bbox_diagonal);

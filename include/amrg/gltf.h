@@ -45,6 +45,12 @@ struct GltfReport {
   double fps = 0;
   bool fps_assumed = false;        // the sequence stores none: fallback_fps was used
   bool texture_transcoded = false; // the stored texture was not PNG/JPEG
+  // The glTF carries the pose layer only (skinning): segments whose
+  // per-frame corrections it leaves out, and the largest distance of a pose
+  // vertex to the corrected decode over their frames, % of the frame's
+  // bounding-box diagonal.
+  size_t uncorrected_segments = 0;
+  double pose_layer_max_error_pct = 0;
   size_t bytes = 0;
 };
 

@@ -58,6 +58,11 @@ struct SkinOptions {
 StatusOr<SkinBinding> ComputeSkinBinding(const Frame& base, const std::vector<uint32_t>& vertex_node,
                                          uint32_t node_count, const SkinOptions& options = {});
 
+// The blend of kSkin: x' = Σ_j w_j T_j(x) / Σ_j w_j per base vertex (a vertex
+// without influences stays where it is).
+void SkinPositions(const std::vector<Vec3>& base, const SkinBinding& binding,
+                   const std::vector<RigidTransform>& transforms, std::vector<Vec3>& positions);
+
 // The two methods directly (Reconstruct dispatches to them).
 Status ReconstructSkin(const EncodedSegment& segment, uint32_t frame, std::vector<Vec3>& positions);
 Status ReconstructPaper(const EncodedSegment& segment, uint32_t frame, std::vector<Vec3>& positions);

@@ -23,6 +23,6 @@ constexpr const char* kVersionString = "0.1.0";
 
 // .amrg bitstream version written by this library.
 constexpr uint8_t kFormatMajor = 1;
-constexpr uint8_t kFormatMinor = 1;
+constexpr uint8_t kFormatMinor = 2;
 
 }  // namespace amrg

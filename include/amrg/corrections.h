@@ -1,0 +1,76 @@
+// Stage 6b: per-vertex corrections on top of the pose layer (CORR chunk).
+//
+// The pose layer (stage 6, reconstruct.h) moves the base mesh with the node
+// transforms; what it cannot follow (cloth folds, muscle bulges, the pose
+// fit's own error) is left. For a consistent-connectivity segment, where
+// base vertex v is input vertex v in every frame, the encoder stores per
+// frame and per vertex the residual x_v(t) − p_v(t) between the input and
+// the decoder's skinned position, quantised, in the vertex's local frame:
+//
+//   L_v(t) = R_j(t) · B_v,   B_v = [t1 t2 n] (base-frame tangents and normal)
+//
+// where j is the node with the largest skin weight of v. The residual of a
+// vertex that rides rigidly on its node is constant in that frame, so the
+// temporal prediction (the previous frame's value) removes most of it.
+//
+// Closed loop, error bound. Values are absolute (q = round(L^T r / step), not
+// a quantised difference), and the encoder computes p_v(t) with the
+// decoder's own code from the decoder's own data (canonical base mesh,
+// derived binding, quantised tracks), so every decoded vertex is within
+//   sqrt(normal_step² + 2·tangent_step²) / 2
+// of its input position. With the same faces on both sides, every point of
+// a decoded triangle is then within that distance of the same barycentric
+// point of the input triangle, so the bound holds for the surface distance
+// in both directions (Hausdorff) too.
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include "amrg/container.h"
+#include "amrg/reconstruct.h"
+#include "amrg/status.h"
+
+namespace amrg {
+
+// Per canonical base vertex: the rest-frame basis B_v (columns t1, t2, n)
+// and the node whose rotation carries it (the largest skin weight).
+// Deterministic from the base mesh and the binding, on both sides.
+struct CorrectionFrames {
+  std::vector<Mat3> basis;
+  std::vector<uint32_t> node;  // kInvalidIndex: a vertex without influences (world frame)
+};
+CorrectionFrames ComputeCorrectionFrames(const Frame& base, const SkinBinding& binding);
+
+// The steps that meet a bound: the largest normal step with
+// sqrt(n² + 2 (ratio·n)²)/2 ≤ bound (tangent step = ratio × normal step),
+// shrunk by a relative 1e-6 for rounding.
+CorrectionSteps StepsForBound(double bound, double tangent_ratio);
+// The bound the steps guarantee: sqrt(normal² + 2·tangent²) / 2.
+double BoundOfSteps(const CorrectionSteps& steps);
+
+// The local frame of vertex v in segment frame t: R_{node(v)}(t) · B_v.
+Mat3 LocalFrame(const CorrectionFrames& frames, const std::vector<RigidTransform>& transforms, size_t v);
+
+// Encoder: the quantised corrections of one frame, from the decoder's
+// pose-layer positions `posed` and the input positions `target` (same
+// vertex count). A non-finite target vertex gets no correction (0).
+std::vector<std::array<int32_t, 3>> QuantizeCorrections(const std::vector<Vec3>& posed,
+                                                        const std::vector<Vec3>& target,
+                                                        const CorrectionFrames& frames,
+                                                        const std::vector<RigidTransform>& transforms,
+                                                        const CorrectionSteps& steps);
+
+// Decoder (and the encoder's check): positions += L_v (q ∘ steps) for every
+// vertex. `values` has one entry per vertex.
+void ApplyCorrections(const std::array<int32_t, 3>* values, const CorrectionFrames& frames,
+                      const std::vector<RigidTransform>& transforms, const CorrectionSteps& steps,
+                      std::vector<Vec3>& positions);
+
+// Segment frame `frame` of a segment with corrections: the pose layer
+// (kSkin) plus the frame's corrections. `frames` from
+// ComputeCorrectionFrames(segment.base_mesh.mesh, segment.binding).
+Status ReconstructCorrected(const EncodedSegment& segment, const CorrectionFrames& frames, uint32_t frame,
+                            std::vector<Vec3>& positions);
+
+}  // namespace amrg

@@ -1,0 +1,237 @@
+// Vertex corrections: the CORR chunk payload (docs/FORMAT.md §CORR).
+//
+// One range-coded stream per frame (after the frame's two steps), so that a
+// report can say what each frame cost and a reader can stop after any frame.
+// Within a frame, vertices in index order, components t1, t2, n. A value is
+// predicted from the same vertex's value in the previous frame, rescaled to
+// this frame's steps (what rides rigidly on its node does not change there), optionally plus the rounded mean change of the vertex's
+// already-coded neighbours in this frame (what the pose fit gets wrong is
+// smooth over the surface); the encoder tries both per frame and keeps the
+// smaller stream. Contexts: the component (tangent or normal), the size of
+// the vertex's own last change, and the mean size of its coded neighbours'
+// changes in this frame.
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "amrg/container.h"
+#include "bitstream.h"
+#include "entropy.h"
+
+namespace amrg {
+namespace {
+
+using internal::BitModel;
+using internal::ByteReader;
+using internal::ByteWriter;
+using internal::IntModel;
+using internal::RangeDecoder;
+using internal::RangeEncoder;
+
+constexpr double kMinStep = 1e-30, kMaxStep = 1e30;
+
+enum PredictionMode : int { kTemporal = 0, kTemporalPlusNeighbours = 1 };
+
+// For each vertex, its neighbours with a smaller index (coded before it in
+// a frame), sorted, without repeats.
+std::vector<std::vector<uint32_t>> LowerNeighbours(const std::vector<Triangle>& triangles, uint32_t vertex_count) {
+  std::vector<std::vector<uint32_t>> lower(vertex_count);
+  for (const Triangle& t : triangles)
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b)
+        if (t[a] > t[b] && t[a] < vertex_count) lower[t[a]].push_back(t[b]);
+  for (auto& l : lower) {
+    std::sort(l.begin(), l.end());
+    l.erase(std::unique(l.begin(), l.end()), l.end());
+  }
+  return lower;
+}
+
+int TemporalClass(int64_t last_change, bool first_frame) {
+  if (first_frame) return 0;
+  const int64_t m = last_change < 0 ? -last_change : last_change;
+  return m == 0 ? 1 : (m == 1 ? 2 : 3);
+}
+
+int SpatialClass(int64_t sum_abs, size_t count) {
+  if (count == 0) return 0;
+  // mean ≤ 0, ≤ 1, ≤ 3, more; integer arithmetic for determinism
+  const uint64_t s = static_cast<uint64_t>(sum_abs), n = count;
+  return s == 0 ? 1 : (s <= n ? 2 : (s <= 3 * n ? 3 : 4));
+}
+
+struct FrameModels {
+  IntModel value[2][4][5];  // [normal?][temporal class][spatial class]
+};
+
+// The frame loop shared by encoder and decoder. `code(model, prediction)`
+// returns the frame's value (the encoder codes value − prediction; the
+// decoder decodes it and adds the prediction) or an error.
+template <typename Code>
+Status CodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::array<int32_t, 3>* previous,
+                 std::array<int32_t, 3>* current, std::vector<std::array<int32_t, 3>>& last_change, int mode,
+                 Code&& code) {
+  FrameModels models;
+  const bool first = previous == nullptr;
+  const uint32_t n = static_cast<uint32_t>(lower.size());
+  for (uint32_t v = 0; v < n; ++v) {
+    for (int c = 0; c < 3; ++c) {
+      int64_t sum_abs = 0, sum_change = 0;
+      for (uint32_t u : lower[v]) {
+        const int64_t change = int64_t{current[u][c]} - (first ? 0 : previous[u][c]);
+        sum_change += change;
+        sum_abs += change < 0 ? -change : change;
+      }
+      int64_t prediction = first ? 0 : previous[v][c];
+      if (mode == kTemporalPlusNeighbours && !lower[v].empty()) {
+        const int64_t count = static_cast<int64_t>(lower[v].size());
+        // round(sum / count), halves away from zero, in integers
+        const int64_t mean = sum_change >= 0 ? (2 * sum_change + count) / (2 * count)
+                                             : -((-2 * sum_change + count) / (2 * count));
+        prediction += mean;
+      }
+      IntModel* model = &models.value[c == 2][TemporalClass(last_change[v][c], first)]
+                                     [SpatialClass(sum_abs, lower[v].size())];
+      int64_t value = 0;
+      AMRG_RETURN_IF_ERROR(code(model, prediction, &value));
+      current[v][c] = static_cast<int32_t>(value);
+      last_change[v][c] = static_cast<int32_t>(value - (first ? 0 : previous[v][c]));
+    }
+  }
+  return Status::Ok();
+}
+
+bool ValidSteps(const CorrectionSteps& s) {
+  return s.normal >= kMinStep && s.normal <= kMaxStep && s.tangent >= kMinStep && s.tangent <= kMaxStep;
+}
+
+// The previous frame's values in this frame's steps: round(q · s_prev / s),
+// clamped; unchanged when the steps are the same.
+void RescalePrevious(const std::array<int32_t, 3>* previous, const CorrectionSteps& from, const CorrectionSteps& to,
+                     std::vector<std::array<int32_t, 3>>& out) {
+  const double ratio[3] = {from.tangent / to.tangent, from.tangent / to.tangent, from.normal / to.normal};
+  constexpr double kMax = VertexCorrections::kMaxValue;
+  for (size_t v = 0; v < out.size(); ++v)
+    for (int c = 0; c < 3; ++c)
+      out[v][c] = ratio[c] == 1.0 ? previous[v][c]
+                                  : static_cast<int32_t>(std::clamp(std::round(previous[v][c] * ratio[c]), -kMax, kMax));
+}
+
+}  // namespace
+
+StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& corrections,
+                                              const std::vector<Triangle>& triangles,
+                                              std::vector<size_t>* frame_bytes) {
+  const VertexCorrections& k = corrections;
+  if (k.steps.size() != k.frame_count) return InvalidArgument("corrections: steps for " + std::to_string(k.steps.size()) + " of " + std::to_string(k.frame_count) + " frames");
+  for (const CorrectionSteps& st : k.steps)
+    if (!ValidSteps(st)) return InvalidArgument("corrections: steps must be in [1e-30, 1e30]");
+  if (k.vertex_count == 0 || k.frame_count == 0 ||
+      uint64_t{k.vertex_count} * k.frame_count > ContainerLimits::kMaxCorrectionVertexFrames ||
+      k.values.size() != uint64_t{k.vertex_count} * k.frame_count)
+    return InvalidArgument("corrections: " + std::to_string(k.values.size()) + " values for " +
+                           std::to_string(k.vertex_count) + " vertices x " + std::to_string(k.frame_count) +
+                           " frames (at most " + std::to_string(ContainerLimits::kMaxCorrectionVertexFrames) + ")");
+  for (const auto& v : k.values)
+    for (int32_t c : v)
+      if (c > VertexCorrections::kMaxValue || c < -VertexCorrections::kMaxValue)
+        return InvalidArgument("corrections: a value exceeds 2^30 steps");
+  for (const Triangle& t : triangles)
+    if (t[0] >= k.vertex_count || t[1] >= k.vertex_count || t[2] >= k.vertex_count)
+      return InvalidArgument("corrections: a triangle names a vertex past the vertex count");
+
+  std::string out;
+  ByteWriter w(&out);
+  w.PutVarint(k.vertex_count);
+  w.PutVarint(k.frame_count);
+  if (frame_bytes) frame_bytes->assign(k.frame_count, 0);
+  const auto lower = LowerNeighbours(triangles, k.vertex_count);
+  std::vector<std::array<int32_t, 3>> last_change(k.vertex_count, {0, 0, 0});
+  std::vector<std::array<int32_t, 3>> scratch(k.vertex_count), best_change, rescaled(k.vertex_count);
+  for (uint32_t t = 0; t < k.frame_count; ++t) {
+    const std::array<int32_t, 3>* previous = nullptr;
+    if (t) {
+      RescalePrevious(&k.values[size_t{t - 1} * k.vertex_count], k.steps[t - 1], k.steps[t], rescaled);
+      previous = rescaled.data();
+    }
+    const std::array<int32_t, 3>* values = &k.values[size_t{t} * k.vertex_count];
+    std::string best;
+    for (int mode : {kTemporal, kTemporalPlusNeighbours}) {
+      RangeEncoder enc;
+      BitModel mode_bit;
+      enc.EncodeBit(&mode_bit, mode);
+      std::vector<std::array<int32_t, 3>> change = last_change;
+      size_t next = 0;
+      auto code = [&](IntModel* model, int64_t prediction, int64_t* value) {
+        *value = values[next / 3][next % 3];
+        ++next;
+        internal::EncodeSigned(&enc, model, *value - prediction);
+        return Status::Ok();
+      };
+      AMRG_RETURN_IF_ERROR(CodeFrame(lower, previous, scratch.data(), change, mode, code));
+      std::string stream = enc.Finish();
+      if (best.empty() || stream.size() < best.size()) best = std::move(stream), best_change = std::move(change);
+    }
+    last_change = std::move(best_change);
+    const size_t before = out.size();
+    w.PutF64(k.steps[t].normal);
+    w.PutF64(k.steps[t].tangent);
+    w.PutVarint(best.size());
+    w.PutBytes(best);
+    if (frame_bytes) (*frame_bytes)[t] = out.size() - before;
+  }
+  return out;
+}
+
+StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, const std::vector<Triangle>& triangles) {
+  ByteReader r(bytes);
+  VertexCorrections k;
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxVertices, "vertex count", &k.vertex_count));
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxFrames, "frame count", &k.frame_count));
+  if (k.vertex_count == 0 || k.frame_count == 0) return InvalidData("corrections: no vertex or no frame");
+  const uint64_t items = uint64_t{k.vertex_count} * k.frame_count;
+  if (items > ContainerLimits::kMaxCorrectionVertexFrames)
+    return InvalidData("corrections: " + std::to_string(items) + " vertex-frames exceed the limit " +
+                       std::to_string(ContainerLimits::kMaxCorrectionVertexFrames));
+  AMRG_RETURN_IF_ERROR(internal::CheckItemDensity(3 * items, r.remaining(), "corrections"));
+  for (const Triangle& t : triangles)
+    if (t[0] >= k.vertex_count || t[1] >= k.vertex_count || t[2] >= k.vertex_count)
+      return InvalidData("corrections: " + std::to_string(k.vertex_count) +
+                         " vertices for a base mesh whose triangles name more");
+  k.values.resize(items);
+  k.steps.resize(k.frame_count);
+  std::vector<std::array<int32_t, 3>> rescaled(k.vertex_count);
+  const auto lower = LowerNeighbours(triangles, k.vertex_count);
+  std::vector<std::array<int32_t, 3>> last_change(k.vertex_count, {0, 0, 0});
+  for (uint32_t t = 0; t < k.frame_count; ++t) {
+    AMRG_RETURN_IF_ERROR(r.ReadF64(&k.steps[t].normal));
+    AMRG_RETURN_IF_ERROR(r.ReadF64(&k.steps[t].tangent));
+    if (!ValidSteps(k.steps[t])) return r.Invalid("corrections: frame " + std::to_string(t) + ": steps out of [1e-30, 1e30]");
+    uint64_t length = 0;
+    AMRG_RETURN_IF_ERROR(r.ReadVarintMax(r.remaining(), "frame stream length", &length));
+    std::string_view stream;
+    AMRG_RETURN_IF_ERROR(r.ReadBytes(length, &stream));
+    AMRG_RETURN_IF_ERROR(internal::CheckItemDensity(3ull * k.vertex_count, stream.size(), "corrections frame"));
+    RangeDecoder dec(stream);
+    BitModel mode_bit;
+    const int mode = dec.DecodeBit(&mode_bit);
+    const std::array<int32_t, 3>* previous = nullptr;
+    if (t) {
+      RescalePrevious(&k.values[size_t{t - 1} * k.vertex_count], k.steps[t - 1], k.steps[t], rescaled);
+      previous = rescaled.data();
+    }
+    auto code = [&](IntModel* model, int64_t prediction, int64_t* value) -> Status {
+      *value = prediction + internal::DecodeSigned(&dec, model);
+      if (*value > VertexCorrections::kMaxValue || *value < -VertexCorrections::kMaxValue || dec.overrun())
+        return InvalidData("corrections: frame " + std::to_string(t) + ": a value out of range or the stream ends early");
+      return Status::Ok();
+    };
+    AMRG_RETURN_IF_ERROR(CodeFrame(lower, previous, &k.values[size_t{t} * k.vertex_count], last_change, mode, code));
+    const Status done = dec.Finish("corrections frame");
+    if (!done.ok()) return InvalidData("corrections: frame " + std::to_string(t) + ": " + done.message());
+  }
+  if (!r.at_end()) return r.Invalid(std::to_string(r.remaining()) + " trailing byte(s) after the corrections");
+  return k;
+}
+
+}  // namespace amrg

@@ -1,0 +1,257 @@
+// Stage 6b: per-vertex corrections. The error bound on the decoded output,
+// the closed loop (bit-exact decode of what the encoder measured), the CORR
+// coder's round trip and its rejection of damaged payloads.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <random>
+
+#include "amrg/codec.h"
+#include "amrg/corrections.h"
+#include "amrg/io.h"
+#include "amrg/metrics.h"
+#include "amrg/synth.h"
+#include "test_util.h"
+
+namespace amrg {
+namespace {
+using test::TempDir;
+
+std::vector<Frame> Figure(int frames, uint64_t seed = 1) {
+  SynthOptions options;
+  options.texture = true;
+  options.frames = frames;
+  options.triangles = 4000;
+  options.seed = seed;
+  auto seq = MakeFigureSequence(options);
+  EXPECT_TRUE(seq.ok()) << seq.status().ToString();
+  return seq.ok() ? *seq : std::vector<Frame>{};
+}
+
+void WriteFrames(const std::vector<Frame>& frames, const std::string& dir) {
+  std::filesystem::create_directories(dir);
+  for (size_t t = 0; t < frames.size(); ++t) {
+    char name[64];
+    std::snprintf(name, sizeof name, "/frame_%04zu.obj", t);
+    ASSERT_TRUE(WriteFrame(frames[t], dir + name, WriteOptions{}).ok());
+  }
+}
+
+double MaxVertexDistance(const Frame& a, const Frame& b) {
+  double worst = 0;
+  for (size_t v = 0; v < a.positions.size(); ++v) worst = std::max(worst, (a.positions[v] - b.positions[v]).norm());
+  return worst;
+}
+
+// A small random mesh strip and smooth per-frame values, for the coder.
+VertexCorrections RandomCorrections(uint32_t vertices, uint32_t frames, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g(0, 6);
+  VertexCorrections k;
+  k.vertex_count = vertices;
+  k.frame_count = frames;
+  for (uint32_t t = 0; t < frames; ++t) k.steps.push_back({1e-3 * (1 + 0.01 * t), 1e-3 * (1 + 0.01 * t) * (t % 2 ? 2 : 1)});
+  std::vector<std::array<double, 3>> base(vertices);
+  for (auto& b : base) b = {g(rng), g(rng), g(rng)};
+  for (uint32_t t = 0; t < frames; ++t)
+    for (uint32_t v = 0; v < vertices; ++v) {
+      std::array<int32_t, 3> q;
+      for (int c = 0; c < 3; ++c) q[c] = static_cast<int32_t>(std::lround(base[v][c] + 0.3 * t + g(rng) * 0.2));
+      k.values.push_back(q);
+    }
+  k.values[5][1] = VertexCorrections::kMaxValue;  // the extremes survive
+  k.values[6][2] = -VertexCorrections::kMaxValue;
+  return k;
+}
+
+std::vector<Triangle> Strip(uint32_t vertices) {
+  std::vector<Triangle> t;
+  for (uint32_t v = 0; v + 2 < vertices; ++v) t.push_back({v, v + 1, v + 2});
+  return t;
+}
+
+TEST(CorrectionCodec, RoundTripsExactlyAndReportsEachFramesBytes) {
+  const VertexCorrections k = RandomCorrections(300, 7, 3);
+  const auto triangles = Strip(300);
+  std::vector<size_t> frame_bytes;
+  auto bytes = EncodeVertexCorrections(k, triangles, &frame_bytes);
+  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+  ASSERT_EQ(frame_bytes.size(), 7u);
+  size_t sum = 0;
+  for (size_t b : frame_bytes) sum += b;
+  EXPECT_LT(sum, bytes->size());
+  EXPECT_GE(sum + 8, bytes->size()) << "the header is two varints";
+  auto back = DecodeVertexCorrections(*bytes, triangles);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->vertex_count, k.vertex_count);
+  EXPECT_EQ(back->frame_count, k.frame_count);
+  ASSERT_EQ(back->steps.size(), k.steps.size());
+  for (size_t t = 0; t < k.steps.size(); ++t) {
+    EXPECT_EQ(back->steps[t].normal, k.steps[t].normal);
+    EXPECT_EQ(back->steps[t].tangent, k.steps[t].tangent);
+  }
+  EXPECT_TRUE(back->values == k.values);
+}
+
+TEST(CorrectionCodec, SmoothValuesCostFarLessThanTheirRange) {
+  VertexCorrections k;
+  k.vertex_count = 500;
+  k.frame_count = 10;
+  k.steps.assign(10, {1e-3, 1e-3});
+  for (uint32_t t = 0; t < 10; ++t)
+    for (uint32_t v = 0; v < 500; ++v) k.values.push_back({int32_t(100 + v / 50), int32_t(-7), int32_t(t)});
+  auto bytes = EncodeVertexCorrections(k, Strip(500));
+  ASSERT_TRUE(bytes.ok());
+  EXPECT_LT(bytes->size(), 500u * 10 * 3 / 8) << "under a third of a bit per value";
+}
+
+TEST(CorrectionCodec, RejectsEveryTruncationAndWrongMeshes) {
+  const VertexCorrections k = RandomCorrections(60, 3, 5);
+  const auto triangles = Strip(60);
+  auto bytes = EncodeVertexCorrections(k, triangles);
+  ASSERT_TRUE(bytes.ok());
+  for (size_t n = 0; n < bytes->size(); ++n)
+    EXPECT_FALSE(DecodeVertexCorrections(std::string_view(*bytes).substr(0, n), triangles).ok()) << n << " bytes";
+  EXPECT_FALSE(DecodeVertexCorrections(*bytes + std::string(1, '\0'), triangles).ok()) << "a trailing byte";
+  EXPECT_FALSE(DecodeVertexCorrections(*bytes, Strip(61)).ok()) << "triangles naming a vertex past the count";
+  std::string count_changed = *bytes;
+  count_changed[0] ^= 1;  // vertex_count 60 -> 61: the triangles no longer decide it
+  EXPECT_FALSE(DecodeVertexCorrections(count_changed, triangles).ok());
+}
+
+TEST(CorrectionCodec, WriterRefusesWhatTheReaderWould) {
+  VertexCorrections k = RandomCorrections(30, 2, 1);
+  k.values.pop_back();
+  EXPECT_FALSE(EncodeVertexCorrections(k, Strip(30)).ok()) << "values for fewer vertex-frames";
+  k = RandomCorrections(30, 2, 1);
+  k.steps[1].normal = 0;
+  EXPECT_FALSE(EncodeVertexCorrections(k, Strip(30)).ok()) << "a zero step";
+  k = RandomCorrections(30, 2, 1);
+  k.values[3][0] = VertexCorrections::kMaxValue + 1;
+  EXPECT_FALSE(EncodeVertexCorrections(k, Strip(30)).ok()) << "a value past 2^30";
+}
+
+TEST(Corrections, StepsMeetTheBoundTheyAreMadeFor) {
+  for (double ratio : {0.5, 1.0, 2.0, 4.0}) {
+    const CorrectionSteps s = StepsForBound(0.01, ratio);
+    EXPECT_LE(BoundOfSteps(s), 0.01);
+    EXPECT_GT(BoundOfSteps(s), 0.01 * (1 - 1e-5));
+    EXPECT_NEAR(s.tangent / s.normal, ratio, 1e-12);
+  }
+}
+
+TEST(Corrections, FramesAreOrthonormalWithTheNormalThird) {
+  const Frame cube = test::MakeCube();
+  SkinBinding binding;
+  binding.vertices.resize(cube.positions.size());
+  const CorrectionFrames frames = ComputeCorrectionFrames(cube, binding);
+  ASSERT_EQ(frames.basis.size(), cube.positions.size());
+  for (size_t v = 0; v < frames.basis.size(); ++v) {
+    const Mat3& b = frames.basis[v];
+    EXPECT_LT((b.transpose() * b - Mat3::Identity()).norm(), 1e-12);
+    EXPECT_NEAR(b.determinant(), 1.0, 1e-12);
+    // A cube corner's normal points out of the cube, along the diagonal.
+    const Vec3 out = (cube.positions[v] - Vec3::Constant(0.5)).normalized();
+    EXPECT_GT(b.col(2).dot(out), 0.5) << "vertex " << v;
+    EXPECT_EQ(frames.node[v], kInvalidIndex) << "no influence: the world frame";
+  }
+}
+
+// The bound, on the decoded output: every vertex of every decoded frame is
+// within E % of the frame's diagonal of its input vertex, and the surface
+// distance (amrg-eval's Hausdorff) is too; the encoder's own measurement is
+// what the decoder gives; a tighter bound costs more and errs less.
+TEST(Corrections, EveryDecodedFrameIsWithinTheBound) {
+  TempDir dir;
+  const std::vector<Frame> frames = Figure(6);
+  WriteFrames(frames, dir.File("frames"));
+  size_t previous_bytes = 0;
+  for (double bound : {1.0, 0.1, 0.02}) {
+    EncoderOptions options;
+    options.max_error_pct = bound;
+    EncodeReport report;
+    auto bytes = EncodeToBytes(dir.File("frames"), options, &report);
+    ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+    EXPECT_GT(bytes->size(), previous_bytes) << "bound " << bound << ": a tighter bound costs more";
+    previous_bytes = bytes->size();
+    auto seq = ReadContainer(*bytes);
+    ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+    ASSERT_TRUE(seq->segments[0].corrections.has_value());
+    ASSERT_TRUE(BindSegments(*seq).ok());
+    ASSERT_EQ(report.frame_quality.size(), frames.size());
+    for (uint32_t t = 0; t < frames.size(); ++t) {
+      auto decoded = DecodeFrame(*seq, t, ReconstructMethod::kSkin);
+      ASSERT_TRUE(decoded.ok()) << decoded.status().ToString();
+      const double diag = BoundingBoxDiagonal(frames[t].positions);
+      const double worst = MaxVertexDistance(frames[t], *decoded);
+      EXPECT_LE(worst, bound / 100 * diag) << "bound " << bound << " %, frame " << t;
+      EXPECT_NEAR(report.frame_quality[t].max_error_pct, 100 * worst / diag, 1e-9)
+          << "the encoder measured what the decoder gives";
+      EXPECT_GT(report.frame_quality[t].correction_bytes, 0u);
+      EvalOptions eval;
+      eval.samples = 20000;
+      auto error = CompareFrames(frames[t], *decoded, eval);
+      ASSERT_TRUE(error.ok());
+      EXPECT_LE(error->hausdorff_pct, bound) << "surface distance, both directions";
+    }
+  }
+}
+
+TEST(Corrections, PoseOnlyStoresNoneAndDecodesThePoseLayer) {
+  TempDir dir;
+  const std::vector<Frame> frames = Figure(4);
+  WriteFrames(frames, dir.File("frames"));
+  EncoderOptions pose_only;
+  pose_only.pose_only = true;
+  EncodeReport pose_report;
+  auto small = EncodeToBytes(dir.File("frames"), pose_only, &pose_report);
+  auto full = EncodeToBytes(dir.File("frames"), EncoderOptions{});
+  ASSERT_TRUE(small.ok() && full.ok());
+  auto pose_seq = ReadContainer(*small);
+  ASSERT_TRUE(pose_seq.ok());
+  EXPECT_FALSE(pose_seq->segments[0].corrections.has_value());
+  EXPECT_EQ(pose_report.bytes_corrections, 0u);
+  EXPECT_GE(pose_report.frame_quality[3].max_error_pct, 0) << "pose-only frames are measured too";
+  auto seq = ReadContainer(*full);
+  ASSERT_TRUE(seq.ok());
+  ASSERT_TRUE(BindSegments(*seq).ok());
+  const EncodedSegment& s = seq->segments[0];
+  std::vector<Vec3> skinned;
+  ASSERT_TRUE(Reconstruct(s, 3, ReconstructMethod::kSkin, skinned).ok());
+  auto pose = DecodeFrame(*seq, 3, ReconstructMethod::kSkin, /*pose_only=*/true);
+  auto corrected = DecodeFrame(*seq, 3, ReconstructMethod::kSkin);
+  ASSERT_TRUE(pose.ok() && corrected.ok());
+  EXPECT_TRUE(pose->positions == skinned);
+  EXPECT_GT(MaxVertexDistance(*pose, *corrected), 0);
+}
+
+// A 1.1 reader keeps CORR as an unknown chunk and decodes the pose layer:
+// the file without the chunk is a valid file of the same frames.
+TEST(Corrections, TheFileWithoutItsCorrChunkIsThePoseLayer) {
+  TempDir dir;
+  WriteFrames(Figure(3), dir.File("frames"));
+  auto seq = EncodeFrames(dir.File("frames"), EncoderOptions{});
+  ASSERT_TRUE(seq.ok());
+  EncodedSequence stripped = *seq;
+  stripped.segments[0].corrections.reset();
+  auto a = WriteContainer(*seq), b = WriteContainer(stripped);
+  ASSERT_TRUE(a.ok() && b.ok());
+  auto chunks = ListChunks(*a);
+  ASSERT_TRUE(chunks.ok());
+  size_t corr = 0, trck = 0;
+  for (size_t i = 0; i < chunks->size(); ++i) {
+    if ((*chunks)[i].type == "CORR") corr = i;
+    if ((*chunks)[i].type == "TRCK") trck = i;
+  }
+  ASSERT_GT(corr, 0u);
+  EXPECT_EQ(corr, trck + 1) << "CORR follows the tracks";
+  EXPECT_EQ(a->size() - b->size(), (*chunks)[corr].length + 12u) << "the only difference is the chunk";
+  auto back = ReadContainer(*a);
+  ASSERT_TRUE(back.ok());
+  EXPECT_TRUE(Equal(*seq, *back));
+}
+
+}  // namespace
+}  // namespace amrg
