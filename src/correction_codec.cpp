@@ -6,8 +6,8 @@
 // predicted from the same vertex's value in the previous frame, rescaled to
 // this frame's steps (what rides rigidly on its node does not change there), optionally plus the rounded mean change of the vertex's
 // already-coded neighbours in this frame (what the pose fit gets wrong is
-// smooth over the surface); the encoder tries both per frame and keeps the
-// smaller stream. Contexts: the component (tangent or normal), the size of
+// smooth over the surface); the encoder's quantiser tries both per frame and
+// keeps the smaller stream. Contexts: the component (tangent or normal), the size of
 // the vertex's own last change, and the mean size of its coded neighbours'
 // changes in this frame.
 #include <algorithm>
@@ -101,6 +101,28 @@ Status CodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::arr
   return Status::Ok();
 }
 
+// One frame's stream: the mode bit, then every value coded against its
+// prediction. `choose(v, c, prediction)` gives the value (the stored one, or
+// the quantiser's choice), written to current[v][c].
+template <typename Choose>
+Status EncodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::array<int32_t, 3>* previous, int mode,
+                   std::vector<std::array<int32_t, 3>>& last_change, std::array<int32_t, 3>* current, Choose&& choose,
+                   std::string* stream) {
+  RangeEncoder enc;
+  BitModel mode_bit;
+  enc.EncodeBit(&mode_bit, mode);
+  size_t next = 0;
+  auto code = [&](IntModel* model, int64_t prediction, int64_t* value) {
+    *value = choose(next / 3, static_cast<int>(next % 3), prediction);
+    ++next;
+    internal::EncodeSigned(&enc, model, *value - prediction);
+    return Status::Ok();
+  };
+  AMRG_RETURN_IF_ERROR(CodeFrame(lower, previous, current, last_change, mode, code));
+  *stream = enc.Finish();
+  return Status::Ok();
+}
+
 bool ValidSteps(const CorrectionSteps& s) {
   return s.normal >= kMinStep && s.normal <= kMaxStep && s.tangent >= kMinStep && s.tangent <= kMaxStep;
 }
@@ -126,6 +148,8 @@ StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& correctio
   if (k.steps.size() != k.frame_count) return InvalidArgument("corrections: steps for " + std::to_string(k.steps.size()) + " of " + std::to_string(k.frame_count) + " frames");
   for (const CorrectionSteps& st : k.steps)
     if (!ValidSteps(st)) return InvalidArgument("corrections: steps must be in [1e-30, 1e30]");
+  if (k.modes.size() != k.frame_count || std::any_of(k.modes.begin(), k.modes.end(), [](uint8_t m) { return m > 1; }))
+    return InvalidArgument("corrections: one prediction mode (0 or 1) per frame expected");
   if (k.vertex_count == 0 || k.frame_count == 0 ||
       uint64_t{k.vertex_count} * k.frame_count > ContainerLimits::kMaxCorrectionVertexFrames ||
       k.values.size() != uint64_t{k.vertex_count} * k.frame_count)
@@ -147,7 +171,7 @@ StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& correctio
   if (frame_bytes) frame_bytes->assign(k.frame_count, 0);
   const auto lower = LowerNeighbours(triangles, k.vertex_count);
   std::vector<std::array<int32_t, 3>> last_change(k.vertex_count, {0, 0, 0});
-  std::vector<std::array<int32_t, 3>> scratch(k.vertex_count), best_change, rescaled(k.vertex_count);
+  std::vector<std::array<int32_t, 3>> scratch(k.vertex_count), rescaled(k.vertex_count);
   for (uint32_t t = 0; t < k.frame_count; ++t) {
     const std::array<int32_t, 3>* previous = nullptr;
     if (t) {
@@ -155,29 +179,14 @@ StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& correctio
       previous = rescaled.data();
     }
     const std::array<int32_t, 3>* values = &k.values[size_t{t} * k.vertex_count];
-    std::string best;
-    for (int mode : {kTemporal, kTemporalPlusNeighbours}) {
-      RangeEncoder enc;
-      BitModel mode_bit;
-      enc.EncodeBit(&mode_bit, mode);
-      std::vector<std::array<int32_t, 3>> change = last_change;
-      size_t next = 0;
-      auto code = [&](IntModel* model, int64_t prediction, int64_t* value) {
-        *value = values[next / 3][next % 3];
-        ++next;
-        internal::EncodeSigned(&enc, model, *value - prediction);
-        return Status::Ok();
-      };
-      AMRG_RETURN_IF_ERROR(CodeFrame(lower, previous, scratch.data(), change, mode, code));
-      std::string stream = enc.Finish();
-      if (best.empty() || stream.size() < best.size()) best = std::move(stream), best_change = std::move(change);
-    }
-    last_change = std::move(best_change);
+    std::string stream;
+    AMRG_RETURN_IF_ERROR(EncodeFrame(lower, previous, k.modes[t], last_change, scratch.data(),
+                                     [&](size_t v, int c, int64_t) { return int64_t{values[v][c]}; }, &stream));
     const size_t before = out.size();
     w.PutF64(k.steps[t].normal);
     w.PutF64(k.steps[t].tangent);
-    w.PutVarint(best.size());
-    w.PutBytes(best);
+    w.PutVarint(stream.size());
+    w.PutBytes(stream);
     if (frame_bytes) (*frame_bytes)[t] = out.size() - before;
   }
   return out;
@@ -215,6 +224,7 @@ StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, cons
     RangeDecoder dec(stream);
     BitModel mode_bit;
     const int mode = dec.DecodeBit(&mode_bit);
+    k.modes.push_back(static_cast<uint8_t>(mode));
     const std::array<int32_t, 3>* previous = nullptr;
     if (t) {
       RescalePrevious(&k.values[size_t{t - 1} * k.vertex_count], k.steps[t - 1], k.steps[t], rescaled);
@@ -232,6 +242,52 @@ StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, cons
   }
   if (!r.at_end()) return r.Invalid(std::to_string(r.remaining()) + " trailing byte(s) after the corrections");
   return k;
+}
+
+Status AppendQuantizedFrame(VertexCorrections* corrections, const std::vector<Triangle>& triangles,
+                            const CorrectionSteps& steps, const std::vector<std::array<double, 3>>& target,
+                            double slack) {
+  VertexCorrections& k = *corrections;
+  if (target.size() != k.vertex_count || k.steps.size() != k.frame_count || k.modes.size() != k.frame_count ||
+      k.values.size() != size_t{k.vertex_count} * k.frame_count || !ValidSteps(steps))
+    return InvalidArgument("corrections: the frame does not fit the corrections it is appended to");
+  const auto lower = LowerNeighbours(triangles, k.vertex_count);
+  // The coder's state at frame t: the rescaled previous frame and each
+  // vertex's last change (frame t-1 against t-2), as the decoder will have them.
+  const uint32_t t = k.frame_count;
+  std::vector<std::array<int32_t, 3>> rescaled(k.vertex_count), older(k.vertex_count);
+  std::vector<std::array<int32_t, 3>> last_change(k.vertex_count, {0, 0, 0});
+  const std::array<int32_t, 3>* previous = nullptr;
+  if (t >= 1) {
+    const std::array<int32_t, 3>* p1 = &k.values[size_t{t - 1} * k.vertex_count];
+    RescalePrevious(p1, k.steps[t - 1], steps, rescaled);
+    previous = rescaled.data();
+    if (t >= 2) RescalePrevious(&k.values[size_t{t - 2} * k.vertex_count], k.steps[t - 2], k.steps[t - 1], older);
+    for (uint32_t v = 0; v < k.vertex_count; ++v)
+      for (int c = 0; c < 3; ++c) last_change[v][c] = t >= 2 ? p1[v][c] - older[v][c] : p1[v][c];
+  }
+  constexpr double kMax = VertexCorrections::kMaxValue;
+  auto choose = [&](size_t v, int c, int64_t prediction) -> int64_t {
+    const double x = target[v][c];
+    const bool representable = prediction >= -VertexCorrections::kMaxValue && prediction <= VertexCorrections::kMaxValue;
+    if (representable && (!std::isfinite(x) || std::fabs(x - static_cast<double>(prediction)) <= slack)) return prediction;
+    if (!std::isfinite(x)) return 0;
+    return static_cast<int64_t>(std::clamp(std::round(x), -kMax, kMax));
+  };
+  std::vector<std::array<int32_t, 3>> best_values, values(k.vertex_count);
+  int best_mode = 0;
+  size_t best_size = 0;
+  for (int mode : {kTemporal, kTemporalPlusNeighbours}) {
+    std::vector<std::array<int32_t, 3>> change = last_change;
+    std::string stream;
+    AMRG_RETURN_IF_ERROR(EncodeFrame(lower, previous, mode, change, values.data(), choose, &stream));
+    if (best_values.empty() || stream.size() < best_size) best_values = values, best_mode = mode, best_size = stream.size();
+  }
+  k.steps.push_back(steps);
+  k.modes.push_back(static_cast<uint8_t>(best_mode));
+  k.values.insert(k.values.end(), best_values.begin(), best_values.end());
+  k.frame_count += 1;
+  return Status::Ok();
 }
 
 }  // namespace amrg

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace amrg {
 
@@ -64,21 +65,20 @@ Mat3 LocalFrame(const CorrectionFrames& frames, const std::vector<RigidTransform
   return j < transforms.size() ? Mat3(transforms[j].rotation * frames.basis[v]) : frames.basis[v];
 }
 
-std::vector<std::array<int32_t, 3>> QuantizeCorrections(const std::vector<Vec3>& posed,
-                                                        const std::vector<Vec3>& target,
-                                                        const CorrectionFrames& frames,
-                                                        const std::vector<RigidTransform>& transforms,
-                                                        const CorrectionSteps& steps) {
-  std::vector<std::array<int32_t, 3>> q(posed.size(), {0, 0, 0});
+std::vector<std::array<double, 3>> LocalResiduals(const std::vector<Vec3>& posed, const std::vector<Vec3>& target,
+                                                  const CorrectionFrames& frames,
+                                                  const std::vector<RigidTransform>& transforms,
+                                                  const CorrectionSteps& steps) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::vector<std::array<double, 3>> out(posed.size(), {nan, nan, nan});
   const double step[3] = {steps.tangent, steps.tangent, steps.normal};
-  constexpr double kMax = VertexCorrections::kMaxValue;
   for (size_t v = 0; v < posed.size() && v < target.size(); ++v) {
     const Vec3 r = target[v] - posed[v];
     if (!r.allFinite()) continue;
     const Vec3 local = LocalFrame(frames, transforms, v).transpose() * r;
-    for (int c = 0; c < 3; ++c) q[v][c] = static_cast<int32_t>(std::clamp(std::round(local[c] / step[c]), -kMax, kMax));
+    for (int c = 0; c < 3; ++c) out[v][c] = local[c] / step[c];
   }
-  return q;
+  return out;
 }
 
 void ApplyCorrections(const std::array<int32_t, 3>* values, const CorrectionFrames& frames,

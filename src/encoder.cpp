@@ -239,7 +239,8 @@ class ConsistentSegment {
     BaseMeshOptions layout = options.base_mesh;
     layout.exact_layout = true;
     if (!options.pose_only)
-      layout.position_bits = BasePositionBitsFor(frame, c.StepsFor(frame).normal, layout.position_bits);
+      layout.position_bits = BasePositionBitsFor(frame, c.StepsFor(frame).normal * options.correction_stickiness,
+                                                 layout.position_bits);
     AMRG_ASSIGN_OR_RETURN(c.base_mesh_, EncodeBaseMeshCanonical(frame, layout));
     c.vertex_node_ = ExactVertexNodes({frame, mesh.frame_to_welded, graph.vertex_node}, NodeToTrack(track));
     // The binding the decoder will derive (BindSegments with the SKNP
@@ -301,7 +302,7 @@ class ConsistentSegment {
     seg.skin_parameters = skin_parameters_;
     correction_bytes->assign(frame_count(), 0);
     if (!corrections_) return seg;
-    corrections_->frame_count = seg.frame_count;
+    if (corrections_->frame_count != seg.frame_count) return Internal("encoder: corrections of another frame count");
     seg.corrections = std::move(*corrections_);
     AMRG_RETURN_IF_ERROR(
         EncodeVertexCorrections(*seg.corrections, seg.base_mesh.mesh.triangles, correction_bytes).status());
@@ -320,9 +321,14 @@ class ConsistentSegment {
   }
 
  private:
+  // The quantisation grid: λ times finer than the bound alone needs, the
+  // quantiser's slack λ/2 steps (AppendQuantizedFrame).
   CorrectionSteps StepsFor(const Frame& frame) const {
     const double bound = options_->max_error_pct / 100.0 * BoundingBoxDiagonal(frame.positions);
-    return StepsForBound(std::max(bound, 1e-12), options_->tangent_step_ratio);
+    CorrectionSteps steps = StepsForBound(std::max(bound, 1e-12), options_->tangent_step_ratio);
+    steps.normal /= options_->correction_stickiness;
+    steps.tangent /= options_->correction_stickiness;
+    return steps;
   }
 
   // Appends the frame's poses; reconstructs it as the decoder will (pose
@@ -342,10 +348,11 @@ class ConsistentSegment {
     SkinPositions(base_mesh_.mesh.positions, binding_, transforms, decoded);
     if (corrections_) {
       const CorrectionSteps steps = StepsFor(frame);
-      const auto q = QuantizeCorrections(decoded, frame.positions, frames_, transforms, steps);
-      ApplyCorrections(q.data(), frames_, transforms, steps, decoded);
-      corrections_->steps.push_back(steps);
-      corrections_->values.insert(corrections_->values.end(), q.begin(), q.end());
+      AMRG_RETURN_IF_ERROR(AppendQuantizedFrame(&*corrections_, base_mesh_.mesh.triangles, steps,
+                                                LocalResiduals(decoded, frame.positions, frames_, transforms, steps),
+                                                0.5 * options_->correction_stickiness));
+      ApplyCorrections(&corrections_->values[size_t{t} * corrections_->vertex_count], frames_, transforms, steps,
+                       decoded);
     }
     decoded_hash_.push_back(HashPositions(decoded));
     double worst = 0;
@@ -465,6 +472,8 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
     return InvalidArgument("max_error_pct must be in (0, 100], got " + std::to_string(options.max_error_pct));
   if (!(options.tangent_step_ratio >= 0.1 && options.tangent_step_ratio <= 10))
     return InvalidArgument("tangent_step_ratio must be in [0.1, 10]");
+  if (!(options.correction_stickiness >= 1 && options.correction_stickiness <= 16))
+    return InvalidArgument("correction_stickiness must be in [1, 16]");
 
   std::optional<Tracker> tracker;
   std::vector<BaseFrame> tracked_bases;

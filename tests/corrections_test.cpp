@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <random>
 
 #include "amrg/codec.h"
@@ -52,7 +53,10 @@ VertexCorrections RandomCorrections(uint32_t vertices, uint32_t frames, uint32_t
   VertexCorrections k;
   k.vertex_count = vertices;
   k.frame_count = frames;
-  for (uint32_t t = 0; t < frames; ++t) k.steps.push_back({1e-3 * (1 + 0.01 * t), 1e-3 * (1 + 0.01 * t) * (t % 2 ? 2 : 1)});
+  for (uint32_t t = 0; t < frames; ++t) {
+    k.steps.push_back({1e-3 * (1 + 0.01 * t), 1e-3 * (1 + 0.01 * t) * (t % 2 ? 2 : 1)});
+    k.modes.push_back(static_cast<uint8_t>(t % 2));
+  }
   std::vector<std::array<double, 3>> base(vertices);
   for (auto& b : base) b = {g(rng), g(rng), g(rng)};
   for (uint32_t t = 0; t < frames; ++t)
@@ -87,6 +91,7 @@ TEST(CorrectionCodec, RoundTripsExactlyAndReportsEachFramesBytes) {
   ASSERT_TRUE(back.ok()) << back.status().ToString();
   EXPECT_EQ(back->vertex_count, k.vertex_count);
   EXPECT_EQ(back->frame_count, k.frame_count);
+  EXPECT_EQ(back->modes, k.modes);
   ASSERT_EQ(back->steps.size(), k.steps.size());
   for (size_t t = 0; t < k.steps.size(); ++t) {
     EXPECT_EQ(back->steps[t].normal, k.steps[t].normal);
@@ -100,6 +105,7 @@ TEST(CorrectionCodec, SmoothValuesCostFarLessThanTheirRange) {
   k.vertex_count = 500;
   k.frame_count = 10;
   k.steps.assign(10, {1e-3, 1e-3});
+  k.modes.assign(10, 0);
   for (uint32_t t = 0; t < 10; ++t)
     for (uint32_t v = 0; v < 500; ++v) k.values.push_back({int32_t(100 + v / 50), int32_t(-7), int32_t(t)});
   auto bytes = EncodeVertexCorrections(k, Strip(500));
@@ -131,6 +137,50 @@ TEST(CorrectionCodec, WriterRefusesWhatTheReaderWould) {
   k = RandomCorrections(30, 2, 1);
   k.values[3][0] = VertexCorrections::kMaxValue + 1;
   EXPECT_FALSE(EncodeVertexCorrections(k, Strip(30)).ok()) << "a value past 2^30";
+}
+
+// The quantiser keeps every component within max(slack, 1/2) steps of its
+// target, and a larger slack leaves more values at their prediction.
+TEST(CorrectionCodec, QuantiserStaysWithinItsSlackAndSticksMoreWithMore) {
+  const uint32_t n = 400;
+  const auto triangles = Strip(n);
+  std::mt19937 rng(11);
+  std::normal_distribution<double> g(0, 1);
+  std::vector<std::vector<std::array<double, 3>>> targets(5, std::vector<std::array<double, 3>>(n));
+  for (uint32_t v = 0; v < n; ++v) {
+    const double base = 20 * std::sin(v * 0.05);
+    for (uint32_t t = 0; t < 5; ++t)
+      for (int c = 0; c < 3; ++c) targets[t][v][c] = base + 0.2 * t + 0.6 * g(rng);
+  }
+  targets[2][7][1] = std::numeric_limits<double>::quiet_NaN();  // a vertex without a target
+  size_t unchanged[2] = {0, 0}, bytes[2] = {0, 0};
+  for (int i = 0; i < 2; ++i) {
+    const double slack = i == 0 ? 0.5 : 1.5;
+    VertexCorrections k;
+    k.vertex_count = n;
+    for (uint32_t t = 0; t < 5; ++t) {
+      ASSERT_TRUE(AppendQuantizedFrame(&k, triangles, {1e-3, 2e-3}, targets[t], slack).ok());
+      for (uint32_t v = 0; v < n; ++v)
+        for (int c = 0; c < 3; ++c) {
+          const double x = targets[t][v][c];
+          const int32_t q = k.values[size_t{t} * n + v][c];
+          if (std::isfinite(x)) {
+            EXPECT_LE(std::fabs(q - x), std::max(slack, 0.5) + 1e-9) << t << " " << v << " " << c;
+          }
+          if (t > 0 && q == k.values[size_t{t - 1} * n + v][c]) ++unchanged[i];
+        }
+    }
+    EXPECT_EQ(k.frame_count, 5u);
+    ASSERT_EQ(k.modes.size(), 5u);
+    auto encoded = EncodeVertexCorrections(k, triangles);
+    ASSERT_TRUE(encoded.ok()) << encoded.status().ToString();
+    bytes[i] = encoded->size();
+    auto back = DecodeVertexCorrections(*encoded, triangles);
+    ASSERT_TRUE(back.ok());
+    EXPECT_TRUE(back->values == k.values);
+  }
+  EXPECT_GT(unchanged[1], unchanged[0]);
+  EXPECT_LT(bytes[1], bytes[0]);
 }
 
 TEST(Corrections, StepsMeetTheBoundTheyAreMadeFor) {

@@ -79,6 +79,10 @@ int main(int argc, char** argv) {
   app.add_option("--tangent-step-ratio", options.tangent_step_ratio,
                  "corrections: tangential step / normal step (same bound; > 1 favours the surface distance)")
       ->check(CLI::Range(0.1, 10.0))->capture_default_str();
+  app.add_option("--stickiness", options.correction_stickiness,
+                 "corrections: quantisation grid this many times finer than the bound needs; a value keeps its "
+                 "prediction while within the bound (1 = plain rounding)")
+      ->check(CLI::Range(1.0, 16.0))->capture_default_str();
   app.add_option("--measure-samples", options.tracked_error_samples,
                  "remeshed frames: samples per surface for the encoder's own Hausdorff measurement (0 = none)")
       ->capture_default_str();

@@ -37,6 +37,10 @@ struct EncoderOptions {
   // of error; larger: a finer normal, which the surface distance sees, for
   // coarser tangents, which it does not).
   double tangent_step_ratio = 2.0;
+  // λ ≥ 1: corrections are quantised on a grid λ times finer than the bound
+  // needs, and a value keeps its predicted value (cheap to code) while that
+  // is within the bound's half-step; 1 = plain rounding.
+  double correction_stickiness = 1.0;
   // Tracked (remeshed) frames: samples per surface with which the encoder
   // measures each decoded frame's Hausdorff distance to its input (the
   // frames are read a second time); 0 = not measured.

@@ -186,6 +186,9 @@ struct VertexCorrections {
   uint32_t vertex_count = 0;  // = the base mesh's vertex count
   uint32_t frame_count = 0;   // = the segment's frame count
   std::vector<CorrectionSteps> steps;          // frame_count
+  // Per frame, how its values are predicted (docs/FORMAT.md §CORR): 0 from
+  // the previous frame, 1 plus the mean change of the coded neighbours.
+  std::vector<uint8_t> modes;                  // frame_count
   std::vector<std::array<int32_t, 3>> values;  // vertex_count × frame_count
 };
 
@@ -307,6 +310,16 @@ StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& correctio
                                               const std::vector<Triangle>& triangles,
                                               std::vector<size_t>* frame_bytes = nullptr);
 StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, const std::vector<Triangle>& triangles);
+// The encoder's quantiser (closed loop: the values are final when it
+// returns). Appends one frame to `corrections` (frame_count grows by one):
+// `target` is each vertex's residual in units of `steps` (a non-finite one
+// takes its prediction). A value keeps its prediction while that is within
+// `slack` steps of the target, per component, and is the target rounded
+// otherwise, so every component is within max(slack, 1/2) steps of its
+// target. Both prediction modes are tried; the smaller stream is kept.
+Status AppendQuantizedFrame(VertexCorrections* corrections, const std::vector<Triangle>& triangles,
+                            const CorrectionSteps& steps, const std::vector<std::array<double, 3>>& target,
+                            double slack);
 
 // 1e-4 × diagonal (0.01 % of the bounding-box diagonal); 1e-6 if diagonal ≤ 0.
 double DefaultTrackStep(double bbox_diagonal);

@@ -13,11 +13,14 @@
 // vertex that rides rigidly on its node is constant in that frame, so the
 // temporal prediction (the previous frame's value) removes most of it.
 //
-// Closed loop, error bound. Values are absolute (q = round(L^T r / step), not
-// a quantised difference), and the encoder computes p_v(t) with the
-// decoder's own code from the decoder's own data (canonical base mesh,
-// derived binding, quantised tracks), so every decoded vertex is within
-//   sqrt(normal_step² + 2·tangent_step²) / 2
+// Closed loop, error bound. Values are absolute (x ≈ p + L q·step, not a
+// quantised difference), and the encoder computes p_v(t) with the decoder's
+// own code from the decoder's own data (canonical base mesh, derived
+// binding, quantised tracks). Its quantiser (AppendQuantizedFrame) keeps
+// each component within λ/2 steps of its target, λ ≥ 1 (a value keeps its
+// prediction while that is close enough: a zero to code), on a grid λ times
+// finer than the bound alone needs, so every decoded vertex is within
+//   λ · sqrt(normal_step² + 2·tangent_step²) / 2
 // of its input position. With the same faces on both sides, every point of
 // a decoded triangle is then within that distance of the same barycentric
 // point of the input triangle, so the bound holds for the surface distance
@@ -52,14 +55,13 @@ double BoundOfSteps(const CorrectionSteps& steps);
 // The local frame of vertex v in segment frame t: R_{node(v)}(t) · B_v.
 Mat3 LocalFrame(const CorrectionFrames& frames, const std::vector<RigidTransform>& transforms, size_t v);
 
-// Encoder: the quantised corrections of one frame, from the decoder's
-// pose-layer positions `posed` and the input positions `target` (same
-// vertex count). A non-finite target vertex gets no correction (0).
-std::vector<std::array<int32_t, 3>> QuantizeCorrections(const std::vector<Vec3>& posed,
-                                                        const std::vector<Vec3>& target,
-                                                        const CorrectionFrames& frames,
-                                                        const std::vector<RigidTransform>& transforms,
-                                                        const CorrectionSteps& steps);
+// Encoder: each vertex's residual target − posed in its local frame, in
+// units of `steps` (what AppendQuantizedFrame quantises); non-finite where
+// the target is. `posed` and `target` have the same vertex count.
+std::vector<std::array<double, 3>> LocalResiduals(const std::vector<Vec3>& posed, const std::vector<Vec3>& target,
+                                                  const CorrectionFrames& frames,
+                                                  const std::vector<RigidTransform>& transforms,
+                                                  const CorrectionSteps& steps);
 
 // Decoder (and the encoder's check): positions += L_v (q ∘ steps) for every
 // vertex. `values` has one entry per vertex.
