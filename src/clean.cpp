@@ -169,8 +169,8 @@ uint32_t Find(std::vector<uint32_t>& parent, uint32_t x) {
 }  // namespace
 
 StatusOr<CleanMesh> CleanFrame(const Frame& frame, const CleanOptions& options) {
-  if (!(options.weld_tolerance >= 0) || !(options.tiny_component_share >= 0)) {
-    return InvalidArgument("CleanFrame: tolerance and tiny_component_share must be >= 0");
+  if (!(options.weld_tolerance >= 0) || !(options.tiny_component_share >= 0) || !(options.bridge_gap >= 0)) {
+    return InvalidArgument("CleanFrame: tolerance, tiny_component_share and bridge_gap must be >= 0");
   }
   const size_t n = frame.positions.size();
   if (n >= kInvalidIndex) return InvalidArgument("CleanFrame: too many vertices");
@@ -309,15 +309,33 @@ StatusOr<CleanMesh> CleanFrame(const Frame& frame, const CleanOptions& options) 
       if (a != b) parent[std::max(a, b)] = std::min(a, b);
     }
   }
-  out.component.assign(nw, kInvalidIndex);
+  out.piece.assign(nw, kInvalidIndex);
   std::vector<uint32_t> root_id(nw, kInvalidIndex);
+  uint32_t pieces = 0;
+  for (uint32_t v = 0; v < nw; ++v) {
+    const uint32_t r = Find(parent, v);
+    if (root_id[r] == kInvalidIndex) root_id[r] = pieces++;
+    out.piece[v] = root_id[r];
+    if (!used[v]) ++rep.isolated_vertices;
+  }
+  rep.pieces = pieces;
+
+  // 7. Gap bridges join pieces into components (gap_bridges.h).
+  if (pieces > 1) out.bridges = FindGapBridges(out.positions, tris, out.piece, options.bridge_gap * diag);
+  rep.bridges = out.bridges.size();
+  for (const GapBridge& b : out.bridges) {
+    uint32_t x = Find(parent, b.a), y = Find(parent, b.b);
+    if (x != y) parent[std::max(x, y)] = std::min(x, y);
+  }
+  out.component.assign(nw, kInvalidIndex);
+  std::fill(root_id.begin(), root_id.end(), kInvalidIndex);
   uint32_t nc = 0;
   for (uint32_t v = 0; v < nw; ++v) {
     const uint32_t r = Find(parent, v);
     if (root_id[r] == kInvalidIndex) root_id[r] = nc++;
     out.component[v] = root_id[r];
-    if (!used[v]) ++rep.isolated_vertices;
   }
+  rep.bridged_pieces = pieces - nc;
   out.component_area.assign(nc, 0.0);
   std::vector<size_t> comp_faces(nc, 0);
   for (size_t i = 0; i < tris.size(); ++i) {

@@ -121,6 +121,8 @@ EdgeGraph BuildEdgeGraph(const CleanMesh& mesh) {
     if (cross_x <= 0 || cross_x >= len) continue;
     edges.push_back({std::min(c, d), std::max(c, d), std::hypot(cx - dx, cy - dy)});
   }
+  // Gap bridges: the walk from one piece to the next across the gap.
+  for (const GapBridge& b : mesh.bridges) edges.push_back({b.a, b.b, b.length});
   // Keep the shortest length per vertex pair, in a fixed order.
   BucketSort(edges, n, [](const Edge& e) { return static_cast<size_t>(e.a); }, [](const Edge& l, const Edge& r) {
     return l.b != r.b ? l.b < r.b : l.length < r.length;

@@ -11,6 +11,8 @@
 #include <string>
 #include <utility>
 
+#include "point_grid.h"
+
 namespace amrg {
 
 namespace {
@@ -219,9 +221,36 @@ StatusOr<ReebGraph> BuildReebGraph(const CleanMesh& mesh, const MuField& mu, con
     }
   }
 
+  // The piece each vertex belongs to: an incident piece in the vertex's own
+  // interval (all such pieces are connected through the edges at the
+  // vertex). A vertex exactly on an upper iso-line with nothing above falls
+  // back to the interval below, then to any piece of the triangle.
+  std::vector<uint32_t> vertex_piece(mesh.positions.size(), kInvalidIndex);
+  for (int pass = 0; pass < 2; ++pass) {
+    for (size_t t = 0; t < T; ++t) {
+      if (piece_count[t] == 0) continue;
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t v = mesh.triangles[t][c];
+        if (vertex_piece[v] != kInvalidIndex) continue;
+        uint32_t p = piece_of(t, interval_of(mu.mu[v]) - pass);
+        if (pass == 1 && p == kInvalidIndex) p = piece_offset[t];
+        vertex_piece[v] = p;
+      }
+    }
+  }
+
   // --- Regions: pieces of one interval connect across a shared mesh edge
-  // whose μ range overlaps the interval with positive length.
+  // whose μ range overlaps the interval with positive length, and across a
+  // gap bridge whose two ends lie in the same interval (a bridge between
+  // intervals is an edge of the graph, below).
   UnionFind regions(pieces);
+  std::vector<std::pair<uint32_t, uint32_t>> bridge_contacts;  // pieces
+  for (const GapBridge& b : mesh.bridges) {
+    const uint32_t pa = vertex_piece[b.a], pb = vertex_piece[b.b];
+    if (pa == kInvalidIndex || pb == kInvalidIndex) continue;
+    if (piece_interval[pa] == piece_interval[pb]) regions.Union(pa, pb);
+    else bridge_contacts.emplace_back(pa, pb);
+  }
   {
     std::vector<std::pair<uint64_t, uint32_t>> edge_faces;
     edge_faces.reserve(3 * T);
@@ -280,6 +309,11 @@ StatusOr<ReebGraph> BuildReebGraph(const CleanMesh& mesh, const MuField& mu, con
       const uint32_t a = piece_node[piece_offset[t] + i], b = piece_node[piece_offset[t] + i + 1];
       contacts.push_back({std::min(a, b), std::max(a, b), IsoSegmentLength(p, m, (first_interval[t] + i + 1) * width)});
     }
+  }
+
+  for (const auto& [pa, pb] : bridge_contacts) {
+    const uint32_t a = piece_node[pa], b = piece_node[pb];
+    if (a != b) contacts.push_back({std::min(a, b), std::max(a, b), 0.0});
   }
 
   std::vector<Moments> node_moments(node_count);
@@ -432,26 +466,25 @@ StatusOr<ReebGraph> BuildReebGraph(const CleanMesh& mesh, const MuField& mu, con
       if (piece_moments[id].area > best) best = piece_moments[id].area, graph.triangle_node[t] = piece_node[id];
     }
   }
-  // A vertex belongs to the node of an incident piece in its own interval
-  // (all such pieces are connected through the edges at the vertex). A vertex
-  // exactly on an upper iso-line with nothing above falls back to the
-  // interval below.
   graph.vertex_node.assign(mesh.positions.size(), kInvalidIndex);
-  // Pass 0: a piece in the vertex's interval; pass 1: the interval below, or
-  // any piece of the triangle.
-  for (int pass = 0; pass < 2; ++pass) {
-    for (size_t t = 0; t < T; ++t) {
-      if (piece_count[t] == 0) continue;
-      for (int c = 0; c < 3; ++c) {
-        const uint32_t v = mesh.triangles[t][c];
-        if (graph.vertex_node[v] != kInvalidIndex) continue;
-        uint32_t p = piece_of(t, interval_of(mu.mu[v]) - pass);
-        if (pass == 1 && p == kInvalidIndex) p = piece_offset[t];
-        if (p != kInvalidIndex) graph.vertex_node[v] = piece_node[p];
-      }
-    }
-  }
+  for (size_t v = 0; v < mesh.positions.size(); ++v)
+    if (vertex_piece[v] != kInvalidIndex) graph.vertex_node[v] = piece_node[vertex_piece[v]];
   return graph;
+}
+
+std::vector<uint32_t> VertexNodesWithHosts(const CleanMesh& mesh, const ReebGraph& graph) {
+  std::vector<uint32_t> nodes = graph.vertex_node;
+  std::vector<uint32_t> in_graph, outside;
+  for (uint32_t v = 0; v < nodes.size(); ++v) (nodes[v] != kInvalidIndex ? in_graph : outside).push_back(v);
+  if (outside.empty() || in_graph.empty()) return nodes;
+  // Cells of about one vertex spacing of the graph's surface.
+  const double spacing = std::sqrt(std::max(graph.total_area, 1e-30) / static_cast<double>(in_graph.size()));
+  const internal::PointGrid grid(mesh.positions, in_graph, 2.0 * spacing);
+  for (uint32_t v : outside) {
+    const uint32_t host = grid.Nearest(mesh.positions[v]);
+    if (host != kInvalidIndex) nodes[v] = graph.vertex_node[host];
+  }
+  return nodes;
 }
 
 }  // namespace amrg

@@ -4,7 +4,9 @@
 //
 // over K base points b_i spread evenly on the surface, area(b_i) the area of
 // the surface closer (geodesically) to b_i than to any other base point, g
-// the Dijkstra distance on the edge graph. Normalised per connected component:
+// the Dijkstra distance on the edge graph (mesh edges, unfolded shortcuts and
+// the gap bridges between pieces). Normalised per component (pieces joined
+// by gap bridges, clean.h), so a character in many pieces has one μ field:
 // μ_N = (μ − μ_min) / (μ_max − μ_min) ∈ [0, 1].
 //
 // Base points: farthest-point sampling in 3D within each component, started
@@ -42,7 +44,8 @@ struct MuField {
 
 StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options = {});
 
-// Edge graph in compressed-row form, shared by μ and the tests.
+// Edge graph in compressed-row form (mesh edges, shortcuts, gap bridges),
+// shared by μ and the tests.
 struct EdgeGraph {
   std::vector<uint32_t> offsets;  // #W+1
   std::vector<uint32_t> targets;

@@ -67,7 +67,18 @@ struct ReebGraph {
   size_t edge_count(int r) const;
 };
 
+// Regions are connected across mesh edges and across the mesh's gap bridges
+// (clean.h): a region, and so a node, spans the pieces of a character that
+// touch or nearly touch. A bridge whose ends lie in different intervals is a
+// graph edge.
 StatusOr<ReebGraph> BuildReebGraph(const CleanMesh& mesh, const MuField& mu,
                                    const ReebOptions& options = {});
+
+// graph.vertex_node, with every welded vertex outside the graph (a tiny
+// piece: an eye, a button, a feather farther than the bridge gap; an
+// isolated vertex) given the node of the nearest graph vertex, so that it
+// follows the body it sits on instead of standing still. Graph vertices
+// keep their node. Deterministic (ties to the lowest vertex id).
+std::vector<uint32_t> VertexNodesWithHosts(const CleanMesh& mesh, const ReebGraph& graph);
 
 }  // namespace amrg
