@@ -47,7 +47,7 @@ std::string MediaType(const std::string& file_name) {
 struct BaseFrame {
   Frame frame;
   std::vector<uint32_t> frame_to_welded;
-  std::vector<uint32_t> welded_node;  // graph.vertex_node
+  std::vector<uint32_t> welded_node;  // VertexNodesWithHosts: small pieces follow their host
 };
 
 // Node of each canonical (Draco-decoded) vertex: the node of the nearest
@@ -158,6 +158,22 @@ StatusOr<EncodedSegment> PackSegment(const TrackSegment& track, EncodedBaseMesh 
   return seg;
 }
 
+// A base mesh in pieces that gap bridges join: its binding diffuses across
+// the bridges (no crack at a seam between two pieces) and is stored, since
+// the decoder derives bindings within pieces only (reconstruct.h). An
+// empty binding when the base mesh has no bridges. Used for consistent
+// segments, whose fit targets the blend: on the 40-frame --pieces figure
+// vertex max 1.37 -> 0.80 %, Hausdorff 0.86 -> 0.62 % for +64 KB. Tracked
+// segments keep the derived binding: there it changed nothing measurable
+// (surface RMS 0.125 %, Hausdorff 1.55 -> 1.50 %) for +62 KB (docs/PIECES.md).
+StatusOr<SkinBinding> BindAcrossPieces(const Frame& canonical, const std::vector<uint32_t>& vertex_node,
+                                       uint32_t node_count, SkinOptions skin) {
+  AMRG_ASSIGN_OR_RETURN(bool bridged, HasGapBridges(canonical, kDefaultBridgeGap));
+  if (!bridged) return SkinBinding();
+  skin.bridge_gap = kDefaultBridgeGap;
+  return ComputeSkinBinding(canonical, vertex_node, node_count, skin);
+}
+
 // A tracked segment (remeshed frames): canonical base mesh in Draco's order.
 StatusOr<EncodedSegment> PackTrackedSegment(const TrackSegment& track, const BaseFrame& base,
                                             const EncoderOptions& options) {
@@ -193,7 +209,7 @@ class ConsistentSegment {
     BaseMeshOptions layout = options.base_mesh;
     layout.exact_layout = true;
     AMRG_ASSIGN_OR_RETURN(c.base_mesh_, EncodeBaseMeshCanonical(frame, layout));
-    c.vertex_node_ = ExactVertexNodes({frame, mesh.frame_to_welded, graph.vertex_node}, NodeToTrack(track));
+    c.vertex_node_ = ExactVertexNodes({frame, mesh.frame_to_welded, VertexNodesWithHosts(mesh, graph)}, NodeToTrack(track));
     // The binding the decoder will derive (BindSegments with the SKNP
     // parameters): weights twice as wide as for tracked segments, because
     // the fit below targets the blend (samba, per-vertex RMS: spread 0.25
@@ -203,8 +219,13 @@ class ConsistentSegment {
     SkinOptions skin;
     skin.spread = c.skin_parameters_.spread_milli / 1000.0;
     skin.max_steps = static_cast<int>(c.skin_parameters_.max_steps);
-    AMRG_ASSIGN_OR_RETURN(SkinBinding binding, ComputeSkinBinding(c.base_mesh_.mesh, c.vertex_node_,
-                                                                  static_cast<uint32_t>(fine.size()), skin));
+    AMRG_ASSIGN_OR_RETURN(c.across_pieces_, BindAcrossPieces(c.base_mesh_.mesh, c.vertex_node_,
+                                                             static_cast<uint32_t>(fine.size()), skin));
+    SkinBinding binding = c.across_pieces_;
+    if (binding.vertices.empty()) {
+      AMRG_ASSIGN_OR_RETURN(binding, ComputeSkinBinding(c.base_mesh_.mesh, c.vertex_node_,
+                                                        static_cast<uint32_t>(fine.size()), skin));
+    }
     std::vector<Vec3> centres(fine.size());
     for (size_t k = 0; k < fine.size(); ++k) centres[k] = fine[k].position;
     AMRG_ASSIGN_OR_RETURN(VertexMotionFitter fitter,
@@ -242,7 +263,8 @@ class ConsistentSegment {
   StatusOr<EncodedSegment> Pack(const EncoderOptions& options) {
     AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackSegment(track_, std::move(base_mesh_), std::move(vertex_node_),
                                                           diagonal_, /*store_rotations=*/true, options));
-    seg.skin_parameters = skin_parameters_;
+    if (!across_pieces_.vertices.empty()) seg.binding = std::move(across_pieces_);
+    else seg.skin_parameters = skin_parameters_;
     return seg;
   }
 
@@ -253,6 +275,7 @@ class ConsistentSegment {
   EncodedBaseMesh base_mesh_;
   std::vector<uint32_t> vertex_node_;
   SkinParameters skin_parameters_;
+  SkinBinding across_pieces_;  // stored binding of a base mesh in bridged pieces; empty if none
   std::unique_ptr<VertexMotionFitter> fitter_;
 };
 
@@ -361,7 +384,7 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
     AMRG_RETURN_IF_ERROR(tracker->Push(index, a.mesh, a.mu, a.graph));
     rep.t_track += Seconds(t0);
     if (tracker->current().first_frame == index)  // the base frame of a new segment
-      tracked_bases.push_back({std::move(frame), std::move(a.mesh.frame_to_welded), std::move(a.graph.vertex_node)});
+      tracked_bases.push_back({std::move(frame), a.mesh.frame_to_welded, VertexNodesWithHosts(a.mesh, a.graph)});
     return Status::Ok();
   };
   auto start_consistent = [&](int index, const Frame& frame) -> Status {

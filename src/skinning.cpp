@@ -89,7 +89,9 @@ StatusOr<SkinBinding> ComputeSkinBinding(const Frame& base, const std::vector<ui
                            " entries for " + std::to_string(base.positions.size()) + " vertices");
   if (node_count == 0) return InvalidArgument("skin binding: no nodes");
   // Diffuse on the welded surface so seam duplicates share one weight vector.
-  AMRG_ASSIGN_OR_RETURN(CleanMesh mesh, CleanFrame(base));
+  CleanOptions clean;
+  clean.bridge_gap = options.bridge_gap;
+  AMRG_ASSIGN_OR_RETURN(CleanMesh mesh, CleanFrame(base, clean));
   const size_t W = mesh.positions.size();
   const size_t M = node_count;
   std::vector<double> weight(W * M, 0.0);
@@ -128,6 +130,12 @@ StatusOr<SkinBinding> ComputeSkinBinding(const Frame& base, const std::vector<ui
       sum_sq += (mesh.positions[a] - mesh.positions[b]).squaredNorm();
       ++edges;
     }
+  // Bridges join the neighbourhoods but not the step count (a mesh of one
+  // piece has none, so its binding is what it always was).
+  for (const GapBridge& b : mesh.bridges) {
+    adj[b.a].push_back(b.b);
+    adj[b.b].push_back(b.a);
+  }
   for (auto& list : adj) {
     std::sort(list.begin(), list.end());
     list.erase(std::unique(list.begin(), list.end()), list.end());
@@ -187,6 +195,14 @@ StatusOr<SkinBinding> ComputeSkinBinding(const Frame& base, const std::vector<ui
     if (w != kInvalidIndex) binding.vertices[v] = welded[w];
   }
   return binding;
+}
+
+StatusOr<bool> HasGapBridges(const Frame& base, double bridge_gap) {
+  if (!(bridge_gap > 0)) return false;
+  CleanOptions clean;
+  clean.bridge_gap = bridge_gap;
+  AMRG_ASSIGN_OR_RETURN(CleanMesh mesh, CleanFrame(base, clean));
+  return !mesh.bridges.empty();
 }
 
 Status ReconstructSkin(const EncodedSegment& segment, uint32_t frame, std::vector<Vec3>& positions) {

@@ -50,6 +50,13 @@ struct SkinOptions {
   // size being sqrt(surface area / node count).
   double spread = 0.5;
   int max_steps = 400;
+  // Weights also diffuse across the gap bridges between pieces closer than
+  // bridge_gap x diagonal (gap_bridges.h), so that two pieces of a seam get
+  // the same blend and no crack opens between them. 0 (what the decoder
+  // derives a binding with): within pieces only. The encoder binds a
+  // consistent-connectivity segment whose base mesh has bridges with
+  // kDefaultBridgeGap and stores that binding (SKIN).
+  double bridge_gap = 0;
 };
 
 // Skin weights for the canonical base mesh from the finest-level node of each
@@ -57,6 +64,10 @@ struct SkinOptions {
 // they take the weights of the nearest graph vertex).
 StatusOr<SkinBinding> ComputeSkinBinding(const Frame& base, const std::vector<uint32_t>& vertex_node,
                                          uint32_t node_count, const SkinOptions& options = {});
+
+// Whether `base` has pieces that gap bridges join at `bridge_gap` x its
+// diagonal (then a binding with that gap differs from one without).
+StatusOr<bool> HasGapBridges(const Frame& base, double bridge_gap);
 
 // The two methods directly (Reconstruct dispatches to them).
 Status ReconstructSkin(const EncodedSegment& segment, uint32_t frame, std::vector<Vec3>& positions);
