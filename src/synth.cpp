@@ -840,6 +840,171 @@ Skinning ComputeSkinning(const RawMesh& rest, double h) {
   return sk;
 }
 
+// ---------------------------------------------------------------- pieces
+
+// The figure as a game export (SynthOptions::pieces): the body cut into
+// open pieces by bone and by band along the bone, each with its own copies
+// of its seam vertices, plus small decorations.
+constexpr int kBandsPerBone = 4;  // thirds of the bone, and beyond its tail (hand, toes)
+
+// Body piece key of a triangle: its corners' majority bone x band of its
+// rest centroid along that bone.
+uint32_t BodyPieceKey(const std::vector<Vec3>& rest, const std::vector<FigureBone>& bone, const Triangle& t) {
+  const int b = B(bone[t[1]]) == B(bone[t[2]]) ? B(bone[t[1]]) : B(bone[t[0]]);
+  const BoneDef& def = RestSkeleton().bones[b];
+  const Vec3 axis = def.tail - def.head;
+  const Vec3 centroid = (rest[t[0]] + rest[t[1]] + rest[t[2]]) / 3.0;
+  const double along = (centroid - def.head).dot(axis) / axis.squaredNorm();
+  const int band = std::clamp(static_cast<int>(std::floor(along * 3.0)), 0, kBandsPerBone - 1);
+  return static_cast<uint32_t>(b * kBandsPerBone + band);
+}
+
+std::vector<Vec3> AreaNormals(const std::vector<Vec3>& positions, const std::vector<Triangle>& tris) {
+  std::vector<Vec3> n(positions.size(), Vec3::Zero());
+  for (const Triangle& t : tris) {
+    const Vec3 f = (positions[t[1]] - positions[t[0]]).cross(positions[t[2]] - positions[t[0]]);
+    for (uint32_t v : t) n[v] += f;
+  }
+  for (Vec3& x : n) {
+    const double len = x.norm();
+    x = len > 0 ? Vec3(x / len) : Vec3::UnitY();
+  }
+  return n;
+}
+
+// A small piece: a button or an eye (an octahedron floating `gap` off the
+// surface) or a feather (a three-triangle fin whose base duplicates a body
+// edge exactly: after welding that edge has three faces, non-manifold).
+struct Decoration {
+  std::vector<Vec3> rest;           // its vertices in the rest pose
+  std::vector<Triangle> triangles;  // local indices
+  std::vector<uint32_t> duplicates; // per vertex: the body vertex it sits exactly on, or kInvalidIndex
+  uint32_t host = 0;                // body vertex whose skin weights it follows (consistent mode)
+  FigureBone bone = FigureBone::kPelvis;  // remesh mode: rigid with this bone
+};
+
+std::vector<Decoration> MakeDecorations(const RawMesh& rest, const std::vector<FigureBone>& bone,
+                                        const SynthOptions& o) {
+  std::vector<Decoration> out;
+  const std::vector<Vec3> normal = AreaNormals(rest.positions, rest.triangles);
+  const size_t T = rest.triangles.size();
+  for (int j = 0; j < o.decorations; ++j) {
+    // A host triangle inside one bone's part (not across a joint).
+    Triangle t = rest.triangles[0];
+    for (uint64_t attempt = 0; attempt < 32; ++attempt) {
+      const size_t f = std::min(T - 1, static_cast<size_t>(Uniform(o.seed, 11, 64 * j + attempt) * T));
+      t = rest.triangles[f];
+      if (bone[t[0]] == bone[t[1]] && bone[t[1]] == bone[t[2]]) break;
+    }
+    Decoration d;
+    d.host = t[0];
+    d.bone = bone[t[0]];
+    const Vec3 p = rest.positions[t[0]], n = normal[t[0]];
+    const Vec3 u = (rest.positions[t[1]] - p).normalized(), w = n.cross(u).normalized();
+    const bool feather = j % 4 == 0 && !o.remesh;
+    if (feather) {
+      // Fin along the normal, 3-5 cm, based on the body edge t[0]-t[1].
+      const Vec3 a = rest.positions[t[0]], b = rest.positions[t[1]];
+      const double length = 0.03 + 0.02 * Uniform(o.seed, 12, j);
+      d.rest = {a, b, a + 0.5 * length * n, b + 0.5 * length * n, 0.5 * (a + b) + length * n};
+      d.triangles = {{0, 1, 3}, {0, 3, 2}, {2, 3, 4}};
+      d.duplicates = {t[0], t[1], kInvalidIndex, kInvalidIndex, kInvalidIndex};
+    } else {
+      // Octahedron of radius 6-12 mm, 1-4 mm off the surface; every tenth
+      // one 2 cm off (beyond the bridge gap: it must follow its host anyway).
+      const double r = 0.006 + 0.006 * Uniform(o.seed, 13, j);
+      const double gap = j % 10 == 9 ? 0.02 : 0.001 + 0.003 * Uniform(o.seed, 14, j);
+      const Vec3 c = p + (r + gap) * n;
+      d.rest = {c + r * n, c - r * n, c + r * u, c - r * u, c + r * w, c - r * w};
+      d.triangles = {{0, 2, 4}, {0, 4, 3}, {0, 3, 5}, {0, 5, 2}, {1, 4, 2}, {1, 3, 4}, {1, 5, 3}, {1, 2, 5}};
+      d.duplicates.assign(6, kInvalidIndex);
+    }
+    out.push_back(std::move(d));
+  }
+  return out;
+}
+
+// Cuts `frame` into its pieces. `rest` and `bone` per frame vertex;
+// `decorations` posed (positions per decoration vertex, in order). Every
+// piece gets its own copies of its vertices; the seam copies of two pieces
+// in three are pushed 0.8-4 mm along the normal (in or out), so that those
+// seams nearly touch instead of welding exactly. Fills truth.vertex_piece
+// and extends truth.vertex_bone.
+void ExportPieces(const std::vector<Vec3>& rest, const std::vector<Decoration>& decorations,
+                  const std::vector<std::vector<Vec3>>& decoration_positions, const SynthOptions& o, Frame* frame,
+                  FigureTruth* truth) {
+  const std::vector<FigureBone> bone = truth->vertex_bone;
+  const size_t nv = frame->positions.size(), nt = frame->triangles.size();
+  std::vector<uint32_t> key(nt);
+  for (size_t f = 0; f < nt; ++f) key[f] = BodyPieceKey(rest, bone, frame->triangles[f]);
+  std::vector<uint32_t> keys(key);
+  std::sort(keys.begin(), keys.end());
+  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  std::vector<uint32_t> pieces_of_vertex(nv, 0);  // how many pieces use it
+  {
+    std::vector<uint32_t> last(nv, kInvalidIndex);
+    for (size_t f = 0; f < nt; ++f)
+      for (uint32_t v : frame->triangles[f])
+        if (last[v] != key[f]) last[v] = key[f], ++pieces_of_vertex[v];
+  }
+  const std::vector<Vec3> normal = AreaNormals(frame->positions, frame->triangles);
+
+  Frame out;
+  out.texture_path = frame->texture_path;
+  out.material_name = frame->material_name;
+  out.uvs = frame->uvs;
+  const bool colors = frame->has_colors(), uvs = frame->has_uvs();
+  truth->vertex_bone.clear();
+  truth->vertex_piece.clear();
+  std::vector<uint32_t> copy(nv, kInvalidIndex);
+  for (size_t i = 0; i < keys.size(); ++i) {
+    const double push = (i % 3 == 0) ? 0.0 : (i % 2 ? 1.0 : -1.0) * (0.0008 + 0.0032 * Uniform(o.seed, 15, keys[i]));
+    std::vector<uint32_t> faces;
+    std::vector<uint32_t> verts;
+    for (uint32_t f = 0; f < nt; ++f)
+      if (key[f] == keys[i]) {
+        faces.push_back(f);
+        verts.insert(verts.end(), frame->triangles[f].begin(), frame->triangles[f].end());
+      }
+    std::sort(verts.begin(), verts.end());
+    verts.erase(std::unique(verts.begin(), verts.end()), verts.end());
+    for (uint32_t v : verts) {
+      copy[v] = static_cast<uint32_t>(out.positions.size());
+      out.positions.push_back(frame->positions[v] + (pieces_of_vertex[v] > 1 ? push : 0.0) * normal[v]);
+      if (colors) out.colors.push_back(frame->colors[v]);
+      truth->vertex_bone.push_back(bone[v]);
+      truth->vertex_piece.push_back(static_cast<uint32_t>(i));
+    }
+    for (uint32_t f : faces) {
+      const Triangle& t = frame->triangles[f];
+      out.triangles.push_back({copy[t[0]], copy[t[1]], copy[t[2]]});
+      if (uvs) out.uv_triangles.push_back(frame->uv_triangles[f]);
+    }
+  }
+  // Decorations: one UV and their host's colour each.
+  for (size_t j = 0; j < decorations.size(); ++j) {
+    const Decoration& d = decorations[j];
+    const uint32_t base = static_cast<uint32_t>(out.positions.size());
+    const uint32_t host = d.host < nv ? d.host : 0;
+    for (size_t k = 0; k < d.rest.size(); ++k) {
+      out.positions.push_back(decoration_positions[j][k]);
+      if (colors) out.colors.push_back(frame->colors[host]);
+      truth->vertex_bone.push_back(d.bone);
+      truth->vertex_piece.push_back(static_cast<uint32_t>(keys.size() + j));
+    }
+    uint32_t uv = 0;
+    if (uvs) {
+      uv = static_cast<uint32_t>(out.uvs.size());
+      out.uvs.push_back(frame->uvs.empty() ? Vec2(0.5, 0.5) : frame->uvs[frame->uv_triangles[0][0]]);
+    }
+    for (const Triangle& t : d.triangles) {
+      out.triangles.push_back({base + t[0], base + t[1], base + t[2]});
+      if (uvs) out.uv_triangles.push_back({uv, uv, uv});
+    }
+  }
+  *frame = std::move(out);
+}
+
 Status WritePng(const std::string& path, int width, int height, const std::vector<uint8_t>& rgb) {
   const std::string tmp = path + ".tmp" + std::to_string(::getpid()) + ".png";
   auto out = OIIO::ImageOutput::create("png");
@@ -905,6 +1070,7 @@ struct FigureGenerator::Impl {
   RawMesh rest;           // consistent mode
   Skinning skin;          // consistent mode
   Frame rest_frame;       // rest mesh (+ UVs / colours)
+  std::vector<Decoration> decorations;  // pieces mode
 };
 
 FigureGenerator::FigureGenerator(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -927,6 +1093,8 @@ StatusOr<FigureGenerator> FigureGenerator::Create(const SynthOptions& options) {
     return InvalidArgument("synth: --fps must be positive");
   if (options.texture && (options.texture_size < 16 || options.texture_size > 16384))
     return InvalidArgument("synth: texture size must be in [16, 16384]");
+  if (options.pieces && (options.decorations < 0 || options.decorations > 1000))
+    return InvalidArgument("synth: --decorations must be in [0, 1000], got " + std::to_string(options.decorations));
   auto impl = std::make_unique<Impl>();
   impl->options = options;
   impl->gait = MakeGait(options.seed);
@@ -955,6 +1123,15 @@ StatusOr<FigureGenerator> FigureGenerator::Create(const SynthOptions& options) {
     if (options.texture) {
       f.texture_path = kFigureTextureFile;
       f.material_name = kFigureMaterial;
+    }
+  }
+  if (options.pieces) {
+    if (options.remesh) {  // decorations are placed on the rest pose, whatever the mode
+      const RawMesh rest = MakeSurface(PosedBody(RestPose(), impl->h), impl->h, Vec3::Zero(), true);
+      if (rest.triangles.empty()) return Internal("synth: empty rest surface");
+      impl->decorations = MakeDecorations(rest, ComputeSkinning(rest, impl->h).dominant, options);
+    } else {
+      impl->decorations = MakeDecorations(impl->rest, impl->skin.dominant, options);
     }
   }
   return FigureGenerator(std::move(impl));
@@ -993,6 +1170,27 @@ StatusOr<FigureFrame> FigureGenerator::MakeFrame(int t) const {
       f.positions[v] = q;
     }
     truth.vertex_bone = m.skin.dominant;
+    if (m.options.pieces) {
+      // Decorations move with their host vertex's skin weights (a
+      // duplicated base vertex: exactly as the body vertex it sits on).
+      std::vector<std::vector<Vec3>> placed(m.decorations.size());
+      for (size_t j = 0; j < m.decorations.size(); ++j) {
+        const Decoration& d = m.decorations[j];
+        for (size_t k = 0; k < d.rest.size(); ++k) {
+          if (d.duplicates[k] != kInvalidIndex) {
+            placed[j].push_back(f.positions[d.duplicates[k]]);
+            continue;
+          }
+          Vec3 q = Vec3::Zero();
+          for (int i = 0; i < kMaxInfluences; ++i) {
+            const double w = m.skin.weight[d.host][i];
+            if (w != 0.0) q += w * pr.pose[m.skin.bone[d.host][i]].Apply(d.rest[k]);
+          }
+          placed[j].push_back(q);
+        }
+      }
+      ExportPieces(m.rest.positions, m.decorations, placed, m.options, &f, &truth);
+    }
     return out;
   }
 
@@ -1023,6 +1221,12 @@ StatusOr<FigureFrame> FigureGenerator::MakeFrame(int t) const {
   }
   f.positions = std::move(mesh.positions);
   f.triangles = std::move(mesh.triangles);
+  if (m.options.pieces) {
+    std::vector<std::vector<Vec3>> placed(m.decorations.size());
+    for (size_t j = 0; j < m.decorations.size(); ++j)
+      for (const Vec3& p : m.decorations[j].rest) placed[j].push_back(pr.pose[B(m.decorations[j].bone)].Apply(p));
+    ExportPieces(rest, m.decorations, placed, m.options, &f, &truth);
+  }
   return out;
 }
 

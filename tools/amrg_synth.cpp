@@ -65,6 +65,13 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(16, 16384));
   app.add_flag("--colors", opt.vertex_colors, "Per-vertex colours");
+  app.add_flag("--pieces", opt.pieces,
+               "Export the figure as a game character comes: many unwelded open pieces (by bone and band; "
+               "seams duplicated, two in three pushed a few mm apart) plus --decorations small pieces "
+               "(buttons, eyes, feathers) just off the surface");
+  app.add_option("--decorations", opt.decorations, "Small pieces with --pieces")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1000));
   app.add_option("--fps", opt.fps, "Frames per second of the animation")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
@@ -152,7 +159,7 @@ int main(int argc, char** argv) {
         }
         if (!truth.empty()) {
           truth[t] = std::move(ff->truth);
-          if (opt.remesh) truth[t].vertex_bone.clear();  // per frame: too big for JSON
+          if (opt.remesh) truth[t].vertex_bone.clear(), truth[t].vertex_piece.clear();  // per frame: too big for JSON
         }
         std::lock_guard<std::mutex> lock(progress_mutex);
         progress.Update(static_cast<size_t>(++done));
@@ -199,6 +206,7 @@ int main(int argc, char** argv) {
         std::vector<int> vb;
         for (amrg::FigureBone b : truth[0].vertex_bone) vb.push_back(static_cast<int>(b));
         j["vertex_bone"] = vb;  // the same for every frame
+        if (opt.pieces) j["vertex_piece"] = truth[0].vertex_piece;
       }
       AMRG_RETURN_IF_ERROR(amrg::cli::WriteJsonFile(truth_path, j));
     }
@@ -210,10 +218,11 @@ int main(int argc, char** argv) {
       std::printf("  %zu vertices, %zu triangles per frame\n", *vmin, triangles[0]);
     else
       std::printf("  %zu..%zu vertices, frame 0: %zu triangles\n", *vmin, *vmax, triangles[0]);
-    std::printf("  grid spacing %.4g, seed %llu, %g fps%s%s%s\n", gen.grid_spacing(),
+    std::printf("  grid spacing %.4g, seed %llu, %g fps%s%s%s%s\n", gen.grid_spacing(),
                 static_cast<unsigned long long>(opt.seed), opt.fps,
                 opt.contact ? ", hand-hip contact" : "", opt.texture ? ", texture" : "",
-                opt.vertex_colors ? ", vertex colours" : "");
+                opt.vertex_colors ? ", vertex colours" : "",
+                opt.pieces ? (", in pieces with " + std::to_string(opt.decorations) + " decorations").c_str() : "");
     std::printf("  %.2f s (%.1f ms per frame)\n", timer.Seconds(), timer.Millis() / opt.frames);
     return Status::Ok();
   });

@@ -26,6 +26,18 @@
 //    5 cm checker, grid lines every 10 cm). UVs follow the body in remesh
 //    mode too (computed from each vertex's rest-pose position).
 //  - Vertex colours: the same body-part colours and a 3D checker, per vertex.
+//  - Pieces (`pieces`): the figure exported the way game characters come, as
+//    many unwelded open pieces: the body cut by bone and by band along the
+//    bone (thirds, and beyond the bone's end: hands, toes; about 35 pieces),
+//    each with its own copies of its seam vertices; the seam copies of two
+//    pieces in three are pushed 0.8-4 mm along the normal, in or out, so those
+//    seams nearly touch instead of coinciding. Plus `decorations` small
+//    pieces: buttons/eyes (octahedra of 6-12 mm, 1-4 mm off the surface;
+//    every tenth 2 cm off, beyond the bridge gap) and, in consistent mode,
+//    feathers (3-5 cm fins whose base duplicates a body edge exactly, so
+//    that edge is non-manifold once welded). Decorations follow their host
+//    point (its skin weights; remesh mode: its bone). Per-vertex truth:
+//    vertex_piece. rest_mesh() stays the one-piece rest mesh.
 //
 // Everything is deterministic from the options (same options → identical
 // frames, bit for bit; no dependence on thread count).
@@ -77,6 +89,8 @@ struct SynthOptions {
   double fps = 25.0;
   uint64_t seed = 1;       // gait variation, phase and remesh grid offsets
   int texture_size = 1024; // square texture image, pixels
+  bool pieces = false;     // export as many unwelded pieces (see above)
+  int decorations = 44;    // small pieces with `pieces`, in [0, 1000]
 };
 
 // Ground truth of one frame, in world coordinates.
@@ -90,6 +104,9 @@ struct FigureTruth {
   // Per vertex of the frame: the bone it follows (largest skinning weight in
   // consistent mode; the nearest body part in remesh mode).
   std::vector<FigureBone> vertex_bone;
+  // Per vertex, with SynthOptions::pieces: the piece it belongs to (body
+  // pieces first, then decorations in order); empty otherwise.
+  std::vector<uint32_t> vertex_piece;
 };
 
 struct FigureFrame {
