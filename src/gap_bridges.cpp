@@ -56,6 +56,16 @@ std::vector<GapBridge> FindGapBridges(const std::vector<Vec3>& positions, const 
     uint32_t corner;  // of the nearest triangle, nearest to a
     double corner_d2;
   };
+  // Bounding sphere of each triangle: most candidates are rejected by it
+  // before the exact distance.
+  std::vector<Vec3> centre(triangles.size());
+  std::vector<double> radius(triangles.size());
+  for (size_t f = 0; f < triangles.size(); ++f) {
+    const Triangle& t = triangles[f];
+    centre[f] = (positions[t[0]] + positions[t[1]] + positions[t[2]]) / 3.0;
+    radius[f] = 0;
+    for (uint32_t v : t) radius[f] = std::max(radius[f], (positions[v] - centre[f]).norm());
+  }
   std::vector<Nearest> nearest;
   std::vector<uint32_t> tested(triangles.size(), kInvalidIndex);  // last vertex a that tested it
   for (uint32_t a : used) {
@@ -68,6 +78,8 @@ std::vector<GapBridge> FindGapBridges(const std::vector<Vec3>& positions, const 
       for (uint32_t k = start[b]; k < start[b + 1]; ++k) {
         if (tested[incident[k]] == a) continue;
         tested[incident[k]] = a;
+        const double reach_f = gap + radius[incident[k]];
+        if ((centre[incident[k]] - p).squaredNorm() > reach_f * reach_f) continue;
         const Triangle& t = triangles[incident[k]];
         const double d = (ClosestPointOnTriangle(p, positions[t[0]], positions[t[1]], positions[t[2]]) - p).norm();
         if (d > gap) continue;

@@ -33,11 +33,18 @@ class PointGrid {
     std::sort(entries_.begin(), entries_.end(), [](const Entry& a, const Entry& b) {
       return a.cell != b.cell ? a.cell < b.cell : a.id < b.id;
     });
-    if (!entries_.empty()) {
-      lo_ = hi_ = entries_.front().cell;
-      for (const Entry& e : entries_)
-        for (int a = 0; a < 3; ++a) lo_[a] = std::min(lo_[a], e.cell[a]), hi_[a] = std::max(hi_[a], e.cell[a]);
-    }
+    if (entries_.empty()) return;
+    lo_ = hi_ = entries_.front().cell;
+    for (const Entry& e : entries_)
+      for (int a = 0; a < 3; ++a) lo_[a] = std::min(lo_[a], e.cell[a]), hi_[a] = std::max(hi_[a], e.cell[a]);
+    // A dense table of cell starts when the box has not many more cells than
+    // points (a surface): O(1) per cell instead of a binary search.
+    double cells = 1;
+    for (int a = 0; a < 3; ++a) cells *= static_cast<double>(hi_[a] - lo_[a] + 1);
+    if (cells > std::max(double(1 << 20), 16.0 * entries_.size())) return;
+    dense_start_.assign(static_cast<size_t>(cells) + 1, 0);
+    for (const Entry& e : entries_) ++dense_start_[DenseIndex(e.cell) + 1];
+    for (size_t i = 1; i < dense_start_.size(); ++i) dense_start_[i] += dense_start_[i - 1];
   }
 
   bool empty() const { return entries_.empty(); }
@@ -102,8 +109,22 @@ class PointGrid {
             static_cast<int64_t>(std::floor(p.z() * inv_cell_))};
   }
 
+  // Cells in x, y, z order: the order entries_ is sorted in.
+  size_t DenseIndex(const Cell& c) const {
+    return (static_cast<size_t>(c[0] - lo_[0]) * static_cast<size_t>(hi_[1] - lo_[1] + 1) +
+            static_cast<size_t>(c[1] - lo_[1])) * static_cast<size_t>(hi_[2] - lo_[2] + 1) +
+           static_cast<size_t>(c[2] - lo_[2]);
+  }
+
   template <typename Visit>
   void VisitCell(const Cell& c, Visit&& visit) const {
+    if (!dense_start_.empty()) {
+      for (int a = 0; a < 3; ++a)
+        if (c[a] < lo_[a] || c[a] > hi_[a]) return;
+      const size_t i = DenseIndex(c);
+      for (uint32_t k = dense_start_[i]; k < dense_start_[i + 1]; ++k) visit(entries_[k].id);
+      return;
+    }
     auto it = std::lower_bound(entries_.begin(), entries_.end(), c,
                                [](const Entry& e, const Cell& key) { return e.cell < key; });
     for (; it != entries_.end() && it->cell == c; ++it) visit(it->id);
@@ -113,6 +134,7 @@ class PointGrid {
   double inv_cell_;
   std::vector<Entry> entries_;
   Cell lo_{}, hi_{};
+  std::vector<uint32_t> dense_start_;  // #cells + 1, or empty
 };
 
 }  // namespace amrg::internal

@@ -28,7 +28,7 @@
 //  - Vertex colours: the same body-part colours and a 3D checker, per vertex.
 //  - Pieces (`pieces`): the figure exported the way game characters come, as
 //    many unwelded open pieces: the body cut by bone and by band along the
-//    bone (thirds, and beyond the bone's end: hands, toes; about 35 pieces),
+//    bone (thirds, and beyond the bone's end: hands, toes; about 50 pieces),
 //    each with its own copies of its seam vertices; the seam copies of two
 //    pieces in three are pushed 0.8-4 mm along the normal, in or out, so those
 //    seams nearly touch instead of coinciding. Plus `decorations` small
