@@ -24,6 +24,9 @@ class PointGrid {
   // grid must not outlive `points`). `cell` > 0.
   PointGrid(const std::vector<Vec3>& points, const std::vector<uint32_t>& ids, double cell)
       : points_(points), inv_cell_(1.0 / cell) {
+    origin_ = Vec3::Constant(std::numeric_limits<double>::infinity());
+    for (uint32_t id : ids)
+      if (points[id].allFinite()) origin_ = origin_.cwiseMin(points[id]);
     entries_.reserve(ids.size());
     for (uint32_t id : ids) {
       const Vec3& p = points[id];
@@ -81,6 +84,15 @@ class PointGrid {
       // Every point in shell s is at least (s - 1) cells away.
       const double floor_distance = static_cast<double>(shell - 1) / inv_cell_;
       if (best != kInvalidIndex && shell > 0 && floor_distance * floor_distance > best_d2) break;
+      // A shell of more cells than there are points (far debris, a
+      // degenerate cell size): compare all points instead, same answer.
+      if (24.0 * static_cast<double>(shell) * static_cast<double>(shell) > static_cast<double>(entries_.size())) {
+        for (const Entry& e : entries_) {
+          const double d2 = (points_[e.id] - q).squaredNorm();
+          if (d2 < best_d2 || (d2 == best_d2 && e.id < best)) best_d2 = d2, best = e.id;
+        }
+        return best;
+      }
       Cell c;
       for (c[0] = center[0] - shell; c[0] <= center[0] + shell; ++c[0])
         for (c[1] = center[1] - shell; c[1] <= center[1] + shell; ++c[1])
@@ -104,10 +116,17 @@ class PointGrid {
     uint32_t id;
   };
 
+  // Clamped, so that hostile coordinates or a vanishing cell size cannot
+  // overflow the integer cell (points then share cells: slower, still exact).
   Cell CellOf(const Vec3& p) const {
-    return {static_cast<int64_t>(std::floor(p.x() * inv_cell_)), static_cast<int64_t>(std::floor(p.y() * inv_cell_)),
-            static_cast<int64_t>(std::floor(p.z() * inv_cell_))};
+    Cell c;
+    for (int a = 0; a < 3; ++a) {
+      const double x = std::floor((p[a] - origin_[a]) * inv_cell_);
+      c[a] = static_cast<int64_t>(std::isfinite(x) ? std::clamp(x, -kMaxCell, kMaxCell) : kMaxCell);
+    }
+    return c;
   }
+  static constexpr double kMaxCell = 1e15;
 
   // Cells in x, y, z order: the order entries_ is sorted in.
   size_t DenseIndex(const Cell& c) const {
@@ -132,6 +151,7 @@ class PointGrid {
 
   const std::vector<Vec3>& points_;
   double inv_cell_;
+  Vec3 origin_;
   std::vector<Entry> entries_;
   Cell lo_{}, hi_{};
   std::vector<uint32_t> dense_start_;  // #cells + 1, or empty
