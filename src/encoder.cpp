@@ -50,7 +50,7 @@ std::string MediaType(const std::string& file_name) {
 struct BaseFrame {
   Frame frame;
   std::vector<uint32_t> frame_to_welded;
-  std::vector<uint32_t> welded_node;  // graph.vertex_node
+  std::vector<uint32_t> welded_node;  // VertexNodesWithHosts: small pieces follow their host
 };
 
 // Node of each canonical (Draco-decoded) vertex: the node of the nearest
@@ -173,6 +173,22 @@ StatusOr<EncodedSegment> PackSegment(const TrackSegment& track, EncodedBaseMesh 
   return seg;
 }
 
+// A base mesh in pieces that gap bridges join: its binding diffuses across
+// the bridges (no crack at a seam between two pieces) and is stored, since
+// the decoder derives bindings within pieces only (reconstruct.h). An
+// empty binding when the base mesh has no bridges. Used for consistent
+// segments, whose fit targets the blend: on the 40-frame --pieces figure
+// vertex max 1.37 -> 0.80 %, Hausdorff 0.86 -> 0.62 % for +64 KB. Tracked
+// segments keep the derived binding: there it changed nothing measurable
+// (surface RMS 0.125 %, Hausdorff 1.55 -> 1.50 %) for +62 KB (docs/PIECES.md).
+StatusOr<SkinBinding> BindAcrossPieces(const Frame& canonical, const std::vector<uint32_t>& vertex_node,
+                                       uint32_t node_count, SkinOptions skin) {
+  AMRG_ASSIGN_OR_RETURN(bool bridged, HasGapBridges(canonical, kDefaultBridgeGap));
+  if (!bridged) return SkinBinding();
+  skin.bridge_gap = kDefaultBridgeGap;
+  return ComputeSkinBinding(canonical, vertex_node, node_count, skin);
+}
+
 // A tracked segment (remeshed frames): canonical base mesh in Draco's order.
 StatusOr<EncodedSegment> PackTrackedSegment(const TrackSegment& track, const BaseFrame& base,
                                             const EncoderOptions& options) {
@@ -242,7 +258,7 @@ class ConsistentSegment {
       layout.position_bits = BasePositionBitsFor(frame, c.StepsFor(frame).normal * options.correction_stickiness,
                                                  layout.position_bits);
     AMRG_ASSIGN_OR_RETURN(c.base_mesh_, EncodeBaseMeshCanonical(frame, layout));
-    c.vertex_node_ = ExactVertexNodes({frame, mesh.frame_to_welded, graph.vertex_node}, NodeToTrack(track));
+    c.vertex_node_ = ExactVertexNodes({frame, mesh.frame_to_welded, VertexNodesWithHosts(mesh, graph)}, NodeToTrack(track));
     // The binding the decoder will derive (BindSegments with the SKNP
     // parameters): weights twice as wide as for tracked segments, because
     // the fit below targets the blend (samba, per-vertex RMS: spread 0.25
@@ -252,8 +268,13 @@ class ConsistentSegment {
     SkinOptions skin;
     skin.spread = c.skin_parameters_.spread_milli / 1000.0;
     skin.max_steps = static_cast<int>(c.skin_parameters_.max_steps);
-    AMRG_ASSIGN_OR_RETURN(c.binding_, ComputeSkinBinding(c.base_mesh_.mesh, c.vertex_node_,
-                                                         static_cast<uint32_t>(fine.size()), skin));
+    AMRG_ASSIGN_OR_RETURN(c.across_pieces_, BindAcrossPieces(c.base_mesh_.mesh, c.vertex_node_,
+                                                             static_cast<uint32_t>(fine.size()), skin));
+    c.binding_ = c.across_pieces_;
+    if (c.binding_.vertices.empty()) {
+      AMRG_ASSIGN_OR_RETURN(c.binding_, ComputeSkinBinding(c.base_mesh_.mesh, c.vertex_node_,
+                                                           static_cast<uint32_t>(fine.size()), skin));
+    }
     std::vector<Vec3> centres(fine.size());
     for (size_t k = 0; k < fine.size(); ++k) centres[k] = fine[k].position;
     AMRG_ASSIGN_OR_RETURN(VertexMotionFitter fitter,
@@ -299,7 +320,8 @@ class ConsistentSegment {
   StatusOr<EncodedSegment> Pack(std::vector<size_t>* correction_bytes) {
     AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackSegment(track_, std::move(base_mesh_), std::move(vertex_node_),
                                                           diagonal_, /*store_rotations=*/true, *options_));
-    seg.skin_parameters = skin_parameters_;
+    if (!across_pieces_.vertices.empty()) seg.binding = across_pieces_;  // stored: see BindAcrossPieces
+    else seg.skin_parameters = skin_parameters_;
     correction_bytes->assign(frame_count(), 0);
     if (!corrections_) return seg;
     if (corrections_->frame_count != seg.frame_count) return Internal("encoder: corrections of another frame count");
@@ -316,7 +338,7 @@ class ConsistentSegment {
         return Internal("encoder: segment frame " + std::to_string(t) +
                         " decodes differently from what its corrections were quantised against");
     }
-    seg.binding = SkinBinding();  // derived by the decoder
+    seg.binding = across_pieces_;  // empty unless stored: the decoder derives it
     return seg;
   }
 
@@ -372,7 +394,8 @@ class ConsistentSegment {
   EncodedBaseMesh base_mesh_;
   std::vector<uint32_t> vertex_node_;
   SkinParameters skin_parameters_;
-  SkinBinding binding_;
+  SkinBinding binding_;        // the decoder's binding (stored or derived)
+  SkinBinding across_pieces_;  // stored binding of a base mesh in bridged pieces; empty if none
   std::unique_ptr<VertexMotionFitter> fitter_;
   CorrectionFrames frames_;
   std::optional<VertexCorrections> corrections_;
@@ -387,8 +410,10 @@ class ConsistentSegment {
 Status MeasureTrackedSegment(const EncodedSegment& packed, const std::vector<std::string>& files,
                              const EncoderOptions& options, std::vector<FrameQuality>& quality) {
   EncodedSegment seg = packed;
-  AMRG_ASSIGN_OR_RETURN(seg.binding, ComputeSkinBinding(seg.base_mesh.mesh, seg.graph.vertex_node,
-                                                        seg.tracks.node_count, SegmentSkinOptions(seg)));  // as the decoder derives it
+  if (seg.binding.vertices.empty()) {  // derived as the decoder derives it
+    AMRG_ASSIGN_OR_RETURN(seg.binding, ComputeSkinBinding(seg.base_mesh.mesh, seg.graph.vertex_node,
+                                                          seg.tracks.node_count, SegmentSkinOptions(seg)));
+  }
   EvalOptions eval;
   eval.samples = options.tracked_error_samples;
   eval.threads = options.mu.threads;
@@ -528,7 +553,7 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
     AMRG_RETURN_IF_ERROR(tracker->Push(index, a.mesh, a.mu, a.graph));
     rep.t_track += Seconds(t0);
     if (tracker->current().first_frame == index)  // the base frame of a new segment
-      tracked_bases.push_back({std::move(frame), std::move(a.mesh.frame_to_welded), std::move(a.graph.vertex_node)});
+      tracked_bases.push_back({std::move(frame), a.mesh.frame_to_welded, VertexNodesWithHosts(a.mesh, a.graph)});
     return Status::Ok();
   };
   auto start_consistent = [&](int index, const Frame& frame) -> Status {
