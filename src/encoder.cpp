@@ -200,6 +200,13 @@ StatusOr<EncodedSegment> PackTrackedSegment(const TrackSegment& track, const Bas
 
 constexpr uint32_t kConsistentSkinSpreadMilli = 1000;
 
+// A scene cut between remeshed frames: the surface area changes by more than
+// this share of the segment's base frame's. A moving body keeps its area
+// within a few per cent (over samba_tvm, cesiumman_walk_tvm and samba every
+// third frame: 0.964 .. 1.006 of the first); a different object does not
+// (a cube, then a dancer: the tracker would deform the cube into her).
+constexpr double kShapeCutAreaShare = 0.25;
+
 // Base mesh position bits when corrections follow: a step no finer than the
 // corrections' normal step (frame 0's corrections absorb the rest, and every
 // later frame predicts it from frame 0), capped by the options' bits.
@@ -546,14 +553,22 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
     rep.t_pack += Seconds(t0);
     return Status::Ok();
   };
+  double tracked_base_area = 0;  // surface area of the current tracked segment's base frame
   auto track_frame = [&](int index, Frame frame) -> Status {
     AMRG_ASSIGN_OR_RETURN(Analysis a, Analyse(frame, files[index], options, rep));
+    const double area = SurfaceArea(frame.positions, frame.triangles);
+    if (tracker && std::fabs(area - tracked_base_area) > kShapeCutAreaShare * tracked_base_area) {
+      rep.shape_cuts += 1;  // another shape: the pose layer of this segment cannot reach it
+      AMRG_RETURN_IF_ERROR(close_tracker());
+    }
     if (!tracker) tracker.emplace(options.tracker);
     auto t0 = std::chrono::steady_clock::now();
     AMRG_RETURN_IF_ERROR(tracker->Push(index, a.mesh, a.mu, a.graph));
     rep.t_track += Seconds(t0);
-    if (tracker->current().first_frame == index)  // the base frame of a new segment
+    if (tracker->current().first_frame == index) {  // the base frame of a new segment
+      tracked_base_area = area;
       tracked_bases.push_back({std::move(frame), a.mesh.frame_to_welded, VertexNodesWithHosts(a.mesh, a.graph)});
+    }
     return Status::Ok();
   };
   auto start_consistent = [&](int index, const Frame& frame) -> Status {

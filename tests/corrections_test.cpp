@@ -20,8 +20,9 @@ namespace amrg {
 namespace {
 using test::TempDir;
 
-std::vector<Frame> Figure(int frames, uint64_t seed = 1) {
+std::vector<Frame> Figure(int frames, uint64_t seed = 1, bool remesh = false) {
   SynthOptions options;
+  options.remesh = remesh;
   options.texture = true;
   options.frames = frames;
   options.triangles = 4000;
@@ -301,6 +302,32 @@ TEST(Corrections, TheFileWithoutItsCorrChunkIsThePoseLayer) {
   auto back = ReadContainer(*a);
   ASSERT_TRUE(back.ok());
   EXPECT_TRUE(Equal(*seq, *back));
+}
+
+// A directory holding a cube and then a dancer (two takes): the tracker must
+// not deform the cube into the figure; the area change starts a segment.
+TEST(SceneCut, ACubeThenAFigureAreTwoSegments) {
+  TempDir dir;
+  std::vector<Frame> frames = {test::MakeCube(1.5)};
+  for (Frame& f : Figure(3, 2, /*remesh=*/true)) frames.push_back(std::move(f));
+  WriteFrames(frames, dir.File("frames"));
+  EncodeReport report;
+  auto seq = EncodeFrames(dir.File("frames"), EncoderOptions{}, &report);
+  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+  EXPECT_EQ(report.shape_cuts, 1u);
+  ASSERT_GE(seq->segments.size(), 2u);
+  EXPECT_EQ(seq->segments[0].frame_count, 1u) << "the cube is a segment of its own";
+  EXPECT_EQ(seq->segments[1].first_frame, 1u);
+  ASSERT_TRUE(BindSegments(*seq).ok());
+  auto decoded = DecodeFrame(*seq, 2, ReconstructMethod::kSkin);
+  ASSERT_TRUE(decoded.ok());
+  EvalOptions eval;
+  eval.samples = 5000;
+  auto error = CompareFrames(frames[2], *decoded, eval);
+  ASSERT_TRUE(error.ok());
+  EXPECT_LT(error->hausdorff_pct, 10.0) << "the figure comes from the figure's base, not from the cube";
+  EXPECT_GE(report.frame_quality[2].max_error_pct, 0) << "measured";
+  EXPECT_TRUE(report.frame_quality[2].sampled);
 }
 
 }  // namespace

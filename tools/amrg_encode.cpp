@@ -129,6 +129,9 @@ int main(int argc, char** argv) {
                   rep.consistent_frames, rep.frames, rep.consistent_segments);
     else
       std::printf("connectivity: remeshed (no two consecutive frames share vertices and faces): nodes tracked\n");
+    if (rep.shape_cuts)
+      std::printf("scene cuts: %zu remeshed frame(s) started a segment: their surface area differs by more than 25 %% "
+                  "from their segment's base frame\n", rep.shape_cuts);
     std::printf("bytes: %zu total = base mesh %zu + texture %zu + binding %zu + tracks %zu + graph %zu + "
                 "corrections %zu + framing %zu\n",
                 rep.bytes_total, rep.bytes_base_mesh, rep.bytes_texture, rep.bytes_binding, rep.bytes_tracks,
@@ -154,6 +157,7 @@ int main(int argc, char** argv) {
           {"frames", rep.frames}, {"segments", rep.segments}, {"nodes", rep.nodes},
           {"predicted_node_frames", rep.predicted_node_frames}, {"node_frames", rep.node_frames},
           {"consistent_segments", rep.consistent_segments}, {"consistent_frames", rep.consistent_frames},
+          {"shape_cuts", rep.shape_cuts},
           {"input_bytes", rep.input_bytes}, {"canonical_bytes", rep.canonical_bytes},
           {"bytes", {{"total", rep.bytes_total}, {"base_mesh", rep.bytes_base_mesh}, {"texture", rep.bytes_texture},
                      {"binding", rep.bytes_binding}, {"tracks", rep.bytes_tracks}, {"graph", rep.bytes_graph},

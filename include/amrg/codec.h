@@ -74,6 +74,9 @@ struct EncodeReport {
   // frames in the input's vertex order, faces and UVs.
   size_t consistent_segments = 0, consistent_frames = 0;
   size_t consistent_vertex_frames = 0;  // Σ vertices over consistent frames
+  // Remeshed frames that started a new segment because their surface area
+  // differs by more than 25 % from the segment's base frame (another shape).
+  size_t shape_cuts = 0;
   // Bytes per part (payloads, summed over segments).
   size_t bytes_total = 0, bytes_base_mesh = 0, bytes_texture = 0, bytes_binding = 0,
          bytes_tracks = 0, bytes_graph = 0, bytes_colors = 0, bytes_corrections = 0;
