@@ -54,6 +54,7 @@ inline void FuzzMeshReader(const uint8_t* data, size_t size, const char* name) {
   CheckFrameInvariants(*parsed);
   AMRG_FUZZ_CHECK(parsed->positions.size() == read->positions.size());
   AMRG_FUZZ_CHECK(parsed->triangles == read->triangles);
+  AMRG_FUZZ_CHECK(parsed->triangle_materials == read->triangle_materials);
   AMRG_FUZZ_CHECK(memory_report.duplicated_vertices == file_report.duplicated_vertices);
 
   StatusOr<CleanMesh> clean = CleanFrame(*parsed);

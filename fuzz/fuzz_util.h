@@ -38,6 +38,8 @@ inline void CheckFrameInvariants(const Frame& f) {
   for (const Triangle& t : f.uv_triangles)
     for (uint32_t v : t) AMRG_FUZZ_CHECK(v < f.uvs.size());
   AMRG_FUZZ_CHECK(f.colors.empty() || f.colors.size() == nv);
+  AMRG_FUZZ_CHECK(f.triangle_materials.empty() || f.triangle_materials.size() == f.triangles.size());
+  for (uint32_t m : f.triangle_materials) AMRG_FUZZ_CHECK(m < f.materials.size());
 }
 
 }  // namespace amrg::fuzz

@@ -112,6 +112,12 @@ void SkipSpaces(const char*& p, const char* end) {
   while (p < end && IsSpace(*p)) ++p;
 }
 
+std::string Join(const std::vector<std::string>& parts, const char* separator) {
+  std::string out;
+  for (size_t i = 0; i < parts.size(); ++i) out += (i ? separator : "") + parts[i];
+  return out;
+}
+
 std::string Trim(std::string s) {
   size_t a = 0, b = s.size();
   while (a < b && (IsSpace(s[a]) || s[a] == '\n')) ++a;
@@ -128,7 +134,8 @@ struct ParsedMesh {
   std::vector<Triangle> triangles;
   std::vector<Triangle> uv_triangles;  // empty or one per triangle
   std::string mtllib;                  // OBJ: first mtllib, as written
-  std::string material;                // OBJ: first usemtl
+  std::vector<std::string> usemtl;     // OBJ: usemtl names, in order of first use
+  std::vector<uint32_t> triangle_usemtl;  // OBJ: per triangle, index into usemtl (kInvalidIndex: before any)
   std::string ply_texture;             // PLY: "comment TextureFile", when it has UVs
   size_t file_faces = 0;
   size_t polygons = 0;
@@ -183,7 +190,7 @@ StatusOr<ParsedMesh> ParseObj(const std::string& text, const std::string& path) 
   size_t colored_vertices = 0;
   bool any_uv_face = false, any_plain_face = false;
   size_t unknown_lines = 0, normals = 0;
-  std::vector<std::string> materials_used;
+  uint32_t current_usemtl = kInvalidIndex;
 
   const char* p = text.data();
   const char* const end = p + text.size();
@@ -290,13 +297,14 @@ StatusOr<ParsedMesh> ParseObj(const std::string& text, const std::string& path) 
         if (any_uv_face) m.uv_triangles.resize(m.triangles.size(), Triangle{kInvalidIndex, kInvalidIndex, kInvalidIndex});
       }
       tri_line.resize(m.triangles.size(), uint32_t(std::min<size_t>(line, UINT32_MAX)));
+      m.triangle_usemtl.resize(m.triangles.size(), current_usemtl);
     } else if (kwlen == 6 && std::memcmp(kw, "mtllib", 6) == 0) {
       if (m.mtllib.empty()) m.mtllib = Trim(std::string(q, eol));
     } else if (kwlen == 6 && std::memcmp(kw, "usemtl", 6) == 0) {
-      std::string name = Trim(std::string(q, eol));
-      if (std::find(materials_used.begin(), materials_used.end(), name) == materials_used.end()) {
-        materials_used.push_back(name);
-      }
+      const std::string name = Trim(std::string(q, eol));
+      const auto it = std::find(m.usemtl.begin(), m.usemtl.end(), name);
+      current_usemtl = static_cast<uint32_t>(it - m.usemtl.begin());
+      if (it == m.usemtl.end()) m.usemtl.push_back(name);
     } else if ((kwlen == 1 && (kw[0] == 'o' || kw[0] == 'g' || kw[0] == 's' || kw[0] == 'l' || kw[0] == 'p')) ||
                (kwlen == 2 && kw[0] == 'v' && kw[1] == 'p')) {
       // groups, smoothing, lines, points: not part of a frame
@@ -321,11 +329,6 @@ StatusOr<ParsedMesh> ParseObj(const std::string& text, const std::string& path) 
                        (m.file_faces ? " left (every face names a vertex twice)" : " (point cloud?)"));
   }
 
-  if (!materials_used.empty()) m.material = materials_used.front();
-  if (materials_used.size() > 1) {
-    m.warnings.push_back(std::to_string(materials_used.size()) + " materials used; the frame keeps '" +
-                         m.material + "' only");
-  }
   if (colored_vertices != 0 && colored_vertices != m.positions.size()) {
     m.warnings.push_back("only " + std::to_string(colored_vertices) + " of " +
                          std::to_string(m.positions.size()) + " vertices have a colour: colours ignored");
@@ -352,8 +355,9 @@ StatusOr<ParsedMesh> ParseObj(const std::string& text, const std::string& path) 
   return m;
 }
 
-// map_Kd [options] file: skips the options (and their arguments) of the MTL spec.
-std::string MapKdFile(const std::string& rest) {
+// map_Kd [options] file: skips the options (and their arguments) of the MTL spec;
+// *had_options tells whether there were any (they are not carried).
+std::string MapKdFile(const std::string& rest, bool* had_options) {
   static const struct {
     const char* name;
     int args;
@@ -367,6 +371,7 @@ std::string MapKdFile(const std::string& rest) {
     for (const auto& o : kOptions) {
       if (tok == o.name) {
         is_option = true;
+        *had_options = true;
         std::string arg;
         // -o/-s/-t take 1 to 3 numbers.
         for (int k = 0; k < o.args; ++k) {
@@ -394,40 +399,21 @@ std::string MapKdFile(const std::string& rest) {
   return "";
 }
 
-// Reads the MTL named by the OBJ and fills material_name / texture_path.
-void ResolveMaterial(const std::string& obj_path, const ParsedMesh& pm, Frame* frame,
-                     std::vector<std::string>* warnings) {
-  frame->material_name = pm.material;
-  if (pm.mtllib.empty()) return;
-  std::string mtl_name = pm.mtllib;
-  std::replace(mtl_name.begin(), mtl_name.end(), '\\', '/');
-  const fs::path dir = fs::path(obj_path).parent_path();
-  auto resolve = [&dir](const std::string& n) { return fs::path(n).is_absolute() ? fs::path(n) : dir / n; };
-  fs::path mtl_path = resolve(mtl_name);
-  std::error_code ec;
-  if (!fs::is_regular_file(mtl_path, ec)) {
-    // "mtllib a.mtl b.mtl" names several files: use the first that exists.
-    std::istringstream names(mtl_name);
-    std::string n;
-    while (names >> n) {
-      if (fs::is_regular_file(resolve(n), ec)) {
-        mtl_path = resolve(n);
-        break;
-      }
-    }
-  }
-  if (!fs::is_regular_file(mtl_path, ec)) {
-    warnings->push_back("material file " + mtl_path.string() + " not found: no texture");
-    return;
-  }
-  StatusOr<std::string> text = ReadFileMaybeGzip(mtl_path.string());
-  if (!text.ok()) {
-    warnings->push_back("cannot read " + mtl_path.string() + ": " + text.status().message());
-    return;
-  }
-  // Materials in file order, each with its first map_Kd.
-  std::vector<std::pair<std::string, std::string>> materials;
-  std::istringstream in(*text);
+// The materials of an MTL file: name, first map_Kd, in file order.
+struct MtlMaterial {
+  std::string name;
+  std::string map_kd;
+};
+
+struct MtlFile {
+  std::vector<MtlMaterial> materials;
+  std::vector<std::string> dropped_statements;  // keywords amrg does not carry, in order of first appearance
+  bool map_kd_options = false;
+};
+
+MtlFile ParseMtl(const std::string& text) {
+  MtlFile mtl;
+  std::istringstream in(text);
   std::string line;
   while (std::getline(in, line)) {
     std::string t = Trim(line);
@@ -439,32 +425,109 @@ void ResolveMaterial(const std::string& obj_path, const ParsedMesh& pm, Frame* f
     std::getline(ls, rest);
     rest = Trim(rest);
     if (kw == "newmtl") {
-      materials.emplace_back(rest, "");
-    } else if ((kw == "map_Kd" || kw == "map_kd") && !materials.empty() && materials.back().second.empty()) {
-      materials.back().second = MapKdFile(rest);
+      mtl.materials.push_back({rest, ""});
+    } else if (kw == "map_Kd" || kw == "map_kd") {
+      if (!mtl.materials.empty() && mtl.materials.back().map_kd.empty())
+        mtl.materials.back().map_kd = MapKdFile(rest, &mtl.map_kd_options);
+    } else if (std::find(mtl.dropped_statements.begin(), mtl.dropped_statements.end(), kw) ==
+               mtl.dropped_statements.end()) {
+      mtl.dropped_statements.push_back(kw);
     }
   }
-  std::string texture;
-  if (pm.material.empty()) {
-    // No usemtl: the MTL's first material applies.
-    if (!materials.empty()) {
-      frame->material_name = materials.front().first;
-      texture = materials.front().second;
+  return mtl;
+}
+
+// Reads the MTL named by the OBJ and gives the frame its materials: every
+// material the faces use (usemtl) with its map_Kd, and each triangle's
+// material. Faces before any usemtl take the MTL's first material (no MTL:
+// one named "default"). What the MTL holds beyond names and map_Kd is named
+// in a warning.
+void ResolveMaterials(const std::string& obj_path, const ParsedMesh& pm, Frame* frame,
+                      std::vector<std::string>* warnings) {
+  const fs::path dir = fs::path(obj_path).parent_path();
+  auto resolve = [&dir](const std::string& n) { return fs::path(n).is_absolute() ? fs::path(n) : dir / n; };
+  MtlFile mtl;
+  std::string mtl_shown;
+  bool mtl_read = false;
+  if (!pm.mtllib.empty()) {
+    std::string mtl_name = pm.mtllib;
+    std::replace(mtl_name.begin(), mtl_name.end(), '\\', '/');
+    fs::path mtl_path = resolve(mtl_name);
+    std::error_code ec;
+    if (!fs::is_regular_file(mtl_path, ec)) {
+      // "mtllib a.mtl b.mtl" names several files: use the first that exists.
+      std::istringstream names(mtl_name);
+      std::string n;
+      while (names >> n) {
+        if (fs::is_regular_file(resolve(n), ec)) {
+          mtl_path = resolve(n);
+          break;
+        }
+      }
     }
-  } else {
-    auto it = std::find_if(materials.begin(), materials.end(),
-                           [&](const auto& m) { return m.first == pm.material; });
-    if (it == materials.end()) {
-      warnings->push_back("material '" + pm.material + "' is not in " + mtl_path.string() + ": no texture");
-      return;
+    mtl_shown = mtl_path.string();
+    if (!fs::is_regular_file(mtl_path, ec)) {
+      warnings->push_back("material file " + mtl_shown + " not found: no texture");
+    } else if (StatusOr<std::string> text = ReadFileMaybeGzip(mtl_shown); !text.ok()) {
+      warnings->push_back("cannot read " + mtl_shown + ": " + text.status().message());
+    } else {
+      mtl = ParseMtl(*text);
+      mtl_read = true;
     }
-    texture = it->second;
   }
-  if (texture.empty()) return;
-  std::replace(texture.begin(), texture.end(), '\\', '/');
-  const fs::path tex = fs::path(texture).is_absolute() ? fs::path(texture) : dir / texture;
-  frame->texture_path = tex.lexically_normal().string();
-  if (!fs::exists(tex, ec)) warnings->push_back("texture " + frame->texture_path + " not found");
+  const bool any_usemtl = !pm.usemtl.empty();
+  const bool any_unassigned =
+      std::find(pm.triangle_usemtl.begin(), pm.triangle_usemtl.end(), kInvalidIndex) != pm.triangle_usemtl.end();
+  if (!any_usemtl && mtl.materials.empty()) return;  // the frame names no material
+  const std::string fallback = !mtl.materials.empty() ? mtl.materials.front().name : "default";
+
+  // Material of each usemtl entry (and of the faces before any), in order of first use by a triangle.
+  std::vector<uint32_t> material_of_usemtl(pm.usemtl.size(), kInvalidIndex);
+  uint32_t material_of_unassigned = kInvalidIndex;
+  auto material_index = [&](const std::string& name) {
+    for (uint32_t i = 0; i < frame->materials.size(); ++i)
+      if (frame->materials[i].name == name) return i;
+    frame->materials.push_back({name, ""});
+    return static_cast<uint32_t>(frame->materials.size() - 1);
+  };
+  std::vector<uint32_t> triangle_materials(pm.triangle_usemtl.size());
+  for (size_t f = 0; f < pm.triangle_usemtl.size(); ++f) {
+    const uint32_t u = pm.triangle_usemtl[f];
+    uint32_t& slot = u == kInvalidIndex ? material_of_unassigned : material_of_usemtl[u];
+    if (slot == kInvalidIndex) slot = material_index(u == kInvalidIndex ? fallback : pm.usemtl[u]);
+    triangle_materials[f] = slot;
+  }
+  if (frame->materials.empty()) frame->materials.push_back({fallback, ""});  // usemtl but no face
+  if (any_usemtl && any_unassigned && mtl.materials.empty())
+    warnings->push_back("faces before the first usemtl: given material 'default'");
+
+  std::error_code ec;
+  for (Material& m : frame->materials) {
+    auto it = std::find_if(mtl.materials.begin(), mtl.materials.end(), [&](const MtlMaterial& x) { return x.name == m.name; });
+    if (it == mtl.materials.end()) {
+      if (mtl_read)
+        warnings->push_back("material '" + m.name + "' is not in " + mtl_shown + ": no texture");
+      continue;
+    }
+    if (it->map_kd.empty()) continue;
+    std::string texture = it->map_kd;
+    std::replace(texture.begin(), texture.end(), '\\', '/');
+    m.texture_path = resolve(texture).lexically_normal().string();
+    if (!fs::exists(m.texture_path, ec)) warnings->push_back("texture " + m.texture_path + " not found");
+  }
+  std::vector<std::string> unused;
+  for (const MtlMaterial& x : mtl.materials)
+    if (std::none_of(frame->materials.begin(), frame->materials.end(), [&](const Material& m) { return m.name == x.name; }))
+      unused.push_back("'" + x.name + "'");
+  if (!unused.empty()) warnings->push_back("MTL materials no face uses, not kept: " + Join(unused, ", "));
+  if (!mtl.dropped_statements.empty())
+    warnings->push_back("MTL statements not carried (the decoder writes its defaults): " +
+                        Join(mtl.dropped_statements, ", "));
+  if (mtl.map_kd_options) warnings->push_back("map_Kd options (-s, -o, -bm, ...) not carried");
+
+  frame->material_name = frame->materials.front().name;
+  frame->texture_path = frame->materials.front().texture_path;
+  if (frame->materials.size() > 1) frame->triangle_materials = std::move(triangle_materials);
 }
 
 // ---------------------------------------------------------------------------
@@ -1013,6 +1076,13 @@ Status CheckFrame(const Frame& f, const std::string& path) {
     return InvalidArgument(name + ": frame has " + std::to_string(f.colors.size()) + " colours for " +
                            std::to_string(nv) + " vertices");
   }
+  if (!f.triangle_materials.empty()) {
+    if (f.triangle_materials.size() != f.triangles.size())
+      return InvalidArgument(name + ": frame has materials for " + std::to_string(f.triangle_materials.size()) +
+                             " of " + std::to_string(f.triangles.size()) + " triangles");
+    for (uint32_t m : f.triangle_materials)
+      if (m >= f.materials.size()) return InvalidArgument(name + ": frame has a material index out of range");
+  }
   if (!f.uv_triangles.empty()) {
     if (f.uv_triangles.size() != f.triangles.size()) {
       return InvalidArgument(name + ": frame has UVs for " + std::to_string(f.uv_triangles.size()) + " of " +
@@ -1025,6 +1095,11 @@ Status CheckFrame(const Frame& f, const std::string& path) {
     }
   }
   return Status::Ok();
+}
+
+// The name a material is written under: its own, or material<i> when it has none.
+std::string MtlMaterialName(const std::vector<Material>& materials, uint32_t i) {
+  return materials[i].name.empty() ? "material" + std::to_string(i) : materials[i].name;
 }
 
 std::string ObjText(const Frame& f, const WriteOptions& o) {
@@ -1060,8 +1135,15 @@ std::string ObjText(const Frame& f, const WriteOptions& o) {
       s += '\n';
     }
   }
-  if (!o.mtl_file_name.empty()) s += "usemtl " + o.material_name + "\n";
+  // Several materials: a usemtl line wherever the material changes, the faces in their order.
+  const bool groups = !o.mtl_file_name.empty() && f.materials.size() > 1 && !f.triangle_materials.empty();
+  if (!o.mtl_file_name.empty() && !groups) s += "usemtl " + o.material_name + "\n";
+  uint32_t current = kInvalidIndex;
   for (size_t i = 0; i < f.triangles.size(); ++i) {
+    if (groups && f.triangle_materials[i] != current) {
+      current = f.triangle_materials[i];
+      s += "usemtl " + MtlMaterialName(f.materials, current) + "\n";
+    }
     s += 'f';
     for (int c = 0; c < 3; ++c) {
       s += ' ';
@@ -1207,10 +1289,12 @@ StatusOr<Frame> ParseDecompressed(std::string data, const std::string& path, Rea
   std::string().swap(data);
   Frame material;
   std::vector<std::string> warnings;
-  ResolveMaterial(path, pm, &material, &warnings);
+  ResolveMaterials(path, pm, &material, &warnings);
   AMRG_ASSIGN_OR_RETURN(Frame frame, BuildFrame(std::move(pm), path, r));
   frame.material_name = std::move(material.material_name);
   frame.texture_path = std::move(material.texture_path);
+  frame.materials = std::move(material.materials);
+  frame.triangle_materials = std::move(material.triangle_materials);
   r->warnings.insert(r->warnings.end(), warnings.begin(), warnings.end());
   return frame;
 }
@@ -1297,9 +1381,25 @@ Status WriteFrame(const Frame& frame, const std::string& path, const WriteOption
   return WriteFileAtomic(path, bytes);
 }
 
+namespace {
+void AppendMtlMaterial(std::string* s, const std::string& name, const std::string& texture_file_name) {
+  *s += "newmtl " + name + "\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nd 1\nillum 1\n";
+  if (!texture_file_name.empty()) *s += "map_Kd " + texture_file_name + "\n";
+}
+}  // namespace
+
 Status WriteMtl(const std::string& path, const std::string& material_name, const std::string& texture_file_name) {
-  std::string s = "# written by amrg\nnewmtl " + material_name + "\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nd 1\nillum 1\n";
-  if (!texture_file_name.empty()) s += "map_Kd " + texture_file_name + "\n";
+  std::string s = "# written by amrg\n";
+  AppendMtlMaterial(&s, material_name, texture_file_name);
+  return WriteFileAtomic(path, s);
+}
+
+Status WriteMtl(const std::string& path, const std::vector<Material>& materials) {
+  std::string s = "# written by amrg\n";
+  for (uint32_t i = 0; i < materials.size(); ++i) {
+    if (i) s += "\n";
+    AppendMtlMaterial(&s, MtlMaterialName(materials, i), FileName(materials[i].texture_path));
+  }
   return WriteFileAtomic(path, s);
 }
 

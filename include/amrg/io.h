@@ -37,8 +37,8 @@ struct ReadReport {
   size_t polygons_triangulated = 0;    // faces with > 3 corners, fanned into triangles
   size_t dropped_faces = 0;            // triangles naming a vertex twice (see the rules above)
   size_t input_bytes = 0;              // size of the file on disk
-  // Things the reader ignored or worked around (missing MTL, several
-  // materials, faces without vt in a file with UVs, ...), one line each.
+  // Things the reader ignored or worked around (missing MTL, MTL statements
+  // not carried, faces without vt in a file with UVs, ...), one line each.
   std::vector<std::string> warnings;
 };
 
@@ -62,8 +62,10 @@ StatusOr<std::vector<std::string>> ListFrames(const std::string& directory);
 // order; see mesh.h. Never modifies the file. A file whose content starts
 // with the PLY magic is read as PLY whatever its name. OBJ: v (optionally
 // followed by r g b in 0..1), vt, f with v, v/vt, v//vn, v/vt/vn and negative
-// indices; mtllib + usemtl give material_name and texture_path (map_Kd,
-// resolved against the OBJ's directory). PLY: ascii, binary little/big
+// indices; mtllib + usemtl give materials (each with its map_Kd, resolved
+// against the OBJ's directory), triangle_materials, and material_name /
+// texture_path (the first material's); MTL statements other than newmtl and
+// map_Kd are named in report->warnings. PLY: ascii, binary little/big
 // endian; vertex x y z (any scalar type), red green blue (uchar, or float in
 // 0..1), face vertex_indices (any list type), optional face texcoord list;
 // other elements and properties are skipped. Safe to call from several
@@ -88,7 +90,9 @@ struct WriteOptions {
 // Writes a frame to `path` atomically (temporary name, then rename); a path
 // ending in .gz is gzipped. OBJ: positions and UVs in shortest round-trip
 // form (exact for doubles), colours as "v x y z r g b" in 0..1, faces as
-// v/vt when the frame has UVs. PLY: float32 positions, uchar colours, and a
+// v/vt when the frame has UVs; with mtl_file_name and several materials
+// (triangle_materials), a usemtl line (see WriteMtl) wherever the material
+// changes, else one usemtl material_name. PLY: float32 positions, uchar colours, and a
 // per-face "texcoord" list (MeshLab's convention) when the frame has UVs.
 // InvalidArgument if the frame is inconsistent (index out of range, sizes).
 Status WriteFrame(const Frame& frame, const std::string& path, const WriteOptions& options);
@@ -97,6 +101,10 @@ Status WriteFrame(const Frame& frame, const std::string& path, const WriteOption
 // (omitted when empty), atomically.
 Status WriteMtl(const std::string& path, const std::string& material_name,
                 const std::string& texture_file_name);
+// Writes an MTL with one material per entry, in order, each under its name
+// (material<i> when empty) with map_Kd = the file name of its texture_path
+// (omitted when empty), atomically. The names WriteFrame's usemtl lines use.
+Status WriteMtl(const std::string& path, const std::vector<Material>& materials);
 
 // Reads a whole file, transparently gunzipping when it starts with the gzip magic.
 StatusOr<std::string> ReadFileMaybeGzip(const std::string& path);
