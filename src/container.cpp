@@ -43,6 +43,9 @@ enum ChunkType : uint32_t {
   kChunkTracks = FourCc("TRCK"),   // segment: node tracks
   kChunkCornerUvs = FourCc("CUVS"),  // segment: UVs of an exact-layout base mesh (optional; since 1.1)
   kChunkSkinParameters = FourCc("SKNP"),  // segment: how to derive the skin binding (optional; since 1.1)
+  kChunkMaterials = FourCc("MATL"),      // materials of a multi-material sequence (optional; since 1.2)
+  kChunkExtraTexture = FourCc("TEXA"),   // a texture after the first (optional, repeated; since 1.2)
+  kChunkFaceMaterials = FourCc("FMAT"),  // segment: per-triangle material indices (optional; since 1.2)
   kChunkEnd = FourCc("END "),      // last chunk, empty
 };
 
@@ -56,7 +59,8 @@ bool IsKnownType(uint32_t t) {
   switch (t) {
     case kChunkHead: case kChunkTexture: case kChunkSegment: case kChunkBaseMesh:
     case kChunkGraph: case kChunkSkin: case kChunkTracks: case kChunkCornerUvs:
-    case kChunkSkinParameters: case kChunkEnd:
+    case kChunkSkinParameters: case kChunkMaterials: case kChunkExtraTexture: case kChunkFaceMaterials:
+    case kChunkEnd:
       return true;
     default:
       return false;
@@ -84,6 +88,13 @@ bool AnyVertexHasANode(const GraphDescription& graph) {
 
 bool PrintableAscii(std::string_view s) {
   return std::all_of(s.begin(), s.end(), [](char c) { return c >= 0x20 && c <= 0x7E; });
+}
+
+// A material name an MTL can hold on its newmtl line: 1..255 bytes, no
+// control characters (UTF-8 is fine).
+bool ValidMaterialName(std::string_view s) {
+  return !s.empty() && s.size() <= ContainerLimits::kMaxNameBytes &&
+         std::none_of(s.begin(), s.end(), [](char c) { return static_cast<unsigned char>(c) < 0x20 || c == 0x7F; });
 }
 
 // A file name the decoder may create inside its output directory.
@@ -204,6 +215,37 @@ Status ValidateExtra(const std::vector<ExtraChunk>& extras, const std::string& w
   return Status::Ok();
 }
 
+Status ValidateTexture(const EncodedTexture& t, const std::string& where) {
+  if (!ValidFileName(t.file_name)) return InvalidArgument(where + ".file_name is not a valid file name");
+  if (t.media_type.size() > ContainerLimits::kMaxTextBytes || !PrintableAscii(t.media_type)) {
+    return InvalidArgument(where + ".media_type must be printable ASCII, at most 255 bytes");
+  }
+  if (t.bytes.size() > ContainerLimits::kMaxTextureBytes) return InvalidArgument(where + " larger than 1 GiB");
+  return Status::Ok();
+}
+
+Status ValidateMaterials(const EncodedSequence& s) {
+  if (s.materials.empty()) {
+    if (!s.extra_textures.empty()) return InvalidArgument("extra_textures without materials");
+    return Status::Ok();
+  }
+  if (s.materials.size() < 2 || s.materials.size() > ContainerLimits::kMaxMaterials)
+    return InvalidArgument(std::to_string(s.materials.size()) + " materials (2..1024, or none)");
+  if (!s.extra_textures.empty() && !s.texture) return InvalidArgument("extra_textures without a first texture");
+  if (s.extra_textures.size() >= ContainerLimits::kMaxMaterials) return InvalidArgument("too many extra_textures");
+  const size_t textures = (s.texture ? 1 : 0) + s.extra_textures.size();
+  for (size_t i = 0; i < s.materials.size(); ++i) {
+    const EncodedMaterial& m = s.materials[i];
+    const std::string w = "materials[" + std::to_string(i) + "]";
+    if (!ValidMaterialName(m.name)) return InvalidArgument(w + ".name must be 1..255 bytes without control characters");
+    if (m.texture != kInvalidIndex && m.texture >= textures)
+      return InvalidArgument(w + ".texture " + std::to_string(m.texture) + " of " + std::to_string(textures) + " textures");
+  }
+  for (size_t i = 0; i < s.extra_textures.size(); ++i)
+    AMRG_RETURN_IF_ERROR(ValidateTexture(s.extra_textures[i], "extra_textures[" + std::to_string(i) + "]"));
+  return Status::Ok();
+}
+
 Status ValidateSequence(const EncodedSequence& s) {
   if (s.frame_count > ContainerLimits::kMaxFrames) {
     return InvalidArgument("frame_count " + std::to_string(s.frame_count) + " exceeds the limit " +
@@ -223,13 +265,8 @@ Status ValidateSequence(const EncodedSequence& s) {
       }
     }
   }
-  if (s.texture) {
-    if (!ValidFileName(s.texture->file_name)) return InvalidArgument("texture.file_name is not a valid file name");
-    if (s.texture->media_type.size() > ContainerLimits::kMaxTextBytes || !PrintableAscii(s.texture->media_type)) {
-      return InvalidArgument("texture.media_type must be printable ASCII, at most 255 bytes");
-    }
-    if (s.texture->bytes.size() > ContainerLimits::kMaxTextureBytes) return InvalidArgument("texture larger than 1 GiB");
-  }
+  if (s.texture) AMRG_RETURN_IF_ERROR(ValidateTexture(*s.texture, "texture"));
+  AMRG_RETURN_IF_ERROR(ValidateMaterials(s));
   AMRG_RETURN_IF_ERROR(ValidateExtra(s.extra_chunks, "sequence"));
   if (s.segments.size() > ContainerLimits::kMaxSegments) return InvalidArgument("too many segments");
   if (s.frame_count > 0 && s.segments.empty()) return InvalidArgument("frames but no segment");
@@ -265,6 +302,8 @@ Status ValidateSequence(const EncodedSequence& s) {
       return InvalidArgument(w + ".graph.vertex_node has " + std::to_string(g.graph.vertex_node.size()) +
                              " entries, the base mesh " + std::to_string(*vertices) + " vertices");
     }
+    if (!g.base_mesh.face_materials.empty() && s.materials.empty())
+      return InvalidArgument(w + ".base_mesh.face_materials in a sequence without materials");
     if (g.skin_parameters && !g.binding.vertices.empty())
       return InvalidArgument(w + " has skin_parameters and a stored binding: the parameters only say how to derive one");
     if (g.binding.vertices.empty() && !AnyVertexHasANode(g.graph)) {
@@ -306,6 +345,17 @@ std::string EncodeTexture(const EncodedTexture& t) {
   w.PutString(t.file_name);
   w.PutString(t.media_type);
   w.PutBytes(t.bytes);
+  return out;
+}
+
+std::string EncodeMaterials(const std::vector<EncodedMaterial>& materials) {
+  std::string out;
+  ByteWriter w(&out);
+  w.PutVarint(materials.size());
+  for (const EncodedMaterial& m : materials) {
+    w.PutString(m.name);
+    w.PutVarint(m.texture == kInvalidIndex ? 0 : uint64_t{m.texture} + 1);
+  }
   return out;
 }
 
@@ -372,11 +422,29 @@ Status DecodeTexture(const RawChunk& c, EncodedTexture* t) {
   return Status::Ok();
 }
 
+Status DecodeMaterials(const RawChunk& c, std::vector<EncodedMaterial>* materials) {
+  ByteReader r(c.payload, c.offset + 8);
+  uint32_t count = 0;
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxMaterials, "material count", &count));
+  if (count < 2) return r.Invalid("material count " + std::to_string(count) + " (a MATL chunk lists 2 or more)");
+  if (uint64_t{count} * 3 > r.remaining()) return r.Truncated("materials", uint64_t{count} * 3);
+  materials->resize(count);
+  for (EncodedMaterial& m : *materials) {
+    AMRG_RETURN_IF_ERROR(r.ReadString(ContainerLimits::kMaxNameBytes, "material name length", &m.name));
+    if (!ValidMaterialName(m.name)) return r.Invalid("material name is empty or has control characters");
+    uint32_t texture = 0;
+    AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxMaterials, "material texture", &texture));
+    m.texture = texture == 0 ? kInvalidIndex : texture - 1;
+  }
+  if (!r.at_end()) return r.Invalid(std::to_string(r.remaining()) + " trailing byte(s)");
+  return Status::Ok();
+}
+
 // The chunks of the segment being read.
 struct OpenSegment {
   RawChunk segm;
   EncodedSegment seg;
-  std::optional<RawChunk> bmsh, grph, skin, trck, cuvs, sknp;
+  std::optional<RawChunk> bmsh, grph, skin, trck, cuvs, sknp, fmat;
 };
 
 Status CloseSegment(OpenSegment* open, EncodedSequence* s) {
@@ -395,6 +463,14 @@ Status CloseSegment(OpenSegment* open, EncodedSequence* s) {
     const Status uvs = DecodeCornerUvs(open->cuvs->payload, base.triangles, &base.uvs, &base.uv_triangles);
     if (!uvs.ok()) return ChunkError(*open->cuvs, uvs);
     g.base_mesh.corner_uvs.assign(open->cuvs->payload.data(), open->cuvs->payload.size());
+  }
+  if (open->fmat) {
+    if (s->materials.empty()) return ChunkError(*open->fmat, "FMAT chunk in a sequence without a MATL chunk");
+    auto ids = DecodeFaceMaterials(open->fmat->payload, g.base_mesh.mesh.triangles.size(),
+                                   static_cast<uint32_t>(s->materials.size()));
+    if (!ids.ok()) return ChunkError(*open->fmat, ids.status());
+    g.base_mesh.mesh.triangle_materials = std::move(ids).value();
+    g.base_mesh.face_materials.assign(open->fmat->payload.data(), open->fmat->payload.size());
   }
 
   auto graph = DecodeGraph(open->grph->payload);
@@ -443,8 +519,22 @@ Status ReadInto(std::string_view bytes, EncodedSequence* s) {
   size_t pos = kHeaderBytes;
   uint32_t index = 0;
   HeadInfo head;
-  bool have_texture = false;
+  bool have_texture = false, have_materials = false, sequence_scope_checked = false;
   std::optional<OpenSegment> open;
+  // Material texture indices name TEXR / TEXA chunks, which may come in any
+  // order before the first SEGM: checked once the sequence scope ends.
+  auto check_sequence_scope = [&](const RawChunk& c) -> Status {
+    if (sequence_scope_checked) return Status::Ok();
+    sequence_scope_checked = true;
+    if (!s->extra_textures.empty() && !have_materials) return ChunkError(c, "TEXA chunk(s) without a MATL chunk");
+    if (!s->extra_textures.empty() && !have_texture) return ChunkError(c, "TEXA chunk(s) without a TEXR chunk");
+    const size_t textures = (have_texture ? 1 : 0) + s->extra_textures.size();
+    for (size_t i = 0; i < s->materials.size(); ++i)
+      if (s->materials[i].texture != kInvalidIndex && s->materials[i].texture >= textures)
+        return ChunkError(c, "material " + std::to_string(i) + " names texture " +
+                                 std::to_string(s->materials[i].texture) + " of " + std::to_string(textures));
+    return Status::Ok();
+  };
   uint64_t next_frame = 0;
 
   for (;; ++index) {
@@ -484,7 +574,25 @@ Status ReadInto(std::string_view bytes, EncodedSequence* s) {
         have_texture = true;
         break;
       }
+      case kChunkExtraTexture: {
+        if (open || !s->segments.empty()) return ChunkError(c, "TEXA must come before the first SEGM");
+        if (s->extra_textures.size() + 1 >= ContainerLimits::kMaxMaterials) return ChunkError(c, "too many TEXA chunks");
+        EncodedTexture t;
+        Status st = DecodeTexture(c, &t);
+        if (!st.ok()) return ChunkError(c, st);
+        s->extra_textures.push_back(std::move(t));
+        break;
+      }
+      case kChunkMaterials: {
+        if (open || !s->segments.empty()) return ChunkError(c, "MATL must come before the first SEGM");
+        if (have_materials) return ChunkError(c, "a second MATL chunk");
+        Status st = DecodeMaterials(c, &s->materials);
+        if (!st.ok()) return ChunkError(c, st);
+        have_materials = true;
+        break;
+      }
       case kChunkSegment: {
+        AMRG_RETURN_IF_ERROR(check_sequence_scope(c));
         if (open) {
           AMRG_RETURN_IF_ERROR(CloseSegment(&*open, s));
           open.reset();
@@ -517,13 +625,15 @@ Status ReadInto(std::string_view bytes, EncodedSequence* s) {
       case kChunkSkin:
       case kChunkTracks:
       case kChunkCornerUvs:
-      case kChunkSkinParameters: {
+      case kChunkSkinParameters:
+      case kChunkFaceMaterials: {
         if (!open) return ChunkError(c, "segment chunk outside a segment (no SEGM before it)");
         std::optional<RawChunk>& slot = type == kChunkBaseMesh ? open->bmsh
                                         : type == kChunkGraph  ? open->grph
                                         : type == kChunkSkin   ? open->skin
                                         : type == kChunkTracks ? open->trck
                                         : type == kChunkCornerUvs ? open->cuvs
+                                        : type == kChunkFaceMaterials ? open->fmat
                                                                   : open->sknp;
         if (slot) return ChunkError(c, "a second " + PrintableType(c.type) + " chunk in segment " +
                                            std::to_string(s->segments.size()));
@@ -532,6 +642,7 @@ Status ReadInto(std::string_view bytes, EncodedSequence* s) {
       }
       case kChunkEnd: {
         if (!c.payload.empty()) return ChunkError(c, "END chunk is not empty");
+        AMRG_RETURN_IF_ERROR(check_sequence_scope(c));
         if (open) {
           AMRG_RETURN_IF_ERROR(CloseSegment(&*open, s));
           open.reset();
@@ -595,7 +706,9 @@ bool SameFrame(Diff& d, const std::string& n, const Frame& a, const Frame& b) {
   return d.List(n + ".positions", a.positions, b.positions) && d.List(n + ".triangles", a.triangles, b.triangles) &&
          d.List(n + ".uvs", a.uvs, b.uvs) && d.List(n + ".uv_triangles", a.uv_triangles, b.uv_triangles) &&
          d.List(n + ".colors", a.colors, b.colors) && d.Field(n + ".texture_path", a.texture_path, b.texture_path) &&
-         d.Field(n + ".material_name", a.material_name, b.material_name);
+         d.Field(n + ".material_name", a.material_name, b.material_name) &&
+         d.List(n + ".materials", a.materials, b.materials) &&
+         d.List(n + ".triangle_materials", a.triangle_materials, b.triangle_materials);
 }
 
 bool SameExtras(Diff& d, const std::string& n, const std::vector<ExtraChunk>& a, const std::vector<ExtraChunk>& b) {
@@ -609,6 +722,7 @@ bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const E
       !d.Field(n + ".frame_count", a.frame_count, b.frame_count) ||
       !d.Field(n + ".base_mesh.bytes", a.base_mesh.bytes, b.base_mesh.bytes) ||
       !d.Field(n + ".base_mesh.corner_uvs", a.base_mesh.corner_uvs, b.base_mesh.corner_uvs) ||
+      !d.Field(n + ".base_mesh.face_materials", a.base_mesh.face_materials, b.base_mesh.face_materials) ||
       !SameFrame(d, n + ".base_mesh.mesh", a.base_mesh.mesh, b.base_mesh.mesh)) {
     return false;
   }
@@ -668,11 +782,15 @@ StatusOr<std::string> WriteContainer(const EncodedSequence& sequence, const Cont
   AMRG_RETURN_IF_ERROR(ValidateSequence(sequence));
   std::string out(kMagic, sizeof kMagic);
   out.push_back(static_cast<char>(kFormatMajor));
-  out.push_back(static_cast<char>(kFormatMinor));
+  bool uses_materials = !sequence.materials.empty();
+  for (const EncodedSegment& g : sequence.segments) uses_materials = uses_materials || !g.base_mesh.face_materials.empty();
+  out.push_back(static_cast<char>(uses_materials ? kFormatMinor : kFormatMinorWithoutMaterials));
   out.push_back(0);
   out.push_back(0);
   PutChunk(&out, kChunkHead, EncodeHead(sequence));
   if (sequence.texture) PutChunk(&out, kChunkTexture, EncodeTexture(*sequence.texture));
+  for (const EncodedTexture& t : sequence.extra_textures) PutChunk(&out, kChunkExtraTexture, EncodeTexture(t));
+  if (!sequence.materials.empty()) PutChunk(&out, kChunkMaterials, EncodeMaterials(sequence.materials));
   for (const ExtraChunk& e : sequence.extra_chunks) PutChunk(&out, TypeOf(e.type), e.payload);
   for (size_t i = 0; i < sequence.segments.size(); ++i) {
     const EncodedSegment& g = sequence.segments[i];
@@ -680,6 +798,7 @@ StatusOr<std::string> WriteContainer(const EncodedSequence& sequence, const Cont
     PutChunk(&out, kChunkSegment, EncodeSegmentHeader(static_cast<uint32_t>(i), g));
     PutChunk(&out, kChunkBaseMesh, g.base_mesh.bytes);
     if (!g.base_mesh.corner_uvs.empty()) PutChunk(&out, kChunkCornerUvs, g.base_mesh.corner_uvs);
+    if (!g.base_mesh.face_materials.empty()) PutChunk(&out, kChunkFaceMaterials, g.base_mesh.face_materials);
     auto graph = EncodeGraph(g.graph);
     if (!graph.ok()) return Status(graph.status().code(), w + "." + graph.status().message());
     PutChunk(&out, kChunkGraph, *graph);
@@ -750,7 +869,10 @@ StatusOr<std::vector<ChunkInfo>> ListChunks(std::string_view bytes, std::vector<
     info.length = static_cast<uint32_t>(c.payload.size());
     info.crc_ok = c.stored_crc == c.computed_crc;
     info.known = IsKnownType(type);
-    info.segment = (type == kChunkHead || type == kChunkTexture || type == kChunkEnd) ? -1 : segment;
+    info.segment = (type == kChunkHead || type == kChunkTexture || type == kChunkExtraTexture ||
+                    type == kChunkMaterials || type == kChunkEnd)
+                       ? -1
+                       : segment;
     chunks.push_back(info);
     if (type == kChunkEnd) {
       if (pos != bytes.size()) {
@@ -769,11 +891,17 @@ bool Equal(const EncodedSequence& a, const EncodedSequence& b, std::string* diff
     if (difference) *difference = "texture";
     return false;
   }
-  if (a.texture && (!d.Field("texture.file_name", a.texture->file_name, b.texture->file_name) ||
-                    !d.Field("texture.media_type", a.texture->media_type, b.texture->media_type) ||
-                    !d.Field("texture.bytes", a.texture->bytes, b.texture->bytes))) {
+  auto same_texture = [&d](const std::string& n, const EncodedTexture& x, const EncodedTexture& y) {
+    return d.Field(n + ".file_name", x.file_name, y.file_name) && d.Field(n + ".media_type", x.media_type, y.media_type) &&
+           d.Field(n + ".bytes", x.bytes, y.bytes);
+  };
+  auto same_material = [&d](const std::string& n, const EncodedMaterial& x, const EncodedMaterial& y) {
+    return d.Field(n + ".name", x.name, y.name) && d.Field(n + ".texture", x.texture, y.texture);
+  };
+  if (a.texture && !same_texture("texture", *a.texture, *b.texture)) return false;
+  if (!d.List("extra_textures", a.extra_textures, b.extra_textures, same_texture) ||
+      !d.List("materials", a.materials, b.materials, same_material))
     return false;
-  }
   return d.Field("frame_count", a.frame_count, b.frame_count) && d.Field("fps", a.fps, b.fps) &&
          d.List("frame_names", a.frame_names, b.frame_names) &&
          d.Field("source_bytes", a.source_bytes, b.source_bytes) && d.Field("encoder", a.encoder, b.encoder) &&

@@ -55,6 +55,7 @@ struct ContainerLimits {
   static constexpr uint64_t kMaxTextureBytes = 1ull << 30;     // texture file
   static constexpr uint64_t kMaxChunkBytes = (1ull << 31) - 1; // one chunk payload
   static constexpr uint32_t kMaxExtraChunks = 1024;            // unknown chunks kept per scope
+  static constexpr uint32_t kMaxMaterials = 1024;              // per sequence (MATL)
   static constexpr int kMaxQuantizedCoordinate = 1 << 30;      // |position / step|
 };
 
@@ -73,6 +74,14 @@ struct EncodedTexture {
   std::string file_name;   // base name to write it under, e.g. "tex_Image_0.jpg"
   std::string media_type;  // e.g. "image/jpeg"; may be empty
   std::string bytes;       // the image file's bytes
+};
+
+// One material of a sequence with several (the MATL chunk).
+struct EncodedMaterial {
+  std::string name;  // as in the input's MTL: 1..255 bytes, no control characters
+  // The material's texture: 0 = EncodedSequence::texture (TEXR), k ≥ 1 =
+  // extra_textures[k - 1] (the k-th TEXA chunk); kInvalidIndex = none.
+  uint32_t texture = kInvalidIndex;
 };
 
 // Draco base mesh options. Quantisation is over the mesh's bounding box:
@@ -99,7 +108,12 @@ struct EncodedBaseMesh {
   // CUVS payload (exact-layout meshes with UVs), written verbatim; empty
   // otherwise. Its UVs are the canonical mesh's.
   std::string corner_uvs;
-  Frame mesh;         // DecodeBaseMesh(bytes) (+ DecodeCornerUvs): the canonical base mesh
+  // FMAT payload (EncodeFaceMaterials of mesh.triangle_materials), written
+  // verbatim; empty when every triangle has material 0.
+  std::string face_materials;
+  // DecodeBaseMesh(bytes) (+ DecodeCornerUvs, + DecodeFaceMaterials): the
+  // canonical base mesh. Its `materials` stay empty (they are the sequence's).
+  Frame mesh;
 };
 
 // One node of the segment's base graph, as the decoder needs it.
@@ -195,6 +209,12 @@ struct EncodedSequence {
   uint64_t source_bytes = 0;             // sum of the input files' sizes (0 = unknown)
   std::string encoder;                   // e.g. "amrg 0.1.0"
   std::optional<EncodedTexture> texture;
+  // Several materials (MATL + TEXA, since 1.2): every material, and the
+  // textures after the first (texture). Both empty for a sequence with one
+  // material or none: its file is exactly a 1.1 file. A 1.1 reader skips
+  // them and decodes every face with `texture`.
+  std::vector<EncodedMaterial> materials;      // empty, or 2..kMaxMaterials
+  std::vector<EncodedTexture> extra_textures;  // only with materials
   std::vector<EncodedSegment> segments;
   std::vector<ExtraChunk> extra_chunks;  // sequence-level, written before the first segment
 };
@@ -278,6 +298,13 @@ StatusOr<std::string> EncodeCornerUvs(const std::vector<Vec2>& uvs, const std::v
                                       const std::vector<Triangle>& triangles, int uv_bits);
 Status DecodeCornerUvs(std::string_view bytes, const std::vector<Triangle>& triangles, std::vector<Vec2>* uvs,
                        std::vector<Triangle>* uv_triangles);
+
+// Per-triangle material indices (FMAT payload) of a base mesh of
+// `triangle_count` triangles; every index < material_count (2..kMaxMaterials).
+// Runs of equal indices cost a fraction of a bit per triangle.
+StatusOr<std::string> EncodeFaceMaterials(const std::vector<uint32_t>& triangle_materials, uint32_t material_count);
+StatusOr<std::vector<uint32_t>> DecodeFaceMaterials(std::string_view bytes, size_t triangle_count,
+                                                    uint32_t material_count);
 
 // 1e-4 × diagonal (0.01 % of the bounding-box diagonal); 1e-6 if diagonal ≤ 0.
 double DefaultTrackStep(double bbox_diagonal);

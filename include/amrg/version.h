@@ -21,8 +21,12 @@ constexpr int kVersionMinor = 1;
 constexpr int kVersionPatch = 0;
 constexpr const char* kVersionString = "0.1.0";
 
-// .amrg bitstream version written by this library.
+// .amrg bitstream version: the newest this library writes (and reads).
 constexpr uint8_t kFormatMajor = 1;
-constexpr uint8_t kFormatMinor = 1;
+constexpr uint8_t kFormatMinor = 2;
+// A file holds the lowest minor that has all of its chunks: without any 1.2
+// chunk (MATL, TEXA, FMAT: several materials) it says 1.1 and is, byte for
+// byte, what the 1.1 writer wrote.
+constexpr uint8_t kFormatMinorWithoutMaterials = 1;
 
 }  // namespace amrg
