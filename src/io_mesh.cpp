@@ -411,6 +411,28 @@ struct MtlFile {
   bool map_kd_options = false;
 };
 
+// The statements WriteMtl writes for every material ("Ka 1 1 1", ...): one
+// that says the same loses nothing.
+bool IsWrittenMtlDefault(const std::string& keyword, const std::string& rest) {
+  static const struct {
+    const char* keyword;
+    double value;
+    int count;
+  } kDefaults[] = {{"Ka", 1, 3}, {"Kd", 1, 3}, {"Ks", 0, 3}, {"d", 1, 1}, {"illum", 1, 1}};
+  for (const auto& d : kDefaults) {
+    if (keyword != d.keyword) continue;
+    std::istringstream in(rest);
+    double x = 0;
+    int n = 0;
+    while (in >> x) {
+      if (x != d.value) return false;
+      ++n;
+    }
+    return in.eof() && n == d.count;
+  }
+  return false;
+}
+
 MtlFile ParseMtl(const std::string& text) {
   MtlFile mtl;
   std::istringstream in(text);
@@ -429,8 +451,9 @@ MtlFile ParseMtl(const std::string& text) {
     } else if (kw == "map_Kd" || kw == "map_kd") {
       if (!mtl.materials.empty() && mtl.materials.back().map_kd.empty())
         mtl.materials.back().map_kd = MapKdFile(rest, &mtl.map_kd_options);
-    } else if (std::find(mtl.dropped_statements.begin(), mtl.dropped_statements.end(), kw) ==
-               mtl.dropped_statements.end()) {
+    } else if (!IsWrittenMtlDefault(kw, rest) && std::find(mtl.dropped_statements.begin(),
+                                                           mtl.dropped_statements.end(),
+                                                           kw) == mtl.dropped_statements.end()) {
       mtl.dropped_statements.push_back(kw);
     }
   }

@@ -136,11 +136,11 @@ TEST(ReadObj, KeepsVertexOrderExactDoublesUvIndicesAndTexture) {
   EXPECT_EQ(rep.polygons_triangulated, 1u);
   EXPECT_EQ(rep.duplicated_vertices, 0u);
   EXPECT_EQ(rep.format, MeshFormat::kObj);
-  // What the MTL holds beyond the used material's name and map_Kd file is named.
-  ASSERT_EQ(rep.warnings.size(), 3u) << ::testing::PrintToString(rep.warnings);
+  // What the MTL holds beyond the used material's name and map_Kd file is
+  // named (Kd 1 1 1 is what the decoder writes back: nothing lost).
+  ASSERT_EQ(rep.warnings.size(), 2u) << ::testing::PrintToString(rep.warnings);
   EXPECT_EQ(rep.warnings[0], "MTL materials no face uses, not kept: 'other'");
-  EXPECT_EQ(rep.warnings[1], "MTL statements not carried (the decoder writes its defaults): Kd");
-  EXPECT_EQ(rep.warnings[2], "map_Kd options (-s, -o, -bm, ...) not carried");
+  EXPECT_EQ(rep.warnings[1], "map_Kd options (-s, -o, -bm, ...) not carried");
 }
 
 TEST(ReadObj, GzippedFileGivesTheSameFrame) {
