@@ -4,6 +4,7 @@
 
 #include "amrg/codec.h"
 #include "amrg/io.h"
+#include "amrg/materials.h"
 #include "amrg/metrics.h"
 
 namespace amrg {
@@ -30,6 +31,11 @@ StatusOr<Frame> DecodeFrame(const EncodedSequence& sequence, uint32_t index, Rec
   for (const EncodedSegment& s : sequence.segments) {
     if (index < s.first_frame || index >= s.first_frame + s.frame_count) continue;
     Frame out = s.base_mesh.mesh;
+    out.materials = SequenceMaterials(sequence);
+    if (!out.materials.empty()) {
+      out.material_name = out.materials[0].name;
+      out.texture_path = out.materials[0].texture_path;
+    }
     AMRG_RETURN_IF_ERROR(Reconstruct(s, index - s.first_frame, method, out.positions));
     return out;
   }
@@ -71,7 +77,7 @@ StatusOr<std::unique_ptr<FrameSource>> OpenAmrgFrameSource(const std::string& pa
   uint64_t texture = 0;
   AMRG_ASSIGN_OR_RETURN(std::vector<ChunkInfo> chunks, ListChunks(bytes));
   for (const ChunkInfo& c : chunks)
-    if (c.type == "TEXR") texture += c.length + 12;  // type + length + payload + CRC
+    if (c.type == "TEXR" || c.type == "TEXA") texture += c.length + 12;  // type + length + payload + CRC
   const uint64_t total = bytes.size();
   return std::unique_ptr<FrameSource>(new AmrgFrameSource(std::move(sequence).value(), total, total - texture));
 }

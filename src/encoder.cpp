@@ -14,6 +14,7 @@
 #include "amrg/clean.h"
 #include "amrg/codec.h"
 #include "amrg/io.h"
+#include "amrg/materials.h"
 #include "amrg/texture.h"
 #include "amrg/version.h"
 #include "amrg/vertex_fit.h"
@@ -162,6 +163,8 @@ StatusOr<EncodedSegment> PackSegment(const TrackSegment& track, EncodedBaseMesh 
 StatusOr<EncodedSegment> PackTrackedSegment(const TrackSegment& track, const BaseFrame& base,
                                             const EncoderOptions& options) {
   AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeBaseMeshCanonical(base.frame, options.base_mesh));
+  AMRG_RETURN_IF_ERROR(AttachFaceMaterials(base.frame, /*exact_layout=*/false,
+                                           static_cast<uint32_t>(base.frame.materials.size()), &base_mesh));
   std::vector<uint32_t> vertex_node = CanonicalVertexNodes(base_mesh.mesh, base, NodeToTrack(track));
   return PackSegment(track, std::move(base_mesh), std::move(vertex_node), BoundingBoxDiagonal(base.frame.positions),
                      options.store_rotations, options);
@@ -193,6 +196,8 @@ class ConsistentSegment {
     BaseMeshOptions layout = options.base_mesh;
     layout.exact_layout = true;
     AMRG_ASSIGN_OR_RETURN(c.base_mesh_, EncodeBaseMeshCanonical(frame, layout));
+    AMRG_RETURN_IF_ERROR(AttachFaceMaterials(frame, /*exact_layout=*/true, static_cast<uint32_t>(frame.materials.size()),
+                                             &c.base_mesh_));
     c.vertex_node_ = ExactVertexNodes({frame, mesh.frame_to_welded, graph.vertex_node}, NodeToTrack(track));
     // The binding the decoder will derive (BindSegments with the SKNP
     // parameters): weights twice as wide as for tracked segments, because
@@ -303,6 +308,37 @@ StatusOr<EncodedTexture> StoreTexture(const std::string& path, const EncoderOpti
   return tex;
 }
 
+// A first frame of several materials: every material, and every texture they
+// name once (the first as TEXR, so that a 1.1 reader shows it), under
+// distinct file names.
+Status StoreMaterials(const Frame& frame, const EncoderOptions& options, EncodeReport& rep, EncodedSequence* seq) {
+  std::vector<std::string> paths;
+  for (size_t i = 0; i < frame.materials.size(); ++i) {
+    const Material& m = frame.materials[i];
+    EncodedMaterial e;
+    e.name = m.name.empty() ? "material" + std::to_string(i) : m.name;
+    if (!m.texture_path.empty()) {
+      auto it = std::find(paths.begin(), paths.end(), m.texture_path);
+      e.texture = static_cast<uint32_t>(it - paths.begin());
+      if (it == paths.end()) {
+        AMRG_ASSIGN_OR_RETURN(EncodedTexture tex, StoreTexture(m.texture_path, options, rep));
+        const std::string stem = std::filesystem::path(tex.file_name).stem().string();
+        const std::string ext = std::filesystem::path(tex.file_name).extension().string();
+        auto taken = [&](const std::string& n) {
+          return (seq->texture && seq->texture->file_name == n) ||
+                 std::any_of(seq->extra_textures.begin(), seq->extra_textures.end(),
+                             [&](const EncodedTexture& t) { return t.file_name == n; });
+        };
+        for (int k = 1; taken(tex.file_name); ++k) tex.file_name = stem + "_" + std::to_string(k) + ext;
+        (seq->texture ? seq->extra_textures.emplace_back() : seq->texture.emplace()) = std::move(tex);
+        paths.push_back(m.texture_path);
+      }
+    }
+    seq->materials.push_back(std::move(e));
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 // Segmentation: a frame with the same connectivity as the frame before it
@@ -325,6 +361,7 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
   std::vector<BaseFrame> tracked_bases;
   std::optional<ConsistentSegment> consistent;
   std::optional<std::pair<int, Frame>> pending;
+  std::vector<Material> sequence_materials;  // the first frame's, when it has several
 
   auto close_tracker = [&]() -> Status {
     if (!tracker) return Status::Ok();
@@ -394,10 +431,16 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
     rep.duplicated_vertices += read.duplicated_vertices;
     rep.canonical_bytes += 12 * frame->positions.size() + 12 * frame->triangles.size() + 8 * frame->uvs.size();
     seq.frame_names.push_back(FrameStem(files[i]));
-    if (i == 0 && !frame->texture_path.empty()) {
+    for (const std::string& w : read.warnings)
+      if (std::find(rep.warnings.begin(), rep.warnings.end(), w) == rep.warnings.end()) rep.warnings.push_back(w);
+    if (i == 0 && frame->materials.size() > 1) {
+      AMRG_RETURN_IF_ERROR(StoreMaterials(*frame, options, rep, &seq));
+      sequence_materials = frame->materials;
+    } else if (i == 0 && !frame->texture_path.empty()) {
       AMRG_ASSIGN_OR_RETURN(EncodedTexture tex, StoreTexture(frame->texture_path, options, rep));
       seq.texture = std::move(tex);
     }
+    MapFrameMaterials(sequence_materials, &*frame, &rep.warnings);
 
     if (consistent && SameConnectivity(consistent->base(), *frame) &&
         consistent->node_count() * (consistent->frame_count() + 1) <= ContainerLimits::kMaxNodeFrames) {
@@ -449,8 +492,10 @@ StatusOr<std::string> EncodeToBytes(const std::string& frames_dir, const Encoder
 StatusOr<PartSizes> MeasureParts(const EncodedSequence& sequence) {
   PartSizes p;
   if (sequence.texture) p.texture = sequence.texture->bytes.size();
+  for (const EncodedTexture& t : sequence.extra_textures) p.texture += t.bytes.size();
   for (const EncodedSegment& s : sequence.segments) {
-    p.base_mesh += s.base_mesh.bytes.size() + s.base_mesh.corner_uvs.size();  // CUVS is the base mesh's UVs
+    // CUVS is the base mesh's UVs, FMAT its triangles' materials
+    p.base_mesh += s.base_mesh.bytes.size() + s.base_mesh.corner_uvs.size() + s.base_mesh.face_materials.size();
     AMRG_ASSIGN_OR_RETURN(std::string tracks, EncodeTracks(s.tracks));
     AMRG_ASSIGN_OR_RETURN(std::string graph, EncodeGraph(s.graph));
     p.tracks += tracks.size();

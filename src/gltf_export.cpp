@@ -17,6 +17,7 @@
 
 #include "amrg/clean.h"
 #include "amrg/codec.h"
+#include "amrg/materials.h"
 #include "amrg/reconstruct.h"
 
 namespace amrg {
@@ -305,17 +306,39 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
   }
   prim.attributes["WEIGHTS_0"] =
       buffers->AddAccessor(weights, 4, TINYGLTF_TYPE_VEC4, TINYGLTF_COMPONENT_TYPE_FLOAT, kArrayBuffer);
-  if (G <= 65535) {
-    std::vector<uint16_t> idx16(indices.begin(), indices.end());
-    prim.indices = buffers->AddAccessor(idx16, 1, TINYGLTF_TYPE_SCALAR, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT,
-                                        kElementArrayBuffer);
-  } else {
-    prim.indices = buffers->AddAccessor(indices, 1, TINYGLTF_TYPE_SCALAR, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT,
-                                        kElementArrayBuffer);
-  }
+  auto add_indices = [&](const std::vector<uint32_t>& list) {
+    if (G <= 65535) {
+      std::vector<uint16_t> idx16(list.begin(), list.end());
+      return buffers->AddAccessor(idx16, 1, TINYGLTF_TYPE_SCALAR, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT,
+                                  kElementArrayBuffer);
+    }
+    return buffers->AddAccessor(list, 1, TINYGLTF_TYPE_SCALAR, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT,
+                                kElementArrayBuffer);
+  };
   tinygltf::Mesh mesh;
   mesh.name = "amrg_segment_" + std::to_string(segment_index);
-  mesh.primitives.push_back(prim);
+  if (sequence.materials.size() > 1 && base.triangle_materials.size() == base.triangles.size()) {
+    // Several materials: one primitive per material its triangles use, all
+    // over the same vertex attributes; glTF material m is material m.
+    std::vector<std::vector<uint32_t>> by_material(sequence.materials.size());
+    for (size_t f = 0; f < base.triangles.size(); ++f) {
+      const uint32_t m = base.triangle_materials[f];
+      if (m >= by_material.size())
+        return InvalidData("glTF export: segment " + std::to_string(segment_index) + " triangle " + std::to_string(f) +
+                           " has a material out of range");
+      by_material[m].insert(by_material[m].end(), indices.begin() + 3 * f, indices.begin() + 3 * f + 3);
+    }
+    for (size_t m = 0; m < by_material.size(); ++m) {
+      if (by_material[m].empty()) continue;
+      tinygltf::Primitive part = prim;
+      part.material = static_cast<int>(m);
+      part.indices = add_indices(by_material[m]);
+      mesh.primitives.push_back(part);
+    }
+  } else {
+    prim.indices = add_indices(indices);
+    mesh.primitives.push_back(prim);
+  }
   model->meshes.push_back(mesh);
 
   const uint32_t T = segment.frame_count;
@@ -476,32 +499,53 @@ StatusOr<std::string> ExportGltf(const EncodedSequence& sequence, const GltfOpti
                                        {"segments", tinygltf::Value(static_cast<int>(sequence.segments.size()))}});
   BufferBuilder buffers(&model);
 
-  tinygltf::Material material;
-  material.name = "amrg";
-  material.doubleSided = true;  // captured surfaces are often open
-  material.pbrMetallicRoughness.metallicFactor = 0.0;
-  material.pbrMetallicRoughness.roughnessFactor = 1.0;
   bool any_uvs = false;
   for (const EncodedSegment& s : sequence.segments) any_uvs = any_uvs || s.base_mesh.mesh.has_uvs();
-  if (sequence.texture && any_uvs) {
-    AMRG_ASSIGN_OR_RETURN(auto image, GltfImage(*sequence.texture, options, &r.texture_transcoded));
+  // glTF texture of each amrg texture (0 = TEXR, k = extra_textures[k-1]), added when first used.
+  std::map<uint32_t, int> gltf_texture;
+  auto texture_index = [&](uint32_t index) -> StatusOr<int> {
+    const EncodedTexture* source = SequenceTexture(sequence, index);
+    if (!source || !any_uvs) return -1;
+    if (auto it = gltf_texture.find(index); it != gltf_texture.end()) return it->second;
+    bool transcoded = false;
+    AMRG_ASSIGN_OR_RETURN(auto image, GltfImage(*source, options, &transcoded));
+    r.texture_transcoded = r.texture_transcoded || transcoded;
     tinygltf::Image img;
-    img.name = sequence.texture->file_name;
+    img.name = source->file_name;
     img.mimeType = image.second;
     img.bufferView = buffers.AddView(image.first.data(), image.first.size(), 0);
     model.images.push_back(img);
-    tinygltf::Sampler sampler;
-    sampler.magFilter = TINYGLTF_TEXTURE_FILTER_LINEAR;
-    sampler.minFilter = TINYGLTF_TEXTURE_FILTER_LINEAR_MIPMAP_LINEAR;
-    sampler.wrapS = sampler.wrapT = TINYGLTF_TEXTURE_WRAP_REPEAT;
-    model.samplers.push_back(sampler);
+    if (model.samplers.empty()) {
+      tinygltf::Sampler sampler;
+      sampler.magFilter = TINYGLTF_TEXTURE_FILTER_LINEAR;
+      sampler.minFilter = TINYGLTF_TEXTURE_FILTER_LINEAR_MIPMAP_LINEAR;
+      sampler.wrapS = sampler.wrapT = TINYGLTF_TEXTURE_WRAP_REPEAT;
+      model.samplers.push_back(sampler);
+    }
     tinygltf::Texture texture;
-    texture.source = 0;
+    texture.source = static_cast<int>(model.images.size() - 1);
     texture.sampler = 0;
     model.textures.push_back(texture);
-    material.pbrMetallicRoughness.baseColorTexture.index = 0;
+    return gltf_texture[index] = static_cast<int>(model.textures.size() - 1);
+  };
+  auto add_material = [&](const std::string& name, uint32_t texture) -> Status {
+    tinygltf::Material material;
+    material.name = name;
+    material.doubleSided = true;  // captured surfaces are often open
+    material.pbrMetallicRoughness.metallicFactor = 0.0;
+    material.pbrMetallicRoughness.roughnessFactor = 1.0;
+    if (texture != kInvalidIndex) {
+      AMRG_ASSIGN_OR_RETURN(const int index, texture_index(texture));
+      if (index >= 0) material.pbrMetallicRoughness.baseColorTexture.index = index;
+    }
+    model.materials.push_back(material);
+    return Status::Ok();
+  };
+  if (sequence.materials.size() > 1) {
+    for (const EncodedMaterial& m : sequence.materials) AMRG_RETURN_IF_ERROR(add_material(m.name, m.texture));
+  } else {
+    AMRG_RETURN_IF_ERROR(add_material("amrg", 0));
   }
-  model.materials.push_back(material);
 
   tinygltf::Animation animation;
   animation.name = "amrg";

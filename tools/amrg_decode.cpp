@@ -2,7 +2,8 @@
 // amrg-decode IN.amrg --gltf OUT.glb [--force]            (either, or both)
 //
 // Writes one mesh per frame, named like the input frames: OBJ + one shared MTL
-// + the texture, or PLY (with colour when the base mesh has it). --gltf
+// (one material per input material, usemtl groups in the OBJ) + every
+// texture, or PLY (with colour when the base mesh has it). --gltf
 // writes the whole sequence as one skinned, animated glTF 2.0 binary
 // (docs/GLTF.md), written atomically.
 //
@@ -23,6 +24,7 @@
 #include "amrg/codec.h"
 #include "amrg/gltf.h"
 #include "amrg/io.h"
+#include "amrg/materials.h"
 #include "cli_common.h"
 
 namespace fs = std::filesystem;
@@ -99,9 +101,21 @@ int main(int argc, char** argv) {
     WriteOptions wo;
     wo.format = format == "ply" ? MeshFormat::kPly : MeshFormat::kObj;
     // Every name to write, checked before anything is.
-    const bool textured = wo.format == MeshFormat::kObj && seq.texture.has_value();
+    // OBJ: the MTL (one material, or every material of a multi-material
+    // sequence) and every texture it names.
+    const std::vector<Material> materials = SequenceMaterials(seq);
+    const bool with_mtl = wo.format == MeshFormat::kObj && (seq.texture.has_value() || !materials.empty());
+    std::vector<const EncodedTexture*> textures;
+    if (wo.format == MeshFormat::kObj) {
+      if (seq.texture) textures.push_back(&*seq.texture);
+      for (const EncodedTexture& t : seq.extra_textures) textures.push_back(&t);
+    }
+    if (wo.format == MeshFormat::kPly && !materials.empty())
+      cli::Log(cli::LogLevel::kWarning, "PLY has no materials: the %zu materials and their textures are not written "
+               "(--format obj keeps them)", materials.size());
     std::vector<std::string> names;
-    if (textured) names = {seq.texture->file_name, "material.mtl"};
+    for (const EncodedTexture* t : textures) names.push_back(t->file_name);
+    if (with_mtl) names.push_back("material.mtl");
     for (uint32_t t = first; t <= last; ++t) {
       const std::string stem = t < seq.frame_names.size() ? seq.frame_names[t] : "frame_" + std::to_string(t);
       names.push_back(stem + (wo.format == MeshFormat::kPly ? ".ply" : ".obj"));
@@ -129,9 +143,10 @@ int main(int argc, char** argv) {
     auto staged = [&](const std::string& name) { return (staging / name).string(); };
 
     size_t next = 0;
-    if (textured) {
-      AMRG_RETURN_IF_ERROR(WriteFileAtomic(staged(names[next++]), seq.texture->bytes));
-      AMRG_RETURN_IF_ERROR(WriteMtl(staged(names[next++]), wo.material_name, seq.texture->file_name));
+    for (const EncodedTexture* t : textures) AMRG_RETURN_IF_ERROR(WriteFileAtomic(staged(names[next++]), t->bytes));
+    if (with_mtl) {
+      AMRG_RETURN_IF_ERROR(materials.empty() ? WriteMtl(staged(names[next++]), wo.material_name, seq.texture->file_name)
+                                             : WriteMtl(staged(names[next++]), materials));
       wo.mtl_file_name = "material.mtl";
     }
     cli::Progress progress("decode", last - first + 1);

@@ -53,6 +53,7 @@ int main(int argc, char** argv) {
     EncodeReport rep;
     AMRG_ASSIGN_OR_RETURN(std::string bytes, EncodeToBytes(input, options, &rep));
     if (progress) progress->Finish();
+    for (const std::string& w : rep.warnings) cli::Log(cli::LogLevel::kWarning, "%s", w.c_str());
     AMRG_RETURN_IF_ERROR(WriteFileAtomic(output, bytes));
     const double seconds = timer.Seconds();
     const size_t geometry = rep.bytes_total - rep.bytes_texture;
@@ -87,7 +88,7 @@ int main(int argc, char** argv) {
           {"frames", rep.frames}, {"segments", rep.segments}, {"nodes", rep.nodes},
           {"predicted_node_frames", rep.predicted_node_frames}, {"node_frames", rep.node_frames},
           {"consistent_segments", rep.consistent_segments}, {"consistent_frames", rep.consistent_frames},
-          {"input_bytes", rep.input_bytes}, {"canonical_bytes", rep.canonical_bytes},
+          {"input_bytes", rep.input_bytes}, {"canonical_bytes", rep.canonical_bytes}, {"warnings", rep.warnings},
           {"bytes", {{"total", rep.bytes_total}, {"base_mesh", rep.bytes_base_mesh}, {"texture", rep.bytes_texture},
                      {"binding", rep.bytes_binding}, {"tracks", rep.bytes_tracks}, {"graph", rep.bytes_graph}}},
           {"ratio_input", double(rep.input_bytes) / rep.bytes_total},

@@ -39,7 +39,7 @@ Parts CountParts(const std::vector<ChunkInfo>& chunks) {
   for (const ChunkInfo& c : chunks) {
     p.framing += 12;
     if (c.type == "BMSH") p.base_mesh += c.length;
-    else if (c.type == "TEXR") p.texture += c.length;
+    else if (c.type == "TEXR" || c.type == "TEXA") p.texture += c.length;
     else if (c.type == "SKIN") p.binding += c.length;
     else if (c.type == "TRCK") p.tracks += c.length;
     else if (c.type == "GRPH") p.graph += c.length;
@@ -126,6 +126,16 @@ int main(int argc, char** argv) {
         seq["ratio_without_texture"] =
             static_cast<double>(s.source_bytes) / static_cast<double>(parts.total_without_texture(bytes.size()));
       }
+      if (!s.materials.empty()) {
+        nlohmann::json materials = nlohmann::json::array();
+        for (const amrg::EncodedMaterial& m : s.materials)
+          materials.push_back({{"name", m.name}, {"texture", m.texture == amrg::kInvalidIndex ? -1 : int64_t{m.texture}}});
+        seq["materials"] = materials;
+        nlohmann::json extra = nlohmann::json::array();
+        for (const amrg::EncodedTexture& t : s.extra_textures)
+          extra.push_back({{"file_name", t.file_name}, {"media_type", t.media_type}, {"bytes", t.bytes.size()}});
+        seq["extra_textures"] = extra;
+      }
       if (s.texture) {
         seq["texture"] = {{"file_name", s.texture->file_name}, {"media_type", s.texture->media_type},
                           {"bytes", s.texture->bytes.size()}};
@@ -177,6 +187,19 @@ int main(int argc, char** argv) {
           std::printf("texture: %s (%s), %s\n", s.texture->file_name.c_str(),
                       s.texture->media_type.empty() ? "?" : s.texture->media_type.c_str(),
                       HumanBytes(s.texture->bytes.size()).c_str());
+        }
+        for (const amrg::EncodedTexture& t : s.extra_textures)
+          std::printf("texture: %s (%s), %s\n", t.file_name.c_str(), t.media_type.empty() ? "?" : t.media_type.c_str(),
+                      HumanBytes(t.bytes.size()).c_str());
+        if (!s.materials.empty()) {
+          std::printf("materials: %zu:", s.materials.size());
+          for (const amrg::EncodedMaterial& m : s.materials) {
+            const amrg::EncodedTexture* t = m.texture == amrg::kInvalidIndex ? nullptr
+                                            : m.texture == 0                 ? &*s.texture
+                                                                             : &s.extra_textures[m.texture - 1];
+            std::printf(" %s (%s)", m.name.c_str(), t ? t->file_name.c_str() : "no texture");
+          }
+          std::printf("\n");
         }
         for (size_t i = 0; i < s.segments.size(); ++i) {
           const amrg::EncodedSegment& g = s.segments[i];

@@ -49,6 +49,9 @@ struct EncodeReport {
   // Per-frame repairs reported by the reader and the cleaner.
   int texture_width = 0, texture_height = 0;  // of the stored texture's source
   size_t duplicated_vertices = 0, degenerate_faces = 0, nonfinite_vertices = 0, tiny_components = 0;
+  // What the reader (and the encoder) ignored or worked around, each
+  // distinct line once (every frame of a sequence repeats its MTL's).
+  std::vector<std::string> warnings;
 };
 
 // Runs the whole encoder on a frames directory. The returned sequence is
