@@ -721,6 +721,51 @@ Rgb TexelColour(double u, double v) {
   return Checker(c, pu, pv);
 }
 
+// Material k of n tints the figure's texture with its own hue, so that a
+// face drawn with another material's texture shows.
+Rgb MaterialTint(Rgb c, int k, int n) {
+  if (n <= 1) return c;
+  const double hue = 6.0 * k / n;
+  auto channel = [&](double offset) {
+    const double x = std::fmod(hue + offset, 6.0);
+    return std::clamp(std::min(x, 4.0 - x), 0.0, 1.0) * 0.6 + 0.4;
+  };
+  return {c.r * channel(2.0), c.g * channel(0.0), c.b * channel(4.0)};
+}
+
+// Body parts head to feet: the material of a bone is its rank × n / 13.
+int FigureMaterialOfBone(FigureBone bone, int n) {
+  using FB = FigureBone;
+  static constexpr FB kOrder[kFigureBoneCount] = {FB::kHead,      FB::kSpine,     FB::kPelvis,   FB::kUpperArmL,
+                                                  FB::kUpperArmR, FB::kForearmL,  FB::kForearmR, FB::kThighL,
+                                                  FB::kThighR,    FB::kShinL,     FB::kShinR,    FB::kFootL,
+                                                  FB::kFootR};
+  const int rank = static_cast<int>(std::find(kOrder, kOrder + kFigureBoneCount, bone) - kOrder);
+  return rank * n / kFigureBoneCount;
+}
+
+// Several materials: each triangle gets the material of its first corner's
+// bone; the frame lists the materials in order of first use (as the OBJ
+// reader gives them back).
+void AssignFigureMaterials(const std::vector<FigureBone>& vertex_bone, int n, Frame* f) {
+  f->materials.clear();
+  f->triangle_materials.clear();
+  if (n <= 1) return;
+  std::vector<uint32_t> slot(n, kInvalidIndex);
+  f->triangle_materials.reserve(f->triangles.size());
+  for (const Triangle& t : f->triangles) {
+    const int k = FigureMaterialOfBone(vertex_bone[t[0]], n);
+    if (slot[k] == kInvalidIndex) {
+      slot[k] = static_cast<uint32_t>(f->materials.size());
+      f->materials.push_back({FigureMaterialName(k), FigureTextureFile(k)});
+    }
+    f->triangle_materials.push_back(slot[k]);
+  }
+  f->material_name = f->materials[0].name;
+  f->texture_path = f->materials[0].texture_path;
+  if (f->materials.size() == 1) f->triangle_materials.clear();
+}
+
 Rgb VertexColour(FigureBone bone, const Vec3& rest) {
   using FB = FigureBone;
   const Skeleton& s = RestSkeleton();
@@ -927,6 +972,10 @@ StatusOr<FigureGenerator> FigureGenerator::Create(const SynthOptions& options) {
     return InvalidArgument("synth: --fps must be positive");
   if (options.texture && (options.texture_size < 16 || options.texture_size > 16384))
     return InvalidArgument("synth: texture size must be in [16, 16384]");
+  if (options.materials < 1 || options.materials > kFigureBoneCount)
+    return InvalidArgument("synth: --materials must be in [1, 13], got " + std::to_string(options.materials));
+  if (options.materials > 1 && !options.texture)
+    return InvalidArgument("synth: --materials needs --texture (each material is its own texture)");
   auto impl = std::make_unique<Impl>();
   impl->options = options;
   impl->gait = MakeGait(options.seed);
@@ -955,6 +1004,7 @@ StatusOr<FigureGenerator> FigureGenerator::Create(const SynthOptions& options) {
     if (options.texture) {
       f.texture_path = kFigureTextureFile;
       f.material_name = kFigureMaterial;
+      AssignFigureMaterials(impl->skin.dominant, options.materials, &f);
     }
   }
   return FigureGenerator(std::move(impl));
@@ -1009,10 +1059,13 @@ StatusOr<FigureFrame> FigureGenerator::MakeFrame(int t) const {
     truth.vertex_bone[v] = static_cast<FigureBone>(best);
     rest[v] = pr.pose[best].ApplyInverse(mesh.positions[v]);
   }
+  f.positions = std::move(mesh.positions);
+  f.triangles = std::move(mesh.triangles);
   if (tex) {
-    AssignUvs(rest, mesh.triangles, &f);
+    AssignUvs(rest, f.triangles, &f);
     f.texture_path = kFigureTextureFile;
     f.material_name = kFigureMaterial;
+    AssignFigureMaterials(truth.vertex_bone, m.options.materials, &f);
   }
   if (m.options.vertex_colors) {
     f.colors.resize(nv);
@@ -1021,18 +1074,16 @@ StatusOr<FigureFrame> FigureGenerator::MakeFrame(int t) const {
       f.colors[v] = Rgb8{ToByte(c.r), ToByte(c.g), ToByte(c.b)};
     }
   }
-  f.positions = std::move(mesh.positions);
-  f.triangles = std::move(mesh.triangles);
   return out;
 }
 
-Status FigureGenerator::WriteTexture(const std::string& path) const {
+Status FigureGenerator::WriteTexture(const std::string& path, int material) const {
   const int n = impl_->options.texture_size;
   std::vector<uint8_t> rgb(static_cast<size_t>(n) * n * 3);
   for (int y = 0; y < n; ++y)
     for (int x = 0; x < n; ++x) {
       const double u = (x + 0.5) / n, v = 1.0 - (y + 0.5) / n;
-      const Rgb c = TexelColour(u, v);
+      const Rgb c = MaterialTint(TexelColour(u, v), material, impl_->options.materials);
       uint8_t* px = &rgb[(static_cast<size_t>(y) * n + x) * 3];
       px[0] = ToByte(c.r);
       px[1] = ToByte(c.g);
@@ -1056,5 +1107,31 @@ StatusOr<std::vector<Frame>> MakeFigureSequence(const SynthOptions& options) {
   }
   return frames;
 }
+
+Status WriteFigureMaterials(const FigureGenerator& generator, const std::string& dir, WriteOptions* writer) {
+  const SynthOptions& o = generator.options();
+  if (!o.texture) return Status::Ok();
+  const bool obj = writer->format == MeshFormat::kObj;
+  const std::string mtl = dir + "/" + kFigureMtlFile;
+  if (o.materials <= 1) {
+    AMRG_RETURN_IF_ERROR(generator.WriteTexture(dir + "/" + kFigureTextureFile));
+    if (obj) AMRG_RETURN_IF_ERROR(WriteMtl(mtl, kFigureMaterial, kFigureTextureFile));
+  } else {
+    std::vector<Material> materials;
+    for (int k = 0; k < o.materials; ++k) {
+      materials.push_back({FigureMaterialName(k), FigureTextureFile(k)});
+      AMRG_RETURN_IF_ERROR(generator.WriteTexture(dir + "/" + FigureTextureFile(k), k));
+    }
+    if (obj) AMRG_RETURN_IF_ERROR(WriteMtl(mtl, materials));
+  }
+  if (obj) {
+    writer->mtl_file_name = kFigureMtlFile;
+    writer->material_name = kFigureMaterial;
+  }
+  return Status::Ok();
+}
+
+std::string FigureMaterialName(int material) { return "figure_" + std::to_string(material); }
+std::string FigureTextureFile(int material) { return "figure_texture_" + std::to_string(material) + ".png"; }
 
 }  // namespace amrg

@@ -19,9 +19,9 @@
 namespace amrg {
 namespace {
 
-std::string GoldenPath(const std::string& name) {
+std::string GoldenPath(const std::string& name, int minor = kFormatMinor) {
   return std::string(AMRG_SOURCE_DIR) + "/tests/golden/v" + std::to_string(kFormatMajor) + "." +
-         std::to_string(kFormatMinor) + "/" + name;
+         std::to_string(minor) + "/" + name;
 }
 
 // 64-bit FNV-1a over the decoded positions (bit patterns) of every frame,
@@ -43,18 +43,28 @@ uint64_t DecodedChecksum(EncodedSequence& seq) {
   return h;
 }
 
-std::string EncodeGoldenSequence() {
+// The golden figure: untextured, one material (what every version up to
+// 1.1 encoded), or with `materials` > 1 materials, each its own 16-pixel
+// texture (1.2).
+std::string EncodeGoldenSequence(int materials = 1) {
   test::TempDir dir;
   SynthOptions options;
   options.frames = 4;
   options.triangles = 2500;
   options.seed = 7;
-  auto seq = MakeFigureSequence(options);
-  EXPECT_TRUE(seq.ok()) << seq.status().ToString();
-  for (size_t t = 0; t < seq->size(); ++t) {
+  options.materials = materials;
+  options.texture = materials > 1;
+  options.texture_size = 16;
+  auto gen = FigureGenerator::Create(options);
+  EXPECT_TRUE(gen.ok()) << gen.status().ToString();
+  WriteOptions wo;
+  EXPECT_TRUE(WriteFigureMaterials(*gen, dir.path(), &wo).ok());
+  for (int t = 0; t < options.frames; ++t) {
+    auto frame = gen->MakeFrame(t);
+    EXPECT_TRUE(frame.ok()) << frame.status().ToString();
     char name[64];
-    std::snprintf(name, sizeof name, "/frame_%04zu.obj", t);
-    EXPECT_TRUE(WriteFrame((*seq)[t], dir.path() + name, WriteOptions{}).ok());
+    std::snprintf(name, sizeof name, "/frame_%04d.obj", t);
+    EXPECT_TRUE(WriteFrame(frame->frame, dir.path() + name, wo).ok());
   }
   auto bytes = EncodeToBytes(dir.path(), EncoderOptions{});
   EXPECT_TRUE(bytes.ok()) << bytes.status().ToString();
@@ -68,9 +78,10 @@ std::string ReadAll(const std::string& path) {
   return s.str();
 }
 
+// The golden figure of this version has 3 materials (1.2: MATL, TEXA, FMAT).
 TEST(FormatGolden, EncoderReproducesTheGoldenFileAndDecodeMatchesItsChecksum) {
   const std::string amrg = GoldenPath("figure_4f.amrg"), sum = GoldenPath("figure_4f.checksum");
-  const std::string bytes = EncodeGoldenSequence();
+  const std::string bytes = EncodeGoldenSequence(/*materials=*/3);
   ASSERT_FALSE(bytes.empty());
   if (std::getenv("AMRG_UPDATE_GOLDEN")) {
     auto seq = ReadContainer(bytes);
@@ -89,6 +100,14 @@ TEST(FormatGolden, EncoderReproducesTheGoldenFileAndDecodeMatchesItsChecksum) {
   std::ostringstream actual;
   actual << std::hex << DecodedChecksum(*seq) << "\n";
   EXPECT_EQ(actual.str(), ReadAll(sum)) << "decoding the golden file changed";
+}
+
+// A sequence of one material has none of the 1.2 chunks: the encoder still
+// writes the 1.1 golden file, byte for byte.
+TEST(FormatGolden, OneMaterialStillEncodesToThe1_1Bytes) {
+  const std::string golden = ReadAll(GoldenPath("figure_4f.amrg", kFormatMinorWithoutMaterials));
+  ASSERT_FALSE(golden.empty());
+  EXPECT_TRUE(EncodeGoldenSequence() == golden) << "a file of one material is no longer the 1.1 file";
 }
 
 // Every older minor of this major stays readable and decodes exactly as it

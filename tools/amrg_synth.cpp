@@ -64,6 +64,11 @@ int main(int argc, char** argv) {
   app.add_option("--texture-size", opt.texture_size, "Texture image size in pixels")
       ->capture_default_str()
       ->check(CLI::Range(16, 16384));
+  app.add_option("--materials", opt.materials,
+                 "Materials by body part, head to feet, each its own texture figure_texture_K.png "
+                 "(implies --texture)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, amrg::kFigureBoneCount));
   app.add_flag("--colors", opt.vertex_colors, "Per-vertex colours");
   app.add_option("--fps", opt.fps, "Frames per second of the animation")
       ->capture_default_str()
@@ -80,6 +85,7 @@ int main(int argc, char** argv) {
 
   return amrg::cli::RunTool(argc, argv, app, [&]() -> Status {
     amrg::cli::Timer timer;
+    if (opt.materials > 1) opt.texture = true;
     const std::string ext = (format == "obj" ? ".obj" : ".ply") + std::string(gzip ? ".gz" : "");
     // Output checks before any work.
     std::error_code ec;
@@ -90,7 +96,9 @@ int main(int argc, char** argv) {
       for (const fs::directory_entry& e : fs::directory_iterator(out_dir, ec)) {
         const std::string name = e.path().filename().string();
         if (IsGeneratedFrameName(name) ||
-            ((name == amrg::kFigureTextureFile || name == amrg::kFigureMtlFile) && opt.texture))
+            ((name == amrg::kFigureTextureFile || name == amrg::kFigureMtlFile ||
+              name.rfind("figure_texture_", 0) == 0) &&
+             opt.texture))
           stale.push_back(e.path());
       }
       if (!stale.empty() && !common.force)
@@ -113,15 +121,7 @@ int main(int argc, char** argv) {
 
     amrg::WriteOptions wopt;
     wopt.format = format == "obj" ? amrg::MeshFormat::kObj : amrg::MeshFormat::kPly;
-    if (opt.texture) {
-      AMRG_RETURN_IF_ERROR(gen.WriteTexture((fs::path(out_dir) / amrg::kFigureTextureFile).string()));
-      if (wopt.format == amrg::MeshFormat::kObj) {
-        AMRG_RETURN_IF_ERROR(amrg::WriteMtl((fs::path(out_dir) / amrg::kFigureMtlFile).string(),
-                                            amrg::kFigureMaterial, amrg::kFigureTextureFile));
-        wopt.mtl_file_name = amrg::kFigureMtlFile;
-        wopt.material_name = amrg::kFigureMaterial;
-      }
-    }
+    AMRG_RETURN_IF_ERROR(amrg::WriteFigureMaterials(gen, out_dir, &wopt));
 
     // Frames are independent: a few workers make and write them.
     const int workers = std::max(
@@ -212,7 +212,7 @@ int main(int argc, char** argv) {
       std::printf("  %zu..%zu vertices, frame 0: %zu triangles\n", *vmin, *vmax, triangles[0]);
     std::printf("  grid spacing %.4g, seed %llu, %g fps%s%s%s\n", gen.grid_spacing(),
                 static_cast<unsigned long long>(opt.seed), opt.fps,
-                opt.contact ? ", hand-hip contact" : "", opt.texture ? ", texture" : "",
+                opt.contact ? ", hand-hip contact" : "", opt.materials > 1 ? ", materials" : opt.texture ? ", texture" : "",
                 opt.vertex_colors ? ", vertex colours" : "");
     std::printf("  %.2f s (%.1f ms per frame)\n", timer.Seconds(), timer.Millis() / opt.frames);
     return Status::Ok();

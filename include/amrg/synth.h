@@ -25,6 +25,9 @@
 //    direction), per corner; the image is procedural (body-part colours and a
 //    5 cm checker, grid lines every 10 cm). UVs follow the body in remesh
 //    mode too (computed from each vertex's rest-pose position).
+//  - Materials (--materials N): each triangle takes the material of its first
+//    corner's body part; material k's texture is the figure's, tinted with
+//    its own hue.
 //  - Vertex colours: the same body-part colours and a 3D checker, per vertex.
 //
 // Everything is deterministic from the options (same options → identical
@@ -37,6 +40,7 @@
 #include <string>
 #include <vector>
 
+#include "amrg/io.h"
 #include "amrg/mesh.h"
 #include "amrg/status.h"
 
@@ -77,6 +81,11 @@ struct SynthOptions {
   double fps = 25.0;
   uint64_t seed = 1;       // gait variation, phase and remesh grid offsets
   int texture_size = 1024; // square texture image, pixels
+  // 1: one material (kFigureMaterial, kFigureTextureFile). 2..13 (needs
+  // texture): that many materials by body part, head to feet
+  // (FigureMaterialName(k), each its own tinted texture FigureTextureFile(k)),
+  // in Frame::materials / triangle_materials.
+  int materials = 1;
 };
 
 // Ground truth of one frame, in world coordinates.
@@ -110,8 +119,9 @@ class FigureGenerator {
   // Frame t in [0, options.frames).
   StatusOr<FigureFrame> MakeFrame(int t) const;
 
-  // Writes the texture image (PNG through OpenImageIO, atomically).
-  Status WriteTexture(const std::string& path) const;
+  // Writes the texture image of `material` (0..options.materials-1; PNG
+  // through OpenImageIO, atomically).
+  Status WriteTexture(const std::string& path, int material = 0) const;
 
   const SynthOptions& options() const;
   double grid_spacing() const;
@@ -135,5 +145,13 @@ StatusOr<std::vector<Frame>> MakeFigureSequence(const SynthOptions& options);
 constexpr const char* kFigureTextureFile = "figure_texture.png";
 constexpr const char* kFigureMtlFile = "figure.mtl";
 constexpr const char* kFigureMaterial = "figure";
+// With SynthOptions::materials > 1: material k's name and texture file.
+std::string FigureMaterialName(int material);
+std::string FigureTextureFile(int material);
+
+// What goes beside the frames of a textured figure, into `dir`: every
+// material's texture, and for OBJ frames (writer->format) the MTL, with
+// `writer` set to reference it. Nothing without options().texture.
+Status WriteFigureMaterials(const FigureGenerator& generator, const std::string& dir, WriteOptions* writer);
 
 }  // namespace amrg
