@@ -313,6 +313,7 @@ StatusOr<EncodedTexture> StoreTexture(const std::string& path, const EncoderOpti
 // distinct file names.
 Status StoreMaterials(const Frame& frame, const EncoderOptions& options, EncodeReport& rep, EncodedSequence* seq) {
   std::vector<std::string> paths;
+  int first_width = 0, first_height = 0;
   for (size_t i = 0; i < frame.materials.size(); ++i) {
     const Material& m = frame.materials[i];
     EncodedMaterial e;
@@ -330,7 +331,13 @@ Status StoreMaterials(const Frame& frame, const EncoderOptions& options, EncodeR
                              [&](const EncodedTexture& t) { return t.file_name == n; });
         };
         for (int k = 1; taken(tex.file_name); ++k) tex.file_name = stem + "_" + std::to_string(k) + ext;
-        (seq->texture ? seq->extra_textures.emplace_back() : seq->texture.emplace()) = std::move(tex);
+        if (seq->texture) {
+          rep.texture_width = first_width, rep.texture_height = first_height;  // the report names the first
+          seq->extra_textures.push_back(std::move(tex));
+        } else {
+          first_width = rep.texture_width, first_height = rep.texture_height;
+          seq->texture = std::move(tex);
+        }
         paths.push_back(m.texture_path);
       }
     }
