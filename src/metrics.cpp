@@ -667,6 +667,8 @@ StatusOr<SequenceReport> EvaluateSequence(FrameSource& original, FrameSource& de
       sizes.canonical_bytes += 12 * o.vertex_count() + 12 * o.triangle_count() +
                                (o.has_uvs() ? 8 * o.uvs.size() : 0);
       if (!o.texture_path.empty()) textures.insert(o.texture_path);
+      for (const Material& m : o.materials)
+        if (!m.texture_path.empty()) textures.insert(m.texture_path);  // several materials: every texture
       // Seams.
       if (!have_run || d.vertex_count() != run_vertices || d.triangles != run_triangles) {
         run_triangles = d.triangles;

@@ -613,7 +613,11 @@ void ReadWholeSequence(const SequenceExpectation& e, std::vector<std::string>* f
     auto fail = [&](const std::string& what) { failures->push_back(path + ": " + what); };
     if (f->vertex_count() < e.min_v || f->vertex_count() > e.max_v) fail("vertices " + std::to_string(f->vertex_count()));
     if (f->triangle_count() < e.min_t || f->triangle_count() > e.max_t) fail("triangles " + std::to_string(f->triangle_count()));
-    if (rep.duplicated_vertices || rep.dropped_faces || !rep.warnings.empty()) fail("reader had to repair");
+    // cesiumman's MTL says "Kd 0.8 0.8 0.8", which amrg does not carry: named, not a repair.
+    const bool repaired = std::any_of(rep.warnings.begin(), rep.warnings.end(), [](const std::string& w) {
+      return w.rfind("MTL statements not carried", 0) != 0;
+    });
+    if (rep.duplicated_vertices || rep.dropped_faces || repaired) fail("reader had to repair");
     if (f->has_uvs() != e.uvs) fail("uvs");
     if (e.uv_count && f->uvs.size() != e.uv_count) fail("uv count " + std::to_string(f->uvs.size()));
     if (e.uvs && !std::filesystem::exists(f->texture_path)) fail("texture " + f->texture_path);
