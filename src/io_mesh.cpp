@@ -1160,7 +1160,9 @@ std::string ObjText(const Frame& f, const WriteOptions& o) {
   }
   // Several materials: a usemtl line wherever the material changes, the faces in their order.
   const bool groups = !o.mtl_file_name.empty() && f.materials.size() > 1 && !f.triangle_materials.empty();
-  if (!o.mtl_file_name.empty() && !groups) s += "usemtl " + o.material_name + "\n";
+  // (A frame of a multi-material sequence whose faces all have material 0 names that one.)
+  if (!o.mtl_file_name.empty() && !groups)
+    s += "usemtl " + (f.materials.size() > 1 ? MtlMaterialName(f.materials, 0) : o.material_name) + "\n";
   uint32_t current = kInvalidIndex;
   for (size_t i = 0; i < f.triangles.size(); ++i) {
     if (groups && f.triangle_materials[i] != current) {

@@ -208,6 +208,22 @@ TEST(ContainerMaterials, RoundTripIsExactAndSaysVersion1_2) {
   EXPECT_EQ(static_cast<uint8_t>((*plain)[9]), kFormatMinorWithoutMaterials);
 }
 
+// A segment without FMAT in a sequence of several materials: every face has
+// material 0, and the decoded OBJ names it (not a default name the MTL lacks).
+TEST(ContainerMaterials, SegmentWithoutFaceMaterialsDecodesToMaterialZero) {
+  EncodedSequence s = MakeMaterialSequence();
+  ASSERT_TRUE(BindSegments(s).ok());
+  auto frame = DecodeFrame(s, 3, ReconstructMethod::kSkin);  // segment 1
+  ASSERT_TRUE(frame.ok());
+  ASSERT_EQ(frame->materials.size(), 4u);
+  EXPECT_TRUE(frame->triangle_materials.empty());
+  TempDir dir;
+  WriteOptions wo;
+  wo.mtl_file_name = "material.mtl";
+  ASSERT_TRUE(WriteFrame(*frame, dir.File("f.obj"), wo).ok());
+  EXPECT_NE(ReadBytes(dir.File("f.obj")).find("usemtl body\n"), std::string::npos);
+}
+
 // Golden file of the material chunks (MATL, two TEXA, FMAT) beside the
 // other 1.2 golden files; AMRG_UPDATE_GOLDEN=1 rewrites it on purpose.
 TEST(ContainerMaterials, GoldenFileDecodesAndMatchesTheEncoder) {
