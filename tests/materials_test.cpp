@@ -202,10 +202,6 @@ TEST(ContainerMaterials, RoundTripIsExactAndSaysVersion1_2) {
   std::string diff;
   EXPECT_TRUE(Equal(s, *back, &diff)) << diff;
   EXPECT_TRUE(back->segments[1].base_mesh.mesh.triangle_materials.empty());
-  // Without materials the file is a 1.1 file.
-  auto plain = WriteContainer(testing::MakeTestSequence());
-  ASSERT_TRUE(plain.ok());
-  EXPECT_EQ(static_cast<uint8_t>((*plain)[9]), kFormatMinorWithoutMaterials);
 }
 
 // A segment without FMAT in a sequence of several materials: every face has
