@@ -25,6 +25,9 @@
 //    direction), per corner; the image is procedural (body-part colours and a
 //    5 cm checker, grid lines every 10 cm). UVs follow the body in remesh
 //    mode too (computed from each vertex's rest-pose position).
+//  - Materials (--materials N): each triangle takes the material of its first
+//    corner's body part; material k's texture is the figure's, tinted with
+//    its own hue.
 //  - Vertex colours: the same body-part colours and a 3D checker, per vertex.
 //  - Pieces (`pieces`): the figure exported the way game characters come, as
 //    many unwelded open pieces: the body cut by bone and by band along the
@@ -49,6 +52,7 @@
 #include <string>
 #include <vector>
 
+#include "amrg/io.h"
 #include "amrg/mesh.h"
 #include "amrg/status.h"
 
@@ -91,6 +95,11 @@ struct SynthOptions {
   int texture_size = 1024; // square texture image, pixels
   bool pieces = false;     // export as many unwelded pieces (see above)
   int decorations = 44;    // small pieces with `pieces`, in [0, 1000]
+  // 1: one material (kFigureMaterial, kFigureTextureFile). 2..13 (needs
+  // texture): that many materials by body part, head to feet
+  // (FigureMaterialName(k), each its own tinted texture FigureTextureFile(k)),
+  // in Frame::materials / triangle_materials.
+  int materials = 1;
 };
 
 // Ground truth of one frame, in world coordinates.
@@ -127,8 +136,9 @@ class FigureGenerator {
   // Frame t in [0, options.frames).
   StatusOr<FigureFrame> MakeFrame(int t) const;
 
-  // Writes the texture image (PNG through OpenImageIO, atomically).
-  Status WriteTexture(const std::string& path) const;
+  // Writes the texture image of `material` (0..options.materials-1; PNG
+  // through OpenImageIO, atomically).
+  Status WriteTexture(const std::string& path, int material = 0) const;
 
   const SynthOptions& options() const;
   double grid_spacing() const;
@@ -152,5 +162,13 @@ StatusOr<std::vector<Frame>> MakeFigureSequence(const SynthOptions& options);
 constexpr const char* kFigureTextureFile = "figure_texture.png";
 constexpr const char* kFigureMtlFile = "figure.mtl";
 constexpr const char* kFigureMaterial = "figure";
+// With SynthOptions::materials > 1: material k's name and texture file.
+std::string FigureMaterialName(int material);
+std::string FigureTextureFile(int material);
+
+// What goes beside the frames of a textured figure, into `dir`: every
+// material's texture, and for OBJ frames (writer->format) the MTL, with
+// `writer` set to reference it. Nothing without options().texture.
+Status WriteFigureMaterials(const FigureGenerator& generator, const std::string& dir, WriteOptions* writer);
 
 }  // namespace amrg

@@ -21,7 +21,7 @@ constexpr int kVersionMinor = 1;
 constexpr int kVersionPatch = 0;
 constexpr const char* kVersionString = "0.1.0";
 
-// .amrg bitstream version written by this library.
+// .amrg bitstream version: the newest this library writes (and reads).
 constexpr uint8_t kFormatMajor = 1;
 constexpr uint8_t kFormatMinor = 2;
 
