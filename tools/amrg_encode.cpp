@@ -45,9 +45,16 @@ void PrintErrorSummary(const amrg::EncodeReport& rep, const amrg::EncoderOptions
     std::snprintf(bound, sizeof bound, "bound %g %%", options.max_error_pct);
   if (consistent.frames)
     std::printf("error (%s): consistent frames: largest vertex distance %.4f %% of the diagonal (frame %zu, %zu "
-                "frames); corrections %.2f bits per vertex per frame\n",
+                "frames)%s\n",
                 bound, consistent.value, consistent.frame, consistent.frames,
-                rep.consistent_vertex_frames ? 8.0 * rep.bytes_corrections / double(rep.consistent_vertex_frames) : 0.0);
+                options.pose_only ? ""
+                                  : (", corrections " +
+                                     std::to_string(rep.consistent_vertex_frames
+                                                        ? 8.0 * rep.bytes_corrections / double(rep.consistent_vertex_frames)
+                                                        : 0.0)
+                                         .substr(0, 5) +
+                                     " bits per vertex per frame")
+                                        .c_str());
   if (tracked.frames)
     std::printf("error (%s): remeshed frames: Hausdorff up to %.4f %% of the diagonal (frame %zu, %zu frames, sampled; "
                 "the pose layer alone)\n",
