@@ -19,6 +19,7 @@
 #include "amrg/codec.h"
 #include "amrg/materials.h"
 #include "amrg/reconstruct.h"
+#include "gltf_morph.h"
 
 namespace amrg {
 namespace {
@@ -157,7 +158,7 @@ tinygltf::Value AmrgExtras(std::map<std::string, tinygltf::Value> fields) {
 
 // The mesh, skin, joint nodes and animation channels of one segment.
 Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, double fps, int material,
-                     tinygltf::Model* model, BufferBuilder* buffers, tinygltf::Animation* animation,
+                     const GltfOptions& options, tinygltf::Model* model, BufferBuilder* buffers, tinygltf::Animation* animation,
                      GltfReport* report) {
   const EncodedSegment& segment = sequence.segments[segment_index];
   const Frame& base = segment.base_mesh.mesh;
@@ -306,6 +307,27 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
   }
   prim.attributes["WEIGHTS_0"] =
       buffers->AddAccessor(weights, 4, TINYGLTF_TYPE_VEC4, TINYGLTF_COMPONENT_TYPE_FLOAT, kArrayBuffer);
+  // Corrections: morph targets over the same vertices (a seam copy moves
+  // like its source), weighted per frame by the animation below.
+  MorphTargets morph;
+  if (segment.corrections) {
+    const double diagonal = BoundingBoxDiagonal(base.positions);
+    AMRG_ASSIGN_OR_RETURN(morph, CorrectionMorphTargets(segment, options.morph_max_error_pct / 100.0 * diagonal,
+                                                        options.max_morph_targets));
+    ++report->corrected_segments;
+    report->morph_targets += morph.targets.size();
+    const bool capped = morph.max_error > options.morph_max_error_pct / 100.0 * diagonal;
+    if (capped) ++report->morph_capped_segments;
+    report->morph_max_error_pct = std::max(report->morph_max_error_pct, 100.0 * morph.max_error / diagonal);
+    std::vector<float> target(G * 3);
+    for (const std::vector<float>& displacement : morph.targets) {
+      for (size_t g = 0; g < G; ++g)
+        for (int a = 0; a < 3; ++a) target[3 * g + a] = displacement[3 * size_t{source[g]} + a];
+      prim.targets.push_back({{"POSITION", buffers->AddAccessor(target, 3, TINYGLTF_TYPE_VEC3,
+                                                                TINYGLTF_COMPONENT_TYPE_FLOAT, kArrayBuffer, false,
+                                                                true)}});
+    }
+  }
   auto add_indices = [&](const std::vector<uint32_t>& list) {
     if (G <= 65535) {
       std::vector<uint16_t> idx16(list.begin(), list.end());
@@ -339,9 +361,10 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
     prim.indices = add_indices(indices);
     mesh.primitives.push_back(prim);
   }
-  model->meshes.push_back(mesh);
-
   const uint32_t T = segment.frame_count;
+  const size_t K = morph.targets.size();
+  for (size_t k = 0; k < K; ++k) mesh.weights.push_back(morph.weights[k]);  // the rest pose is frame 0
+  model->meshes.push_back(mesh);
 
   // Joint nodes: the root first, then the tree. The node's rest transform is
   // its frame-0 local transform.
@@ -464,6 +487,19 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
                                  {"frame_count", tinygltf::Value(static_cast<int>(segment.frame_count))}});
   model->nodes.push_back(mesh_node);
   const int mesh_node_index = static_cast<int>(model->nodes.size() - 1);
+  if (K > 0) {
+    tinygltf::AnimationSampler sampler;
+    sampler.input = time_accessor;
+    sampler.output = buffers->AddAccessor(morph.weights, 1, TINYGLTF_TYPE_SCALAR, TINYGLTF_COMPONENT_TYPE_FLOAT, 0);
+    sampler.interpolation = "LINEAR";
+    animation->samplers.push_back(sampler);
+    tinygltf::AnimationChannel channel;
+    channel.sampler = static_cast<int>(animation->samplers.size() - 1);
+    channel.target_node = mesh_node_index;
+    channel.target_path = "weights";
+    animation->channels.push_back(channel);
+    report->keyframes += T;
+  }
   model->scenes[0].nodes.push_back(mesh_node_index);
   model->scenes[0].nodes.push_back(node_index(0));
 
@@ -476,26 +512,6 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
 
 }  // namespace
 
-namespace {
-
-// What leaving the corrections out costs: pose layer against the corrected decode.
-Status MeasureUncorrectedError(const EncodedSequence& sequence, GltfReport& r) {
-  for (const EncodedSegment& s : sequence.segments) {
-    if (!s.corrections || s.binding.vertices.size() != s.base_mesh.mesh.positions.size()) continue;
-    ++r.uncorrected_segments;
-    for (uint32_t t = 0; t < s.frame_count; ++t) {
-      AMRG_ASSIGN_OR_RETURN(Frame pose, DecodeFrame(sequence, s.first_frame + t, ReconstructMethod::kSkin, true));
-      AMRG_ASSIGN_OR_RETURN(Frame full, DecodeFrame(sequence, s.first_frame + t, ReconstructMethod::kSkin, false));
-      double worst = 0;
-      for (size_t v = 0; v < pose.positions.size(); ++v) worst = std::max(worst, (pose.positions[v] - full.positions[v]).norm());
-      r.pose_layer_max_error_pct =
-          std::max(r.pose_layer_max_error_pct, 100.0 * worst / std::max(BoundingBoxDiagonal(full.positions), 1e-300));
-    }
-  }
-  return Status::Ok();
-}
-
-}  // namespace
 
 StatusOr<std::string> ExportGltf(const EncodedSequence& sequence, const GltfOptions& options, GltfReport* report) {
   GltfReport local;
@@ -503,6 +519,8 @@ StatusOr<std::string> ExportGltf(const EncodedSequence& sequence, const GltfOpti
   r = GltfReport{};
   if (sequence.segments.empty() || sequence.frame_count == 0) return InvalidArgument("glTF export: no frames");
   if (!(options.fallback_fps > 0)) return InvalidArgument("glTF export: fallback fps must be > 0");
+  if (!(options.morph_max_error_pct > 0))
+    return InvalidArgument("glTF export: the morph target tolerance must be > 0 % of the diagonal");
   const bool fps_known = sequence.fps > 0 && std::isfinite(sequence.fps);
   const double fps = fps_known ? sequence.fps : options.fallback_fps;
   r.fps = fps;
@@ -571,10 +589,9 @@ StatusOr<std::string> ExportGltf(const EncodedSequence& sequence, const GltfOpti
   tinygltf::Animation animation;
   animation.name = "amrg";
   for (size_t s = 0; s < sequence.segments.size(); ++s)
-    AMRG_RETURN_IF_ERROR(ExportSegment(sequence, s, fps, 0, &model, &buffers, &animation, &r));
+    AMRG_RETURN_IF_ERROR(ExportSegment(sequence, s, fps, 0, options, &model, &buffers, &animation, &r));
   if (!animation.channels.empty()) model.animations.push_back(animation);
   r.segments = sequence.segments.size();
-  AMRG_RETURN_IF_ERROR(MeasureUncorrectedError(sequence, r));  // segments are bound: ExportSegment checked
 
   std::ostringstream out;
   tinygltf::TinyGLTF writer;

@@ -204,9 +204,31 @@ std::vector<Eigen::Vector3d> Skin(const tinygltf::Model& m, int node, double tim
     for (int k = 0; k < 16; ++k) inv(k % 4, k / 4) = ibm[j][k];  // column-major
     joint[j] = world[skin.joints[j]] * inv;
   }
+  // Morph targets (the corrections) first, in the bind pose: weights from
+  // the node's "weights" channel at `time`, else the mesh's defaults.
+  std::vector<double> morph(m.meshes.at(n.mesh).weights);
+  for (const tinygltf::Animation& a : m.animations)
+    for (const tinygltf::AnimationChannel& c : a.channels)
+      if (c.target_node == node && c.target_path == "weights") {
+        const auto& sampler = a.samplers.at(c.sampler);
+        const auto in = ReadAccessor(m, sampler.input), out = ReadAccessor(m, sampler.output);
+        const size_t K = out.size() / in.size();
+        EXPECT_EQ(K, prim.targets.size());
+        size_t key = 0;
+        while (key + 1 < in.size() && in[key + 1][0] <= time) ++key;
+        const double u = key + 1 < in.size() && time > in[key][0] ? (time - in[key][0]) / (in[key + 1][0] - in[key][0]) : 0.0;
+        morph.assign(K, 0.0);
+        for (size_t k = 0; k < K; ++k)
+          morph[k] = out[key * K + k][0] + (key + 1 < in.size() ? u * (out[(key + 1) * K + k][0] - out[key * K + k][0]) : 0.0);
+      }
+  EXPECT_EQ(morph.size(), prim.targets.size());
+  std::vector<std::vector<std::vector<float>>> targets;
+  for (const auto& target : prim.targets) targets.push_back(ReadAccessor(m, target.at("POSITION")));
   std::vector<Eigen::Vector3d> out(pos.size());
   for (size_t v = 0; v < pos.size(); ++v) {
-    const Eigen::Vector4d x(pos[v][0], pos[v][1], pos[v][2], 1.0);
+    Eigen::Vector4d x(pos[v][0], pos[v][1], pos[v][2], 1.0);
+    for (size_t k = 0; k < targets.size() && k < morph.size(); ++k)
+      for (int a = 0; a < 3; ++a) x[a] += morph[k] * targets[k].at(v)[a];
     Eigen::Vector4d p = Eigen::Vector4d::Zero();
     double sum = 0;
     for (int i = 0; i < 4; ++i) {
@@ -247,8 +269,15 @@ TEST(Gltf, SkinnedByTheGltfRulesItIsTheDecodedSequence) {
   const EncodedSequence seq = Decodable(*bytes);
   ASSERT_EQ(seq.segments.size(), 1u);
   GltfReport report;
-  auto glb = ExportGltfFromContainer(*bytes, {}, &report);
+  GltfOptions options;
+  options.morph_max_error_pct = 0.002;  // the corrections within 2e-5 of the diagonal
+  auto glb = ExportGltfFromContainer(*bytes, options, &report);
   ASSERT_TRUE(glb.ok()) << glb.status().ToString();
+  EXPECT_EQ(report.corrected_segments, 1u) << "the figure has one consistent segment with corrections";
+  EXPECT_GT(report.morph_targets, 0u);
+  EXPECT_LE(report.morph_targets, seq.frame_count);
+  EXPECT_EQ(report.morph_capped_segments, 0u);
+  EXPECT_LE(report.morph_max_error_pct, 0.002);
   EXPECT_EQ(report.fps, 25.0);
   EXPECT_FALSE(report.fps_assumed);
   EXPECT_EQ(report.bytes, glb->size());
@@ -265,8 +294,9 @@ TEST(Gltf, SkinnedByTheGltfRulesItIsTheDecodedSequence) {
   EXPECT_EQ(skin.joints.size(), report.joints);
   EXPECT_EQ(skin.joints.size(), seq.segments[0].tracks.node_count + 1u) << "one joint per tracked node + the root";
   // Every joint but the segment root gets a translation and a rotation channel
-  // with one key per frame.
-  EXPECT_EQ(m.animations[0].channels.size(), 2 * (skin.joints.size() - 1));
+  // with one key per frame; the mesh node one for its morph weights.
+  EXPECT_EQ(m.animations[0].channels.size(), 2 * (skin.joints.size() - 1) + 1);
+  EXPECT_EQ(m.animations[0].channels.back().target_path, "weights");
   EXPECT_EQ(ReadAccessor(m, m.animations[0].samplers[0].input).size(), seq.frame_count);
   EXPECT_EQ(m.animations[0].samplers[0].interpolation, "LINEAR");
 
@@ -302,13 +332,13 @@ TEST(Gltf, SkinnedByTheGltfRulesItIsTheDecodedSequence) {
     }
   EXPECT_LT(uv_error, 1e-6);
 
-  // Every frame, at its keyframe time: within 1e-4 of the diagonal (float32
-  // rounding only: the decoder's skin is this skin). Halfway between two
-  // frames the glTF interpolates; that is not a decoded frame, so only
-  // sanity is checked there.
+  // Every frame, at its keyframe time: within 1e-4 of the diagonal of the
+  // corrected decode (float32 rounding and the 2e-5 morph tolerance: the
+  // decoder's skin is this skin). Halfway between two frames the glTF
+  // interpolates; that is not a decoded frame, so only sanity is checked there.
   double worst = 0;
   for (uint32_t t = 0; t < seq.frame_count; ++t) {
-    auto decoded = DecodeFrame(seq, t, ReconstructMethod::kSkin, /*pose_only=*/true);
+    auto decoded = DecodeFrame(seq, t, ReconstructMethod::kSkin);
     ASSERT_TRUE(decoded.ok());
     const double dev = SkinDeviation(m, node, t / 25.0, *decoded);
     worst = std::max(worst, dev);
@@ -317,8 +347,56 @@ TEST(Gltf, SkinnedByTheGltfRulesItIsTheDecodedSequence) {
   std::cout << "[ glTF ] " << report.joints << " joints, " << report.vertices << " vertices (" << report.seam_copies
             << " seam copies), " << glb->size() << " bytes; largest deviation from the decoder " << worst
             << " of the diagonal\n";
-  auto mid = DecodeFrame(seq, 4, ReconstructMethod::kSkin, /*pose_only=*/true);
+  auto mid = DecodeFrame(seq, 4, ReconstructMethod::kSkin);
   EXPECT_LT(SkinDeviation(m, node, 4.5 / 25.0, *mid), 0.05);
+}
+
+// The corrections as morph targets: at the default tolerance the glTF is
+// within it of the corrected decode in every frame, with fewer targets than
+// frames; without targets (the pose layer alone) it is not.
+TEST(Gltf, MorphTargetsCarryTheCorrectionsWithinTheTolerance) {
+  TempDir dir;
+  auto bytes = EncodeToBytes(WriteFigure(dir, "morph", 16, /*texture=*/true, /*colors=*/false), EncoderOptions{});
+  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+  const EncodedSequence seq = Decodable(*bytes);
+  ASSERT_TRUE(seq.segments.at(0).corrections.has_value());
+  const double base_diagonal = BoundingBoxDiagonal(seq.segments[0].base_mesh.mesh.positions);
+  auto worst_deviation = [&](const std::string& glb) {
+    const Loaded l = Load(glb);
+    double worst = 0;
+    for (uint32_t t = 0; t < seq.frame_count; ++t) {
+      auto decoded = DecodeFrame(seq, t, ReconstructMethod::kSkin);
+      EXPECT_TRUE(decoded.ok());
+      // SkinDeviation divides by the frame's diagonal; the tolerance is of the base's.
+      worst = std::max(worst, SkinDeviation(l.model, l.mesh_node(0), t / 30.0, *decoded) *
+                                  BoundingBoxDiagonal(decoded->positions) / base_diagonal);
+    }
+    return worst;
+  };
+  GltfReport with;
+  auto glb = ExportGltfFromContainer(*bytes, {}, &with);
+  ASSERT_TRUE(glb.ok()) << glb.status().ToString();
+  EXPECT_EQ(with.corrected_segments, 1u);
+  EXPECT_GT(with.morph_targets, 0u);
+  EXPECT_LT(with.morph_targets, seq.frame_count) << "a reduced basis, not one target per frame";
+  EXPECT_LE(with.morph_max_error_pct, GltfOptions{}.morph_max_error_pct);
+  const double deviation = worst_deviation(*glb);
+  EXPECT_LE(deviation, GltfOptions{}.morph_max_error_pct / 100.0 + 1e-5);
+  EXPECT_LE(deviation, with.morph_max_error_pct / 100.0 + 1e-5) << "the report bounds what is drawn";
+
+  GltfOptions none;
+  none.max_morph_targets = 0;
+  GltfReport without;
+  auto pose = ExportGltfFromContainer(*bytes, none, &without);
+  ASSERT_TRUE(pose.ok());
+  EXPECT_EQ(without.morph_targets, 0u);
+  const double pose_deviation = worst_deviation(*pose);
+  EXPECT_GT(pose_deviation, 4 * deviation) << "the corrections are what the targets carry";
+  EXPECT_NEAR(pose_deviation, without.morph_max_error_pct / 100.0, 2e-5) << "pose-only: the report is the correction";
+  EXPECT_LT(pose->size(), glb->size());
+  std::cout << "[ glTF ] " << with.morph_targets << " morph targets for " << seq.frame_count << " frames: within "
+            << deviation << " of the diagonal (pose layer alone " << pose_deviation << "), " << glb->size() << " vs "
+            << pose->size() << " bytes\n";
 }
 
 TEST(Gltf, VertexColoursUnknownFpsAndTheCli) {
@@ -351,7 +429,7 @@ TEST(Gltf, VertexColoursUnknownFpsAndTheCli) {
     ASSERT_NEAR(colors[v][2], srgb_to_linear(f0->colors[v].b), 1e-4) << v;
     ASSERT_EQ(colors[v][3], 1.0f) << v;
   }
-  EXPECT_LT(SkinDeviation(l.model, l.mesh_node(0), 3 / 30.0, *DecodeFrame(seq, 3, ReconstructMethod::kSkin, /*pose_only=*/true)), 1e-4);
+  EXPECT_LT(SkinDeviation(l.model, l.mesh_node(0), 3 / 30.0, *DecodeFrame(seq, 3, ReconstructMethod::kSkin)), 3e-4);
 
   // amrg-decode --gltf writes the same bytes, atomically, and refuses to
   // overwrite without --force.
@@ -398,9 +476,9 @@ TEST(Gltf, SegmentsAreShownOnlyDuringTheirFrames) {
       const int root = m.skins[k].joints[0];
       EXPECT_EQ(pose[root].s.x(), k == segment ? 1.0 : 0.0) << "frame " << t << ", segment " << k;
     }
-    auto decoded = DecodeFrame(seq, t, ReconstructMethod::kSkin, /*pose_only=*/true);
+    auto decoded = DecodeFrame(seq, t, ReconstructMethod::kSkin);
     ASSERT_TRUE(decoded.ok());
-    EXPECT_LT(SkinDeviation(m, l.mesh_node(segment), t / 10.0, *decoded), 1e-4) << "frame " << t;
+    EXPECT_LT(SkinDeviation(m, l.mesh_node(segment), t / 10.0, *decoded), 3e-4) << "frame " << t;
     EXPECT_EQ(m.nodes[l.mesh_node(segment)].extras.Get("amrg").Get("first_frame").GetNumberAsInt(),
               segment == 0 ? 0 : 4);
   }

@@ -69,6 +69,8 @@ int main(int argc, char** argv) {
   app.add_option("--frames", range, "frame range A:B (inclusive, 0-based)");
   bool pose_only = false;
   app.add_flag("--pose-only", pose_only, "decode the pose layer alone (skip the per-frame corrections)");
+  GltfOptions gltf_options;
+  cli::AddGltfOptions(app, &gltf_options);
   app.add_option("--method", method_name, "skin (default, crack-free) or paper (the paper's 4.2 baseline)")
       ->check(CLI::IsMember({"skin", "paper"}))->capture_default_str();
 
@@ -83,8 +85,9 @@ int main(int argc, char** argv) {
     // The .glb, written atomically: alone, or after the frames have been committed.
     auto write_gltf = [&]() -> Status {
       cli::Timer gltf_timer;
+      if (pose_only) gltf_options.max_morph_targets = 0;  // the same layer as the frames
       GltfReport report;
-      AMRG_ASSIGN_OR_RETURN(std::string glb, ExportGltf(seq, GltfOptions{}, &report));
+      AMRG_ASSIGN_OR_RETURN(std::string glb, ExportGltf(seq, gltf_options, &report));
       return cli::WriteGltfAndReport(gltf, glb, report, gltf_timer.Seconds());
     };
     if (!gltf.empty() && !range.empty())

@@ -110,6 +110,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 100))->capture_default_str();
   app.add_option("--report", report_path, "write a JSON report");
   app.add_option("--gltf", gltf, "also write the decoded sequence as one animated, skinned .glb (docs/GLTF.md)");
+  GltfOptions gltf_options;
+  cli::AddGltfOptions(app, &gltf_options);
 
   return cli::RunTool(argc, argv, app, [&]() -> Status {
     AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(output, common.force));
@@ -182,7 +184,6 @@ int main(int argc, char** argv) {
     if (!gltf.empty()) {
       cli::Timer gltf_timer;
       GltfReport gltf_report;
-      GltfOptions gltf_options;
       gltf_options.texture_to_jpeg = [](const EncodedTexture& t) {
         return TranscodeTextureBytesToJpeg(t.bytes, t.file_name, 90);
       };

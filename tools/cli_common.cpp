@@ -154,6 +154,16 @@ void Progress::Print(size_t done, bool /*final*/) {
   printed_ = true;
 }
 
+void AddGltfOptions(CLI::App& app, GltfOptions* options) {
+  app.add_option("--gltf-morph-error", options->morph_max_error_pct,
+                 "glTF: the per-frame corrections become morph targets that keep every vertex within this % of the "
+                 "diagonal of the corrected decode")
+      ->check(CLI::Range(1e-6, 100.0))->capture_default_str();
+  app.add_option("--gltf-morph-targets", options->max_morph_targets,
+                 "glTF: at most this many morph targets per segment (0: the pose layer only)")
+      ->check(CLI::Range(0, 4096))->capture_default_str();
+}
+
 Status WriteGltfAndReport(const std::string& path, const std::string& glb, const GltfReport& report,
                           double seconds) {
   AMRG_RETURN_IF_ERROR(WriteFileAtomic(path, glb));
@@ -163,11 +173,21 @@ Status WriteGltfAndReport(const std::string& path, const std::string& glb, const
               report.seam_copies, report.triangles, report.keyframes, report.fps,
               report.fps_assumed ? " (assumed: the sequence stores none)" : "", 1000.0 * seconds);
   if (report.texture_transcoded) Log(LogLevel::kInfo, "glTF: the texture was transcoded to JPEG");
-  if (report.uncorrected_segments)
+  if (report.corrected_segments && report.morph_targets == 0)
     Log(LogLevel::kWarning,
-        "glTF: carries the pose layer only: the per-frame corrections of %zu segment(s) are not in it; its vertices "
-        "are up to %.3f %% of the diagonal from the corrected decode (decode to OBJ/PLY for the error bound)",
-        report.uncorrected_segments, report.pose_layer_max_error_pct);
+        "glTF: carries the pose layer only (no morph targets): the per-frame corrections of %zu segment(s) are not "
+        "in it; its vertices are up to %.3f %% of the diagonal from the corrected decode",
+        report.corrected_segments, report.morph_max_error_pct);
+  else if (report.morph_capped_segments)
+    Log(LogLevel::kWarning,
+        "glTF: the corrections of %zu segment(s) need more than --gltf-morph-targets morph targets for the "
+        "tolerance; its vertices are up to %.3f %% of the diagonal from the corrected decode",
+        report.morph_capped_segments, report.morph_max_error_pct);
+  else if (report.corrected_segments)
+    Log(LogLevel::kInfo,
+        "glTF: corrections of %zu segment(s) as %zu morph targets, every vertex within %.4f %% of the diagonal of "
+        "the corrected decode",
+        report.corrected_segments, report.morph_targets, report.morph_max_error_pct);
   if (report.static_vertices)
     Log(LogLevel::kInfo, "glTF: %zu vertices move with no node (bound to the segment root)", report.static_vertices);
   return Status::Ok();

@@ -79,6 +79,9 @@ Status CheckOutputPath(const std::string& path, bool force);
 Status WriteJsonFile(const std::string& path, const nlohmann::json& j);
 
 // Writes `glb` atomically to `path` and prints the export's one-line summary.
+// --gltf-morph-error and --gltf-morph-targets (GltfOptions' morph fields).
+void AddGltfOptions(CLI::App& app, GltfOptions* options);
+
 Status WriteGltfAndReport(const std::string& path, const std::string& glb, const GltfReport& report,
                           double seconds);
 

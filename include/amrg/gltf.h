@@ -13,6 +13,9 @@
 //    the sequence's fps (LINEAR), local to the parent joint;
 //  - glTF vertices 0..V−1 are the decoded frames' vertices in their order;
 //    copies made at UV seams (glTF has one UV per vertex) follow;
+//  - per-frame corrections: morph targets (bind-space displacements, a
+//    reduced basis within GltfOptions::morph_max_error_pct) with one weight
+//    key per frame;
 //  - several segments: one mesh + skin per segment, all in the one
 //    animation; a segment's root joint is scaled to 0 (STEP keys) outside
 //    its frames, which collapses its mesh to a point.
@@ -36,6 +39,12 @@ struct GltfOptions {
   // (Unsupported). The exporter itself does not link OpenImageIO: loading it
   // costs a process about 0.4 s and 125 MB of RSS.
   std::function<StatusOr<std::string>(const EncodedTexture&)> texture_to_jpeg;
+  // Per-frame corrections (CORR) become morph targets (gltf_morph.h): as
+  // many as make every vertex of every frame within morph_max_error_pct of
+  // the segment's base bounding-box diagonal from the corrected decode, at
+  // most max_morph_targets per segment. 0 targets: the pose layer only.
+  double morph_max_error_pct = 0.02;
+  size_t max_morph_targets = 128;
 };
 
 struct GltfReport {
@@ -45,12 +54,13 @@ struct GltfReport {
   double fps = 0;
   bool fps_assumed = false;        // the sequence stores none: fallback_fps was used
   bool texture_transcoded = false; // the stored texture was not PNG/JPEG
-  // The glTF carries the pose layer only (skinning): segments whose
-  // per-frame corrections it leaves out, and the largest distance of a pose
-  // vertex to the corrected decode over their frames, % of the frame's
-  // bounding-box diagonal.
-  size_t uncorrected_segments = 0;
-  double pose_layer_max_error_pct = 0;
+  // Segments with corrections, the morph targets that carry them, and the
+  // largest distance of a glTF vertex (skinned and morphed, exact
+  // arithmetic) from the corrected decode over their frames, % of the
+  // segment's base bounding-box diagonal. Capped: segments where
+  // max_morph_targets was reached before the tolerance.
+  size_t corrected_segments = 0, morph_targets = 0, morph_capped_segments = 0;
+  double morph_max_error_pct = 0;
   size_t bytes = 0;
 };
 

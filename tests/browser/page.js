@@ -145,12 +145,12 @@ async function run({ glbUrl, objUrl = null, frame, indices, isolate = false, wid
   const bad = indices.find((i) => i < 0 || i >= positionCount);
   if (bad !== undefined) fail(`vertex ${bad} requested but ${mesh.name} has ${positionCount} vertices`);
 
-  // applyBoneTransform gives the mesh-local skinned position (w.r.t. the
-  // bind matrix); the renderer then applies matrixWorld. Compare what is drawn.
+  // getVertexPosition gives the mesh-local position as the GPU computes it:
+  // morph targets (the corrections) first, then the bone transform; the
+  // renderer then applies matrixWorld. Compare what is drawn.
   const v = new THREE.Vector3();
   const skinnedAt = (i) => {
-    v.fromBufferAttribute(pos, i);
-    mesh.applyBoneTransform(i, v);
+    mesh.getVertexPosition(i, v);
     return v.applyMatrix4(mesh.matrixWorld);
   };
   const positions = new Array(indices.length * 3);
@@ -198,8 +198,7 @@ async function run({ glbUrl, objUrl = null, frame, indices, isolate = false, wid
       if (!o.isSkinnedMesh) return;
       const p = o.geometry.attributes.position;
       for (let i = 0; i < p.count; ++i) {
-        v.fromBufferAttribute(p, i);
-        o.applyBoneTransform(i, v);
+        o.getVertexPosition(i, v);
         b.expandByPoint(v.applyMatrix4(o.matrixWorld));
       }
     });

@@ -9,7 +9,7 @@
 // .glb is loaded with GLTFLoader, its single animation played with an
 // AnimationMixer at t = K / fps (fps from scenes[0].extras.amrg.fps), and the
 // skinned world positions of `samples` vertex indices spread evenly over
-// 0..V-1 read back (SkinnedMesh.applyBoneTransform, then matrixWorld), V being
+// 0..V-1 read back (SkinnedMesh.getVertexPosition: morph targets, then bones; then matrixWorld), V being
 // the vertex count of DECODED_DIR's K-th .obj in natural order. Vertex i < V
 // of the covering segment (node amrg_segment_<s>, extras.amrg.first_frame /
 // frame_count) must be vertex i of that OBJ: the largest distance divided by
