@@ -43,7 +43,16 @@ target_compile_definitions(amrg PUBLIC _USE_MATH_DEFINES CGAL_DISABLE_ROUNDING_M
 target_link_libraries(amrg
   PUBLIC Eigen3::Eigen
   PRIVATE OpenMeshCore ZLIB::ZLIB TBB::tbb nlohmann_json::nlohmann_json
-          draco::draco CGAL::CGAL PkgConfig::OIIO TinyGLTF::TinyGLTF amrg_warnings)
+          draco::draco CGAL::CGAL TinyGLTF::TinyGLTF ${CMAKE_DL_LIBS} amrg_warnings)
+# OpenImageIO only in a plugin that src/io_texture.cpp opens on first use
+# (loading its ~265 libraries costs a process 0.4 s and 125 MB): next to the
+# tools, or found through AMRG_PLUGIN_DIR.
+add_library(amrg_oiio MODULE ${PROJECT_SOURCE_DIR}/src/plugins/oiio_texture.cpp)
+target_include_directories(amrg_oiio PRIVATE ${PROJECT_SOURCE_DIR}/include)
+target_link_libraries(amrg_oiio PRIVATE PkgConfig::OIIO amrg_warnings)
+set_target_properties(amrg_oiio PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+target_compile_definitions(amrg PRIVATE AMRG_PLUGIN_DIR="${CMAKE_BINARY_DIR}")
+add_dependencies(amrg amrg_oiio)
 
 if(AMRG_BUILD_TOOLS)
   find_package(CLI11 REQUIRED)

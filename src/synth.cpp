@@ -2,7 +2,6 @@
 // See include/amrg/synth.h for the contract.
 #include "amrg/synth.h"
 
-#include <OpenImageIO/imageio.h>
 #include <unistd.h>
 
 #include <Eigen/Geometry>
@@ -12,6 +11,9 @@
 #include <numeric>
 #include <unordered_map>
 #include <utility>
+
+#include "amrg/io.h"
+#include "amrg/texture.h"
 
 namespace amrg {
 namespace {
@@ -1051,25 +1053,8 @@ void ExportPieces(const std::vector<Vec3>& rest, const std::vector<Decoration>& 
 }
 
 Status WritePng(const std::string& path, int width, int height, const std::vector<uint8_t>& rgb) {
-  const std::string tmp = path + ".tmp" + std::to_string(::getpid()) + ".png";
-  auto out = OIIO::ImageOutput::create("png");
-  if (!out) return IoError(path + ": OpenImageIO has no PNG writer");
-  OIIO::ImageSpec spec(width, height, 3, OIIO::TypeDesc::UINT8);
-  if (!out->open(tmp, spec)) {
-    const std::string why = out->geterror();
-    return IoError(path + ": cannot create: " + why);
-  }
-  const bool ok = out->write_image(OIIO::TypeDesc::UINT8, rgb.data());
-  const std::string why = ok ? "" : out->geterror();
-  if (!out->close() || !ok) {
-    std::remove(tmp.c_str());
-    return IoError(path + ": cannot write PNG: " + why);
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    return IoError(path + ": cannot rename from " + tmp);
-  }
-  return Status::Ok();
+  AMRG_ASSIGN_OR_RETURN(const std::string png, EncodePng(width, height, rgb));
+  return WriteFileAtomic(path, png);
 }
 
 // Grid spacing that gives about `target` triangles for this body.

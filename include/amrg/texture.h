@@ -1,8 +1,12 @@
-// The texture image: checked and measured through OpenImageIO, stored as
-// given or transcoded to JPEG.
+// The texture image: checked and measured, stored as given or transcoded to
+// JPEG. PNG and JPEG headers are read here; pixels and other formats go
+// through OpenImageIO, in a plugin (libamrg_oiio.so) opened on first use, so
+// that a run that needs neither never loads its ~265 shared libraries.
 #pragma once
 
+#include <cstdint>
 #include <string>
+#include <vector>
 
 #include "amrg/status.h"
 
@@ -13,7 +17,9 @@ struct TextureInfo {
   std::string format;  // OpenImageIO's format name, e.g. "jpeg", "png"
 };
 
-// Opens the image file with OpenImageIO; InvalidData if it is not a readable image.
+// The image's size and format from its header (PNG, JPEG; other formats
+// through OpenImageIO); InvalidData if it is not a readable image,
+// Unsupported if it needs OpenImageIO and the plugin cannot be loaded.
 StatusOr<TextureInfo> InspectTexture(const std::string& path);
 
 // Re-encodes the image as JPEG at `quality` (1..100); returns the JPEG bytes.
@@ -23,5 +29,8 @@ StatusOr<std::string> TranscodeTextureToJpeg(const std::string& path, int qualit
 // OpenImageIO the format (e.g. "skin.tga").
 StatusOr<std::string> TranscodeTextureBytesToJpeg(const std::string& bytes, const std::string& file_name,
                                                   int quality);
+
+// An 8-bit RGB image (rows top to bottom) as PNG bytes (zlib only).
+StatusOr<std::string> EncodePng(int width, int height, const std::vector<uint8_t>& rgb);
 
 }  // namespace amrg
