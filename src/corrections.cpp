@@ -94,13 +94,21 @@ void ApplyCorrections(const std::array<int32_t, 3>* values, const CorrectionFram
 
 Status ReconstructCorrected(const EncodedSegment& segment, const CorrectionFrames& frames, uint32_t frame,
                             std::vector<Vec3>& positions) {
-  AMRG_RETURN_IF_ERROR(Reconstruct(segment, frame, ReconstructMethod::kSkin, positions));
-  if (!segment.corrections) return Status::Ok();
+  if (!segment.corrections) return Reconstruct(segment, frame, ReconstructMethod::kSkin, positions);
+  const Frame& base = segment.base_mesh.mesh;
+  if (frame >= segment.tracks.frame_count)
+    return InvalidArgument("frame " + std::to_string(frame) + " is outside the segment's " +
+                           std::to_string(segment.tracks.frame_count) + " frames");
+  if (segment.binding.vertices.size() != base.positions.size())
+    return InvalidData("segment has no skin binding for its " + std::to_string(base.positions.size()) +
+                       " base vertices");
   const VertexCorrections& k = *segment.corrections;
-  if (k.vertex_count != positions.size() || frame >= k.frame_count || k.steps.size() != k.frame_count || frames.basis.size() != positions.size())
+  if (k.vertex_count != base.positions.size() || frame >= k.frame_count || k.steps.size() != k.frame_count ||
+      frames.basis.size() != base.positions.size())
     return InvalidData("corrections of " + std::to_string(k.vertex_count) + " vertices x " +
                        std::to_string(k.frame_count) + " frames do not fit the segment");
   const std::vector<RigidTransform> transforms = NodeTransforms(segment.tracks, segment.graph, frame);
+  SkinPositions(base.positions, segment.binding, transforms, positions);
   ApplyCorrections(&k.values[size_t{frame} * k.vertex_count], frames, transforms, k.steps[frame],
                    positions);
   return Status::Ok();

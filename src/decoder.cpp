@@ -21,9 +21,12 @@ SkinOptions SegmentSkinOptions(const EncodedSegment& segment, const SkinOptions&
 
 Status BindSegments(EncodedSequence& sequence, const SkinOptions& options) {
   for (EncodedSegment& s : sequence.segments) {
-    if (!s.binding.vertices.empty()) continue;
-    AMRG_ASSIGN_OR_RETURN(s.binding, ComputeSkinBinding(s.base_mesh.mesh, s.graph.vertex_node, s.tracks.node_count,
-                                                        SegmentSkinOptions(s, options)));
+    if (s.binding.vertices.empty()) {
+      AMRG_ASSIGN_OR_RETURN(s.binding, ComputeSkinBinding(s.base_mesh.mesh, s.graph.vertex_node, s.tracks.node_count,
+                                                          SegmentSkinOptions(s, options)));
+    }
+    if (s.corrections && s.correction_frames.basis.size() != s.base_mesh.mesh.positions.size())
+      s.correction_frames = ComputeCorrectionFrames(s.base_mesh.mesh, s.binding);
   }
   return Status::Ok();
 }
@@ -39,8 +42,11 @@ StatusOr<Frame> DecodeFrame(const EncodedSequence& sequence, uint32_t index, Rec
       out.texture_path = out.materials[0].texture_path;
     }
     if (s.corrections && !pose_only && method == ReconstructMethod::kSkin) {
-      AMRG_RETURN_IF_ERROR(ReconstructCorrected(s, ComputeCorrectionFrames(s.base_mesh.mesh, s.binding),
-                                                index - s.first_frame, out.positions));
+      CorrectionFrames computed;  // only for a sequence BindSegments has not seen
+      const bool bound = s.correction_frames.basis.size() == s.base_mesh.mesh.positions.size();
+      if (!bound) computed = ComputeCorrectionFrames(s.base_mesh.mesh, s.binding);
+      AMRG_RETURN_IF_ERROR(
+          ReconstructCorrected(s, bound ? s.correction_frames : computed, index - s.first_frame, out.positions));
     } else {
       AMRG_RETURN_IF_ERROR(Reconstruct(s, index - s.first_frame, method, out.positions));
     }

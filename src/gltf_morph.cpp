@@ -64,7 +64,9 @@ StatusOr<MorphTargets> CorrectionMorphTargets(const EncodedSegment& segment, dou
   out.frame_count = T;
 
   // The exact bind-space displacements, one column per frame.
-  const CorrectionFrames frames = ComputeCorrectionFrames(base, segment.binding);
+  const CorrectionFrames frames = segment.correction_frames.basis.size() == V
+                                      ? segment.correction_frames
+                                      : ComputeCorrectionFrames(base, segment.binding);
   Eigen::MatrixXf d = Eigen::MatrixXf::Zero(static_cast<Eigen::Index>(3 * V), static_cast<Eigen::Index>(T));
   double largest_correction = 0, solve_error = 0;
   for (size_t t = 0; t < T; ++t) {

@@ -1,6 +1,8 @@
 // Stage 6 (default): skin binding, node transforms, linear blend skinning.
 // See include/amrg/reconstruct.h.
 #include <Eigen/SVD>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -145,24 +147,40 @@ StatusOr<SkinBinding> ComputeSkinBinding(const Frame& base, const std::vector<ui
     const double sigma = options.spread * std::sqrt(mesh.total_area / static_cast<double>(M));
     steps = std::min(options.max_steps, static_cast<int>(std::lround(2.0 * sigma * sigma / (sum_sq / edges))));
   }
-  std::vector<double> next(W * M);
-  for (int s = 0; s < steps; ++s) {
-    for (size_t v = 0; v < W; ++v) {
-      double* out = &next[v * M];
-      const double* own = &weight[v * M];
-      if (adj[v].empty()) {
-        std::copy(own, own + M, out);
-        continue;
+  // Nodes do not interact while they diffuse: each group of 8 nodes runs
+  // all its steps in its own compact W x 8 buffers (cache-sized where the
+  // whole W x M array is not), groups in parallel. Every value goes through
+  // exactly the operations, in the order, of a step over all nodes at once,
+  // so the binding is bit-identical to that (and for any thread count): the
+  // encoder and every decoder of every file derive the same one. This is
+  // most of a consistent segment's decode time.
+  constexpr size_t kGroup = 8;
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, (M + kGroup - 1) / kGroup, 1),
+                    [&](const tbb::blocked_range<size_t>& groups) {
+    for (size_t g = groups.begin(); g < groups.end(); ++g) {
+      const size_t first = g * kGroup, n = std::min(kGroup, M - first);
+      std::vector<double> cur(W * n), next(W * n);
+      for (size_t v = 0; v < W; ++v) std::copy_n(&weight[v * M + first], n, &cur[v * n]);
+      for (int s = 0; s < steps; ++s) {
+        for (size_t v = 0; v < W; ++v) {
+          double* out = &next[v * n];
+          const double* own = &cur[v * n];
+          if (adj[v].empty()) {
+            std::copy(own, own + n, out);
+            continue;
+          }
+          const double share = 0.5 / static_cast<double>(adj[v].size());
+          for (size_t j = 0; j < n; ++j) out[j] = 0.5 * own[j];
+          for (uint32_t u : adj[v]) {
+            const double* in = &cur[u * n];
+            for (size_t j = 0; j < n; ++j) out[j] += share * in[j];
+          }
+        }
+        cur.swap(next);
       }
-      const double share = 0.5 / static_cast<double>(adj[v].size());
-      for (size_t j = 0; j < M; ++j) out[j] = 0.5 * own[j];
-      for (uint32_t u : adj[v]) {
-        const double* in = &weight[u * M];
-        for (size_t j = 0; j < M; ++j) out[j] += share * in[j];
-      }
+      for (size_t v = 0; v < W; ++v) std::copy_n(&cur[v * n], n, &weight[v * M + first]);
     }
-    weight.swap(next);
-  }
+  });
 
   // Four largest weights per welded vertex, quantised to sum to weight_one.
   SkinBinding binding;

@@ -103,7 +103,8 @@ StatusOr<std::string> EncodeToBytes(const std::string& frames_dir, const Encoder
 
 // Derives the skin binding of every segment that stores none (the encoder
 // stores none: see encoder.cpp), from the canonical base mesh and the node of
-// each base vertex. Deterministic; run once after ReadContainer.
+// each base vertex, and the correction frames of every segment with
+// corrections. Deterministic; run once after ReadContainer.
 // A segment's SKNP parameters, when it has them, override `options`.
 Status BindSegments(EncodedSequence& sequence, const SkinOptions& options = {});
 // The options BindSegments derives `segment`'s binding with.

@@ -162,6 +162,15 @@ struct SkinBinding {
   std::vector<std::array<SkinInfluence, kMaxInfluences>> vertices;
 };
 
+// Per canonical base vertex: the rest-frame basis B_v of its corrections
+// (columns t1, t2, n) and the node whose rotation carries it (the largest
+// skin weight; kInvalidIndex: none, world frame). See corrections.h.
+// Derived from the base mesh and the binding, never stored.
+struct CorrectionFrames {
+  std::vector<Mat3> basis;
+  std::vector<uint32_t> node;
+};
+
 // Trajectories of the segment's graph nodes, frame-major: element
 // [t * node_count + n] is node n in frame t of the segment.
 struct NodeTracks {
@@ -223,6 +232,10 @@ struct EncodedSegment {
   std::optional<SkinParameters> skin_parameters;  // SKNP; only without a stored binding
   NodeTracks tracks;          // frame_count = this->frame_count
   std::optional<VertexCorrections> corrections;  // CORR; consistent-connectivity segments only
+  // Derived by BindSegments for a segment with corrections (not stored):
+  // ComputeCorrectionFrames(base_mesh.mesh, binding), so that decoding a
+  // frame does not recompute the base mesh's normals.
+  CorrectionFrames correction_frames;
   std::vector<ExtraChunk> extra_chunks;  // written after the segment's chunks
 };
 

@@ -36,13 +36,8 @@
 
 namespace amrg {
 
-// Per canonical base vertex: the rest-frame basis B_v (columns t1, t2, n)
-// and the node whose rotation carries it (the largest skin weight).
-// Deterministic from the base mesh and the binding, on both sides.
-struct CorrectionFrames {
-  std::vector<Mat3> basis;
-  std::vector<uint32_t> node;  // kInvalidIndex: a vertex without influences (world frame)
-};
+// The CorrectionFrames (container.h) of a base mesh and its binding.
+// Deterministic from the two, on both sides.
 CorrectionFrames ComputeCorrectionFrames(const Frame& base, const SkinBinding& binding);
 
 // The steps that meet a bound: the largest normal step with
@@ -70,8 +65,9 @@ void ApplyCorrections(const std::array<int32_t, 3>* values, const CorrectionFram
                       std::vector<Vec3>& positions);
 
 // Segment frame `frame` of a segment with corrections: the pose layer
-// (kSkin) plus the frame's corrections. `frames` from
-// ComputeCorrectionFrames(segment.base_mesh.mesh, segment.binding).
+// (kSkin) plus the frame's corrections, with one NodeTransforms for both.
+// `frames` from ComputeCorrectionFrames(segment.base_mesh.mesh,
+// segment.binding) (BindSegments keeps them in segment.correction_frames).
 Status ReconstructCorrected(const EncodedSegment& segment, const CorrectionFrames& frames, uint32_t frame,
                             std::vector<Vec3>& positions);
 
