@@ -93,6 +93,9 @@ if(AMRG_BUILD_BENCH)
     target_compile_definitions(${name} PRIVATE
       AMRG_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
   endforeach()
+  # bench/hostile.sh's forger and measuring driver.
+  add_executable(hostile_forge ${PROJECT_SOURCE_DIR}/bench/hostile_forge.cpp)
+  target_link_libraries(hostile_forge PRIVATE amrg ZLIB::ZLIB amrg_warnings)
 endif()
 
 # ---------------------------------------------------------------------------

@@ -7,6 +7,7 @@
 // explicit attribute mappings, and the decoder maps back: one canonical
 // vertex per Draco POSITION value, welded across UV seams because the seam's
 // points share that value.
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -20,6 +21,7 @@
 #include "amrg/container.h"
 #include "bitstream.h"
 #include "codecs.h"
+#include "draco_guard.h"
 
 namespace amrg {
 namespace {
@@ -245,20 +247,19 @@ void WritePrefix(const Prefix& p, std::string* out) {
   w.PutVarint(p.uv_count);
 }
 
-// Decodes a Draco stream into the canonical Frame, checking it against `p`.
-StatusOr<Frame> DecodeDraco(std::string_view draco_bytes, const Prefix& p) {
-  draco::DecoderBuffer buffer;
-  buffer.Init(draco_bytes.data(), draco_bytes.size());
-  auto type = draco::Decoder::GetEncodedGeometryType(&buffer);
-  if (!type.ok() || type.value() != draco::TRIANGULAR_MESH) {
-    return InvalidData("base mesh: not a Draco triangle mesh stream");
-  }
-  draco::Decoder decoder;
-  auto decoded = decoder.DecodeMeshFromBuffer(&buffer);
-  if (!decoded.ok()) {
-    return InvalidData(std::string("base mesh: Draco decoder: ") + decoded.status().error_msg());
-  }
-  const draco::Mesh& dm = *decoded.value();
+// Decodes a Draco stream (at payload offset `offset`) into the canonical
+// Frame, checking it against `p` (whose counts the caller checked against
+// its budget) before and while Draco runs.
+StatusOr<Frame> DecodeDraco(std::string_view draco_bytes, uint64_t offset, const Prefix& p) {
+  internal::DracoExpectation expect;
+  expect.vertex_count = p.vertex_count;
+  expect.triangle_count = p.triangle_count;
+  expect.uvs = (p.flags & kBaseMeshHasUvs) != 0;
+  expect.colors = (p.flags & kBaseMeshHasColors) != 0;
+  AMRG_ASSIGN_OR_RETURN(internal::DracoStreamHeader header, internal::CheckDracoHeader(draco_bytes, offset, expect));
+  AMRG_ASSIGN_OR_RETURN(std::unique_ptr<draco::Mesh> decoded,
+                        internal::DecodeDracoBounded(draco_bytes, offset, header, expect));
+  const draco::Mesh& dm = *decoded;
 
   const draco::PointAttribute* position = dm.GetNamedAttribute(draco::GeometryAttribute::POSITION);
   if (position == nullptr || position->data_type() != draco::DT_FLOAT32 || position->num_components() != 3) {
@@ -371,8 +372,8 @@ StatusOr<EncodedBaseMesh> EncodeAndDecode(const Frame& mesh, const BaseMeshOptio
     p.position_bits = static_cast<uint8_t>(options.position_bits);
     p.vertex_count = static_cast<uint32_t>(mesh.positions.size());
     p.triangle_count = static_cast<uint32_t>(mesh.triangles.size());
-    AMRG_ASSIGN_OR_RETURN(out.mesh, DecodeDraco(draco_bytes, p));
     WritePrefix(p, &out.bytes);
+    AMRG_ASSIGN_OR_RETURN(out.mesh, DecodeDraco(draco_bytes, out.bytes.size(), p));
     out.bytes += draco_bytes;
     if (with_uvs) {
       AMRG_ASSIGN_OR_RETURN(out.corner_uvs, EncodeCornerUvs(mesh.uvs, mesh.uv_triangles, mesh.triangles, options.uv_bits));
@@ -403,8 +404,8 @@ StatusOr<EncodedBaseMesh> EncodeAndDecode(const Frame& mesh, const BaseMeshOptio
       p.uv_count > ContainerLimits::kMaxUvs) {
     return InvalidArgument("base mesh: decoded counts exceed the limits");
   }
-  AMRG_ASSIGN_OR_RETURN(out.mesh, DecodeDraco(draco_bytes, p));
   WritePrefix(p, &out.bytes);
+  AMRG_ASSIGN_OR_RETURN(out.mesh, DecodeDraco(draco_bytes, out.bytes.size(), p));
   out.bytes += draco_bytes;
   return out;
 }
@@ -422,7 +423,24 @@ StatusOr<EncodedBaseMesh> EncodeBaseMeshCanonical(const Frame& mesh, const BaseM
   return EncodeAndDecode(mesh, options);
 }
 
-StatusOr<Frame> DecodeBaseMesh(std::string_view bytes) {
+DecodeBudget DecodeBudget::FormatLimits() {
+  DecodeBudget b;
+  b.max_vertices = ContainerLimits::kMaxVertices;
+  b.max_triangles = ContainerLimits::kMaxTriangles;
+  b.max_frames = ContainerLimits::kMaxFrames;
+  b.max_memory_bytes = std::numeric_limits<uint64_t>::max();
+  return b;
+}
+
+uint64_t EstimateBaseMeshDecodeBytes(uint64_t vertices, uint64_t triangles, uint64_t uvs) {
+  // Measured peaks of DecodeBaseMesh (docs/HOSTILE_INPUT.md "Decode budget"),
+  // rounded up: Draco's corner tables, attribute buffers and point maps,
+  // then the Frame.
+  constexpr uint64_t kPerVertex = 64, kPerTriangle = 160, kPerUv = 32;
+  return kPerVertex * vertices + kPerTriangle * triangles + kPerUv * uvs;
+}
+
+StatusOr<Frame> DecodeBaseMesh(std::string_view bytes, const DecodeBudget& budget) {
   ByteReader r(bytes);
   Prefix p;
   AMRG_RETURN_IF_ERROR(r.ReadU8(&p.flags));
@@ -438,7 +456,8 @@ StatusOr<Frame> DecodeBaseMesh(std::string_view bytes) {
   AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxUvs, "UV count", &p.uv_count));
   if (!(p.flags & kBaseMeshHasUvs) && p.uv_count != 0) return InvalidData("base mesh: UV count without UVs");
   if (p.triangle_count == 0) return InvalidData("base mesh: no triangles");
-  return DecodeDraco(r.rest(), p);
+  AMRG_RETURN_IF_ERROR(internal::CheckBaseMeshBudget(p.vertex_count, p.triangle_count, p.uv_count, budget));
+  return DecodeDraco(r.rest(), r.position(), p);
 }
 
 StatusOr<size_t> EstimateBaseMeshColorBytes(std::string_view bytes) {

@@ -452,12 +452,27 @@ struct OpenSegment {
   std::optional<RawChunk> bmsh, grph, skin, trck, cuvs, sknp, fmat, corr;
 };
 
-Status CloseSegment(OpenSegment* open, EncodedSequence* s) {
+// Bytes a decoded segment holds in memory (DecodeBudget::max_memory_bytes).
+uint64_t SegmentBytes(const EncodedSegment& g) {
+  const Frame& m = g.base_mesh.mesh;
+  uint64_t b = g.base_mesh.bytes.size() + g.base_mesh.corner_uvs.size() + g.base_mesh.face_materials.size();
+  b += m.positions.size() * sizeof(Vec3) + m.colors.size() * sizeof(Rgb8) + m.uvs.size() * sizeof(Vec2);
+  b += (m.triangles.size() + m.uv_triangles.size()) * sizeof(Triangle) + m.triangle_materials.size() * 4;
+  b += g.graph.vertex_node.size() * 4 + g.graph.nodes.size() * sizeof(GraphNode);
+  for (const GraphNode& n : g.graph.nodes) b += n.lower_neighbors.size() * 4;
+  b += g.tracks.positions.size() * sizeof(Vec3) + g.tracks.rotations.size() * sizeof(Eigen::Quaterniond) +
+       g.tracks.status.size();
+  b += g.binding.vertices.size() * sizeof(g.binding.vertices[0]);
+  if (g.corrections) b += g.corrections->values.size() * sizeof(g.corrections->values[0]);
+  return b;
+}
+
+Status CloseSegment(OpenSegment* open, EncodedSequence* s, const DecodeBudget& budget) {
   EncodedSegment& g = open->seg;
   const char* missing = !open->bmsh ? "BMSH" : (!open->grph ? "GRPH" : (!open->trck ? "TRCK" : nullptr));
   if (missing) return ChunkError(open->segm, std::string("segment has no ") + missing + " chunk");
 
-  auto mesh = DecodeBaseMesh(open->bmsh->payload);
+  auto mesh = DecodeBaseMesh(open->bmsh->payload, budget);
   if (!mesh.ok()) return ChunkError(*open->bmsh, mesh.status());
   g.base_mesh.mesh = std::move(mesh).value();
   g.base_mesh.bytes.assign(open->bmsh->payload.data(), open->bmsh->payload.size());
@@ -528,7 +543,19 @@ Status CloseSegment(OpenSegment* open, EncodedSequence* s) {
   return Status::Ok();
 }
 
-Status ReadInto(std::string_view bytes, EncodedSequence* s) {
+Status ReadInto(std::string_view bytes, EncodedSequence* s, const DecodeBudget& budget) {
+  // What the segments read so far hold; the next base mesh may use the rest.
+  uint64_t held = 0;
+  auto rest_of_budget = [&]() {
+    DecodeBudget b = budget;
+    b.max_memory_bytes = held < budget.max_memory_bytes ? budget.max_memory_bytes - held : 0;
+    return b;
+  };
+  auto close_segment = [&](OpenSegment* open) -> Status {
+    AMRG_RETURN_IF_ERROR(CloseSegment(open, s, rest_of_budget()));
+    held += SegmentBytes(s->segments.back());
+    return Status::Ok();
+  };
   ContainerHeader header;
   AMRG_RETURN_IF_ERROR(CheckHeader(bytes, &header));
   size_t pos = kHeaderBytes;
@@ -572,6 +599,10 @@ Status ReadInto(std::string_view bytes, EncodedSequence* s) {
       if (type != kChunkHead) return ChunkError(c, "the first chunk must be HEAD");
       AMRG_RETURN_IF_ERROR([&]() -> Status {
         Status st = DecodeHead(c, s, &head);
+        if (st.ok() && s->frame_count > budget.max_frames) {
+          st = ResourceExhausted(std::to_string(s->frame_count) + " frames exceed the decode budget's max_frames " +
+                                 std::to_string(budget.max_frames));
+        }
         return st.ok() ? st : ChunkError(c, st);
       }());
       continue;
@@ -609,7 +640,7 @@ Status ReadInto(std::string_view bytes, EncodedSequence* s) {
       case kChunkSegment: {
         AMRG_RETURN_IF_ERROR(check_sequence_scope(c));
         if (open) {
-          AMRG_RETURN_IF_ERROR(CloseSegment(&*open, s));
+          AMRG_RETURN_IF_ERROR(close_segment(&*open));
           open.reset();
         }
         ByteReader r(c.payload, c.offset + 8);
@@ -661,7 +692,7 @@ Status ReadInto(std::string_view bytes, EncodedSequence* s) {
         if (!c.payload.empty()) return ChunkError(c, "END chunk is not empty");
         AMRG_RETURN_IF_ERROR(check_sequence_scope(c));
         if (open) {
-          AMRG_RETURN_IF_ERROR(CloseSegment(&*open, s));
+          AMRG_RETURN_IF_ERROR(close_segment(&*open));
           open.reset();
         }
         if (s->segments.size() != head.segment_count || next_frame != s->frame_count) {
@@ -864,9 +895,9 @@ StatusOr<std::string> WriteContainer(const EncodedSequence& sequence, const Cont
   return out;
 }
 
-StatusOr<EncodedSequence> ReadContainer(std::string_view bytes) {
+StatusOr<EncodedSequence> ReadContainer(std::string_view bytes, const DecodeBudget& budget) {
   EncodedSequence s;
-  AMRG_RETURN_IF_ERROR(ReadInto(bytes, &s));
+  AMRG_RETURN_IF_ERROR(ReadInto(bytes, &s, budget));
   return s;
 }
 

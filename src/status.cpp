@@ -11,6 +11,7 @@ const char* StatusCodeName(StatusCode code) {
     case StatusCode::kInvalidData: return "invalid data";
     case StatusCode::kUnsupported: return "unsupported";
     case StatusCode::kInternal: return "internal error";
+    case StatusCode::kResourceExhausted: return "over the decode budget";
   }
   return "unknown";
 }

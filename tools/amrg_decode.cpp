@@ -72,11 +72,14 @@ int main(int argc, char** argv) {
   app.add_option("--method", method_name, "skin (default, crack-free) or paper (the paper's 4.2 baseline)")
       ->check(CLI::IsMember({"skin", "paper"}))->capture_default_str();
 
+  DecodeBudget budget;
+  cli::AddBudgetOptions(app, &budget);
+
   return cli::RunTool(argc, argv, app, [&]() -> Status {
     if (output.empty() && gltf.empty()) return InvalidArgument("nothing to write: give -o OUT_DIR and/or --gltf OUT.glb");
     if (!gltf.empty()) AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(gltf, common.force));
     AMRG_ASSIGN_OR_RETURN(std::string bytes, ReadFileMaybeGzip(input));
-    auto sequence = ReadContainer(bytes);
+    auto sequence = ReadContainer(bytes, budget);
     if (!sequence.ok()) return Status(sequence.status().code(), input + ": " + sequence.status().message());
     AMRG_RETURN_IF_ERROR(BindSegments(*sequence));
     const EncodedSequence& seq = *sequence;

@@ -94,6 +94,8 @@ int main(int argc, char** argv) {
   bool as_json = false;
   app.add_option("IN", input, "input .amrg file")->required();
   app.add_flag("--json", as_json, "print JSON instead of text");
+  amrg::DecodeBudget budget;
+  amrg::cli::AddBudgetOptions(app, &budget);
 
   return amrg::cli::RunTool(argc, argv, app, [&]() -> amrg::Status {
     AMRG_ASSIGN_OR_RETURN(std::string bytes, ReadWholeFile(input));
@@ -103,7 +105,7 @@ int main(int argc, char** argv) {
     auto listed = amrg::ListChunks(bytes, &chunks);
     if (listed.ok()) chunks = *listed;
     const amrg::Status framing = listed.ok() ? amrg::Status::Ok() : listed.status();
-    auto sequence = framing.ok() ? amrg::ReadContainer(bytes) : amrg::StatusOr<amrg::EncodedSequence>(framing);
+    auto sequence = framing.ok() ? amrg::ReadContainer(bytes, budget) : amrg::StatusOr<amrg::EncodedSequence>(framing);
     const Parts parts = CountParts(chunks);
 
     json j;

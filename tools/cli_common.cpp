@@ -50,13 +50,27 @@ void AddCommonOptions(CLI::App& app, CommonOptions* options) {
       ->check(CLI::NonNegativeNumber);
 }
 
+void AddBudgetOptions(CLI::App& app, DecodeBudget* budget) {
+  app.add_option("--max-vertices", budget->max_vertices, "refuse a base mesh of more vertices (decode budget)")
+      ->capture_default_str();
+  app.add_option("--max-triangles", budget->max_triangles, "refuse a base mesh of more triangles (decode budget)")
+      ->capture_default_str();
+  app.add_option("--max-frames", budget->max_frames, "refuse a sequence of more frames (decode budget)")
+      ->capture_default_str();
+  app.add_option_function<uint64_t>(
+         "--max-memory-mb", [budget](uint64_t mb) { budget->max_memory_bytes = mb << 20; },
+         "refuse a file whose decode is estimated to need more memory, in MiB (default " +
+             std::to_string(budget->max_memory_bytes >> 20) + ")");
+}
+
 int ExitCodeFor(const Status& status) {
   switch (status.code()) {
     case StatusCode::kOk: return 0;
     case StatusCode::kInvalidArgument:
     case StatusCode::kNotFound:
     case StatusCode::kInvalidData:
-    case StatusCode::kUnsupported: return 2;
+    case StatusCode::kUnsupported:
+    case StatusCode::kResourceExhausted: return 2;
     default: return 1;
   }
 }

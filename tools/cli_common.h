@@ -35,6 +35,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "amrg/container.h"
 #include "amrg/gltf.h"
 #include "amrg/status.h"
 
@@ -60,8 +61,12 @@ struct CommonOptions {
 // Adds -q/--quiet, -v/--verbose, --force, --threads to `app`.
 void AddCommonOptions(CLI::App& app, CommonOptions* options);
 
+// Adds --max-vertices, --max-triangles, --max-frames, --max-memory-mb
+// (DecodeBudget, whose defaults they show) to a tool that reads .amrg files.
+void AddBudgetOptions(CLI::App& app, DecodeBudget* budget);
+
 // Exit code for a failed Status: 2 for bad input (kInvalidArgument,
-// kNotFound, kInvalidData, kUnsupported), 1 otherwise.
+// kNotFound, kInvalidData, kUnsupported, kResourceExhausted), 1 otherwise.
 int ExitCodeFor(const Status& status);
 
 // Parses argv (CLI11 errors/--help handled as CLI11 does), applies the common

@@ -259,10 +259,32 @@ struct ContainerOptions {
 StatusOr<std::string> WriteContainer(const EncodedSequence& sequence,
                                      const ContainerOptions& options = {});
 
+// What a reader of untrusted files is willing to spend on one file
+// (docs/HOSTILE_INPUT.md "Decode budget"). Every count is checked against it
+// before anything is allocated for it; exceeding one is an error
+// (kResourceExhausted) naming the limit and the budget field that raises it.
+// The defaults suit a viewer; DecodeBudget::FormatLimits() accepts every
+// file docs/FORMAT.md §Limits allows.
+struct DecodeBudget {
+  uint64_t max_vertices = 1u << 22;    // per base mesh (4 M)
+  uint64_t max_triangles = 1u << 23;   // per base mesh (8 M)
+  uint64_t max_frames = 1u << 18;      // per sequence (262 144: 2.4 h at 30 fps)
+  // Estimated peak memory of ReadContainer: the decoded sequence (base meshes,
+  // tracks, bindings, corrections) plus the Draco decoder's working set of
+  // the base mesh being decoded (EstimateBaseMeshDecodeBytes).
+  uint64_t max_memory_bytes = 1ull << 30;  // 1 GiB
+
+  static DecodeBudget FormatLimits();
+};
+
+// Estimated peak bytes of decoding one base mesh of these counts (Draco's
+// working set and the decoded Frame), as DecodeBudget::max_memory_bytes counts it.
+uint64_t EstimateBaseMeshDecodeBytes(uint64_t vertices, uint64_t triangles, uint64_t uvs);
+
 // Parses a whole .amrg file. Errors: kUnsupported for another major version,
-// kInvalidData for anything malformed; one line naming chunk type, chunk
-// index and byte offset.
-StatusOr<EncodedSequence> ReadContainer(std::string_view bytes);
+// kInvalidData for anything malformed, kResourceExhausted for a file beyond
+// `budget`; one line naming chunk type, chunk index and byte offset.
+StatusOr<EncodedSequence> ReadContainer(std::string_view bytes, const DecodeBudget& budget = {});
 
 struct ContainerHeader {
   uint8_t format_major = 0;
@@ -302,7 +324,7 @@ StatusOr<std::string> EncodeBaseMesh(const Frame& mesh, const BaseMeshOptions& o
 // Decodes a BMSH payload into the canonical base mesh: one position per
 // Draco position value (welded across UV seams), per-corner UVs, per-vertex
 // colours; texture_path and material_name are empty.
-StatusOr<Frame> DecodeBaseMesh(std::string_view bytes);
+StatusOr<Frame> DecodeBaseMesh(std::string_view bytes, const DecodeBudget& budget = {});
 // Bytes the per-vertex colours take in a BMSH payload (0 without colours):
 // the decoded mesh re-encoded with the payload's quantisation, with and
 // without its COLOR attribute. An estimate for reports (Draco codes all

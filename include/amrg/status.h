@@ -18,6 +18,7 @@ enum class StatusCode {
   kInvalidData,       // malformed input mesh, corrupted container
   kUnsupported,       // valid but not supported (e.g. unknown major version)
   kInternal,          // a bug: an invariant did not hold
+  kResourceExhausted, // valid, but beyond the caller's DecodeBudget
 };
 
 const char* StatusCodeName(StatusCode code);
@@ -45,6 +46,7 @@ inline Status IoError(std::string m) { return Status(StatusCode::kIoError, std::
 inline Status InvalidData(std::string m) { return Status(StatusCode::kInvalidData, std::move(m)); }
 inline Status Unsupported(std::string m) { return Status(StatusCode::kUnsupported, std::move(m)); }
 inline Status Internal(std::string m) { return Status(StatusCode::kInternal, std::move(m)); }
+inline Status ResourceExhausted(std::string m) { return Status(StatusCode::kResourceExhausted, std::move(m)); }
 
 // A value or the Status that explains why there is none. Converts implicitly
 // from both, so a function can `return mesh;` or `return InvalidData(...)`.
