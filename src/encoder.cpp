@@ -7,6 +7,7 @@
 #include <cstring>
 #include <cmath>
 #include <filesystem>
+#include <future>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -634,13 +635,33 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
     return Status::Ok();
   };
 
+  // Two cores on a stream: frame i+1 is read and parsed on a second thread
+  // while frame i is analysed and tracked (reading is a third of a consistent
+  // encode). The frames, and the order of everything done with them, are
+  // those of a sequential read, so the bytes are the same for any thread
+  // count; errors surface in frame order too. mu.threads = 1: one thread.
+  struct FrameRead {
+    StatusOr<Frame> frame;
+    ReadReport report;
+    double seconds;
+  };
+  auto read_frame = [&files](size_t i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    ReadReport read_report;
+    StatusOr<Frame> frame = ReadFrame(files[i], &read_report);
+    return FrameRead{std::move(frame), std::move(read_report), Seconds(t0)};
+  };
+  const bool read_ahead = options.mu.threads != 1;
+  std::future<FrameRead> next_read;
+  if (read_ahead && !files.empty()) next_read = std::async(std::launch::async, read_frame, size_t{0});
   for (size_t i = 0; i < files.size(); ++i) {
     const int index = static_cast<int>(i);
-    auto t0 = std::chrono::steady_clock::now();
-    ReadReport read;
-    auto frame = ReadFrame(files[i], &read);
+    FrameRead current = read_ahead ? next_read.get() : read_frame(i);
+    if (read_ahead && i + 1 < files.size()) next_read = std::async(std::launch::async, read_frame, i + 1);
+    StatusOr<Frame>& frame = current.frame;
+    const ReadReport& read = current.report;
     if (!frame.ok()) return frame.status();
-    rep.t_read += Seconds(t0);
+    rep.t_read += current.seconds;  // on the second thread when reading ahead
     rep.input_bytes += read.input_bytes;
     rep.duplicated_vertices += read.duplicated_vertices;
     rep.canonical_bytes += 12 * frame->positions.size() + 12 * frame->triangles.size() + 8 * frame->uvs.size();
