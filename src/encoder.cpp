@@ -19,6 +19,7 @@
 #include "amrg/io.h"
 #include "amrg/materials.h"
 #include "amrg/metrics.h"
+#include "amrg/surface_corrections.h"
 #include "amrg/texture.h"
 #include "amrg/version.h"
 #include "amrg/vertex_fit.h"
@@ -238,6 +239,21 @@ uint64_t HashPositions(const std::vector<Vec3>& positions) {
   return h;
 }
 
+// The closed loop's proof: the decoder's path (whole tracks, its binding,
+// ReconstructCorrected) gives bit for bit the positions each frame's
+// corrections were quantised against (`hashes`, HashPositions).
+Status CheckClosedLoop(const EncodedSegment& bound, const CorrectionFrames& frames,
+                       const std::vector<uint64_t>& hashes) {
+  std::vector<Vec3> decoded;
+  for (uint32_t t = 0; t < bound.frame_count; ++t) {
+    AMRG_RETURN_IF_ERROR(ReconstructCorrected(bound, frames, t, decoded));
+    if (t >= hashes.size() || HashPositions(decoded) != hashes[t])
+      return Internal("encoder: segment frame " + std::to_string(t) +
+                      " decodes differently from what its corrections were quantised against");
+  }
+  return Status::Ok();
+}
+
 // A consistent-connectivity segment being built (vertex_fit.h): the base
 // frame's graph and canonical mesh in the input's own layout, the decoder's
 // skin binding of it, one fitted pose per node per frame and, unless pose
@@ -344,13 +360,7 @@ class ConsistentSegment {
     // The closed loop's proof: the decoder's path (whole tracks, ReconstructCorrected)
     // gives bit for bit the positions the corrections were quantised against.
     seg.binding = binding_;
-    std::vector<Vec3> decoded;
-    for (uint32_t t = 0; t < seg.frame_count; ++t) {
-      AMRG_RETURN_IF_ERROR(ReconstructCorrected(seg, frames_, t, decoded));
-      if (HashPositions(decoded) != decoded_hash_[t])
-        return Internal("encoder: segment frame " + std::to_string(t) +
-                        " decodes differently from what its corrections were quantised against");
-    }
+    AMRG_RETURN_IF_ERROR(CheckClosedLoop(seg, frames_, decoded_hash_));
     seg.binding = across_pieces_;  // empty unless stored: the decoder derives it
     return seg;
   }
@@ -416,28 +426,86 @@ class ConsistentSegment {
   std::vector<double> max_error_pct_;
 };
 
-// The surface distance (Hausdorff, both directions, % of the input frame's
-// diagonal) of each decoded frame of a tracked segment to its input frame,
-// which is read again from `files`: the pose layer is all a tracked segment
-// has, and the report must say what it leaves.
-Status MeasureTrackedSegment(const EncodedSegment& packed, const std::vector<std::string>& files,
-                             const EncoderOptions& options, std::vector<FrameQuality>& quality) {
+// How far (share of the diagonal) a remeshed frame's surface correction may
+// move a base vertex: the pose layer of a tracked segment is off by 0.3–0.8 %
+// RMS, a few per cent at worst; a surface farther than this along the normal
+// belongs to another part (the other leg).
+constexpr double kSurfaceMaxOffsetShare = 0.03;
+
+// A tracked segment's second pass over its input frames, read again from
+// `files`: unless pose-only, the surface corrections (stage 6c) that move
+// its base vertices onto each frame's surface, quantised in closed loop
+// against the decoder's pose layer; then the surface distance (Hausdorff,
+// both directions, % of the input frame's diagonal) of each decoded frame to
+// its input, which the report must give (nothing bounds it for a remeshed
+// frame).
+Status FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::string>& files,
+                            const EncoderOptions& options, EncodeReport& rep) {
+  const size_t V = packed.base_mesh.mesh.positions.size();
+  const bool fits = V * packed.frame_count <= ContainerLimits::kMaxCorrectionVertexFrames;
+  if (!options.pose_only && !fits)
+    rep.warnings.push_back("the remeshed segment at frame " + std::to_string(packed.first_frame) + " (" +
+                           std::to_string(packed.frame_count) + " frames x " + std::to_string(V) +
+                           " base vertices) is too long for corrections (at most 2^25 vertex-frames): pose layer only");
+  const bool correct = !options.pose_only && fits;
+  if (!correct && options.tracked_error_samples == 0) return Status::Ok();
   EncodedSegment seg = packed;
   if (seg.binding.vertices.empty()) {  // derived as the decoder derives it
     AMRG_ASSIGN_OR_RETURN(seg.binding, ComputeSkinBinding(seg.base_mesh.mesh, seg.graph.vertex_node,
                                                           seg.tracks.node_count, SegmentSkinOptions(seg)));
   }
+  CorrectionFrames frames;
+  VertexCorrections corrections;
+  if (correct) {
+    frames = ComputeCorrectionFrames(seg.base_mesh.mesh, seg.binding);
+    corrections.vertex_count = static_cast<uint32_t>(V);
+  }
   EvalOptions eval;
   eval.samples = options.tracked_error_samples;
   eval.threads = options.mu.threads;
   Frame decoded = seg.base_mesh.mesh;
+  std::vector<uint64_t> decoded_hash;
+  // What the corrections cannot remove (input the base mesh does not cover,
+  // triangles across a fold): the previous frame's measured RMS, absolute.
+  // Steps finer than it buy bits and no accuracy, so a frame's bound is at
+  // least that (quantisation then adds about 2 % to the RMS in quadrature).
+  double floor = 0;
   for (uint32_t t = 0; t < seg.frame_count; ++t) {
     AMRG_ASSIGN_OR_RETURN(Frame original, ReadFrame(files[seg.first_frame + t]));
-    AMRG_RETURN_IF_ERROR(Reconstruct(seg, t, ReconstructMethod::kSkin, decoded.positions));
-    AMRG_ASSIGN_OR_RETURN(FrameError error, CompareFrames(original, decoded, eval));
-    quality[seg.first_frame + t].max_error_pct = error.hausdorff_pct;
-    quality[seg.first_frame + t].sampled = true;
+    const double diagonal = BoundingBoxDiagonal(original.positions);
+    if (correct) {
+      const double bound = std::max(options.max_error_pct / 100.0 * diagonal, floor);
+      CorrectionSteps steps = StepsForBound(std::max(bound, 1e-12), options.tangent_step_ratio);
+      steps.normal /= options.correction_stickiness;
+      steps.tangent /= options.correction_stickiness;
+      SurfaceFitOptions fit;
+      fit.max_offset = kSurfaceMaxOffsetShare * diagonal;
+      AMRG_ASSIGN_OR_RETURN(decoded.positions,
+                            AppendSurfaceCorrectionFrame(seg, frames, t, original, steps,
+                                                         0.5 * options.correction_stickiness, fit, &corrections));
+      decoded_hash.push_back(HashPositions(decoded.positions));
+    } else {
+      AMRG_RETURN_IF_ERROR(Reconstruct(seg, t, ReconstructMethod::kSkin, decoded.positions));
+    }
+    if (options.tracked_error_samples > 0) {
+      AMRG_ASSIGN_OR_RETURN(FrameError error, CompareFrames(original, decoded, eval));
+      rep.frame_quality[seg.first_frame + t].max_error_pct = error.hausdorff_pct;
+      rep.frame_quality[seg.first_frame + t].sampled = true;
+      floor = error.rms_pct / 100.0 * diagonal;
+    }
   }
+  if (!correct) return Status::Ok();
+  std::vector<size_t> correction_bytes;
+  AMRG_RETURN_IF_ERROR(EncodeVertexCorrections(corrections, seg.base_mesh.mesh.triangles, &correction_bytes).status());
+  seg.corrections = std::move(corrections);
+  // The closed loop's proof, as for a consistent segment: the decoder's path
+  // gives bit for bit what the corrections were quantised against.
+  AMRG_RETURN_IF_ERROR(CheckClosedLoop(seg, frames, decoded_hash));
+  for (size_t t = 0; t < correction_bytes.size(); ++t) {
+    rep.frame_quality[seg.first_frame + t].correction_bytes = correction_bytes[t];
+    rep.bytes_corrections += correction_bytes[t];
+  }
+  packed.corrections = std::move(seg.corrections);
   return Status::Ok();
 }
 
@@ -566,11 +634,9 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
                       std::to_string(tracked_bases.size()) + " base frames kept");
     for (size_t s = 0; s < tracks.size(); ++s) {
       AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackTrackedSegment(tracks[s], tracked_bases[s], options));
-      if (options.tracked_error_samples > 0) {
-        const auto t1 = std::chrono::steady_clock::now();
-        AMRG_RETURN_IF_ERROR(MeasureTrackedSegment(seg, files, options, rep.frame_quality));
-        rep.t_measure += Seconds(t1);
-      }
+      const auto t1 = std::chrono::steady_clock::now();
+      AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, options, rep));
+      rep.t_measure += Seconds(t1);
       rep.predicted_node_frames += tracks[s].predicted_node_frames();
       seq.segments.push_back(std::move(seg));
     }

@@ -27,7 +27,7 @@ nlohmann::json FrameQualityJson(const amrg::EncodeReport& rep) {
 
 void PrintErrorSummary(const amrg::EncodeReport& rep, const amrg::EncoderOptions& options) {
   struct Worst {
-    size_t frames = 0, frame = 0, over = 0;
+    size_t frames = 0, frame = 0, over = 0, correction_bytes = 0;
     double value = -1;
   } consistent, tracked;
   for (size_t t = 0; t < rep.frame_quality.size(); ++t) {
@@ -35,6 +35,7 @@ void PrintErrorSummary(const amrg::EncodeReport& rep, const amrg::EncoderOptions
     if (q.max_error_pct < 0) continue;
     Worst& w = q.sampled ? tracked : consistent;
     ++w.frames;
+    w.correction_bytes += q.correction_bytes;
     if (q.max_error_pct > w.value) w.value = q.max_error_pct, w.frame = t;
     if (!options.pose_only && q.max_error_pct > options.max_error_pct) ++w.over;
   }
@@ -50,19 +51,21 @@ void PrintErrorSummary(const amrg::EncodeReport& rep, const amrg::EncoderOptions
                 options.pose_only ? ""
                                   : (", corrections " +
                                      std::to_string(rep.consistent_vertex_frames
-                                                        ? 8.0 * rep.bytes_corrections / double(rep.consistent_vertex_frames)
+                                                        ? 8.0 * consistent.correction_bytes / double(rep.consistent_vertex_frames)
                                                         : 0.0)
                                          .substr(0, 5) +
                                      " bits per vertex per frame")
                                         .c_str());
   if (tracked.frames)
     std::printf("error (%s): remeshed frames: Hausdorff up to %.4f %% of the diagonal (frame %zu, %zu frames, sampled; "
-                "the pose layer alone)\n",
-                bound, tracked.value, tracked.frame, tracked.frames);
+                "%s)\n",
+                bound, tracked.value, tracked.frame, tracked.frames,
+                options.pose_only ? "the pose layer alone" : "base vertices moved onto each frame's surface");
   if (tracked.over)
     amrg::cli::Log(amrg::cli::LogLevel::kWarning,
-                   "%zu of %zu remeshed frames exceed the bound (%g %%): remeshed frames carry no corrections yet; "
-                   "their error is the pose layer's", tracked.over, tracked.frames, options.max_error_pct);
+                   "%zu of %zu remeshed frames exceed the bound (%g %%): a remeshed frame's corrections put the base "
+                   "vertices on its surface, but nothing bounds the surface between them or what the base mesh does "
+                   "not cover (docs/RECONSTRUCTION.md)", tracked.over, tracked.frames, options.max_error_pct);
   if (consistent.over)  // never: the closed loop guarantees the bound (the encoder checks its own decode)
     amrg::cli::Log(amrg::cli::LogLevel::kWarning, "%zu consistent frames exceed the bound", consistent.over);
 }

@@ -1,0 +1,119 @@
+// Stage 6c: corrections of remeshed (tracked) segments: base vertices moved
+// along their local normal onto each frame's surface.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "amrg/codec.h"
+#include "amrg/container.h"
+#include "amrg/io.h"
+#include "amrg/metrics.h"
+#include "amrg/surface_corrections.h"
+#include "amrg/synth.h"
+#include "test_util.h"
+
+namespace amrg {
+namespace {
+using test::TempDir;
+
+// The plane z = 0 as two big triangles.
+Frame Plane() {
+  Frame f;
+  f.positions = {Vec3(-10, -10, 0), Vec3(10, -10, 0), Vec3(10, 10, 0), Vec3(-10, 10, 0)};
+  f.triangles = {{0, 1, 2}, {0, 2, 3}};
+  return f;
+}
+
+TEST(NormalOffsets, LandOnThePlaneAlongTheNormalAndRespectTheLimit) {
+  const Frame plane = Plane();
+  auto surface = SurfaceDistance::Build(plane.positions, plane.triangles);
+  ASSERT_TRUE(surface.ok());
+  const Vec3 tilted = Vec3(0.4, 0.0, 1.0).normalized();  // 22° off the plane's normal
+  const std::vector<Vec3> posed = {Vec3(0, 0, 0.5), Vec3(1, 2, -0.3), Vec3(0, 0, 0.5), Vec3(0, 0, 5.0),
+                                   Vec3(3, 3, 0.0)};
+  const std::vector<Vec3> normals = {Vec3(0, 0, 1), Vec3(0, 0, 1), tilted, Vec3(0, 0, 1), Vec3(0, 0, 1)};
+  SurfaceFitOptions fit;
+  fit.max_offset = 1.0;
+  const std::vector<double> s = NormalOffsetsToSurface(posed, normals, *surface, fit);
+  ASSERT_EQ(s.size(), posed.size());
+  EXPECT_NEAR(s[0], -0.5, 1e-12);
+  EXPECT_NEAR(s[1], 0.3, 1e-12);
+  // Along a tilted normal the line meets the plane at -0.5 / cos: Newton's
+  // steps converge to it (three steps: within 1 % here).
+  EXPECT_NEAR(s[2], -0.5 / tilted.z(), 0.01 * 0.5 / tilted.z());
+  EXPECT_LT(std::fabs((posed[2] + s[2] * tilted).z()), 0.01);
+  EXPECT_EQ(s[3], 0.0) << "5 away, more than max_offset: left where it is";
+  EXPECT_EQ(s[4], 0.0) << "already on the surface";
+}
+
+// A remeshed figure: with corrections (the default) the base vertices end
+// on each frame's surface, the surface RMS drops well below the pose
+// layer's, and the file decodes to what the encoder measured (its closed
+// loop); --pose-only has no CORR.
+TEST(SurfaceCorrections, RemeshedFramesComeMuchCloserToTheirSurface) {
+  TempDir dir;
+  SynthOptions options;
+  options.frames = 8;
+  options.triangles = 4000;
+  options.remesh = true;
+  auto seq = MakeFigureSequence(options);
+  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+  const std::string frames_dir = dir.File("frames");
+  std::filesystem::create_directories(frames_dir);
+  for (size_t t = 0; t < seq->size(); ++t) {
+    char name[64];
+    std::snprintf(name, sizeof name, "/frame_%04zu.obj", t);
+    ASSERT_TRUE(WriteFrame((*seq)[t], frames_dir + name, WriteOptions{}).ok());
+  }
+  EncoderOptions corrected, pose;
+  pose.pose_only = true;
+  EncodeReport report;
+  auto with = EncodeToBytes(frames_dir, corrected, &report);
+  auto without = EncodeToBytes(frames_dir, pose);
+  ASSERT_TRUE(with.ok()) << with.status().ToString();
+  ASSERT_TRUE(without.ok()) << without.status().ToString();
+  auto a = ReadContainer(*with);
+  auto b = ReadContainer(*without);
+  ASSERT_TRUE(a.ok() && b.ok());
+  ASSERT_EQ(a->segments.size(), 1u);
+  ASSERT_EQ(report.consistent_frames, 0u) << "remeshed: tracked";
+  ASSERT_TRUE(a->segments[0].corrections.has_value());
+  EXPECT_FALSE(b->segments[0].corrections.has_value());
+  EXPECT_GT(report.bytes_corrections, 0u);
+  for (const auto& q : a->segments[0].corrections->values) EXPECT_TRUE(q[0] == 0 && q[1] == 0) << "normal only";
+  ASSERT_TRUE(BindSegments(*a).ok());
+  ASSERT_TRUE(BindSegments(*b).ok());
+
+  double vertex_with = 0, vertex_without = 0, rms_with = 0, rms_without = 0;
+  EvalOptions eval;
+  eval.samples = 20000;
+  for (uint32_t t = 1; t < a->frame_count; ++t) {
+    auto fa = DecodeFrame(*a, t, ReconstructMethod::kSkin);
+    auto fb = DecodeFrame(*b, t, ReconstructMethod::kSkin);
+    ASSERT_TRUE(fa.ok() && fb.ok());
+    const Frame& input = (*seq)[t];
+    auto da = DistancesToSurface(fa->positions, input.positions, input.triangles);
+    auto db = DistancesToSurface(fb->positions, input.positions, input.triangles);
+    ASSERT_TRUE(da.ok() && db.ok());
+    double sa = 0, sb = 0;
+    for (double d : *da) sa += d * d;
+    for (double d : *db) sb += d * d;
+    vertex_with += std::sqrt(sa / da->size());
+    vertex_without += std::sqrt(sb / db->size());
+    auto ea = CompareFrames(input, *fa, eval);
+    auto eb = CompareFrames(input, *fb, eval);
+    ASSERT_TRUE(ea.ok() && eb.ok());
+    rms_with += ea->rms_pct;
+    rms_without += eb->rms_pct;
+  }
+  std::printf("[ surface ] vertex-to-surface RMS %.5f vs %.5f (pose only), surface RMS %.4f %% vs %.4f %%, "
+              "corrections %zu bytes\n",
+              vertex_with, vertex_without, rms_with / 7, rms_without / 7, report.bytes_corrections);
+  EXPECT_LT(vertex_with, 0.3 * vertex_without) << "the base vertices land on the surface";
+  EXPECT_LT(rms_with, 0.85 * rms_without) << "and the surface, as far as the base mesh's triangles can follow";
+}
+
+}  // namespace
+}  // namespace amrg
