@@ -1352,26 +1352,64 @@ StatusOr<Frame> ParseFrame(const std::string& bytes, const std::string& name, Re
 }
 
 namespace {
-// Holds SIGINT, SIGTERM and SIGHUP back for the calling thread while a file
-// is written and renamed into place: Ctrl-C then lands after the rename
-// (the complete file is there) or before the temporary exists, never in
-// between with a partial temporary left behind.
+// Holds SIGINT, SIGTERM and SIGHUP back while a file is written and renamed
+// into place: Ctrl-C then lands after the rename (the complete file is
+// there) or before the temporary exists, never in between with a partial
+// temporary left behind. Process-wide: a signal mask is per thread, and the
+// kernel delivers a process signal to any thread that does not block it
+// (TBB's workers), so a handler records it instead, and the signal is
+// raised again, to the previous disposition, when the last holder is done.
+constexpr int kHeldSignals[] = {SIGINT, SIGTERM, SIGHUP};
+volatile std::sig_atomic_t held_pending[3] = {0, 0, 0};
+
+extern "C" void RecordHeldSignal(int signal) {
+  for (int i = 0; i < 3; ++i)
+    if (kHeldSignals[i] == signal) held_pending[i] = 1;
+}
+
 class TerminationSignalsHeld {
  public:
   TerminationSignalsHeld() {
-    sigset_t hold;
-    sigemptyset(&hold);
-    sigaddset(&hold, SIGINT);
-    sigaddset(&hold, SIGTERM);
-    sigaddset(&hold, SIGHUP);
-    ::pthread_sigmask(SIG_BLOCK, &hold, &previous_);
+    std::lock_guard<std::mutex> lock(Mutex());
+    if (Depth()++ > 0) return;
+    for (int i = 0; i < 3; ++i) {
+      held_pending[i] = 0;
+      struct sigaction record {};
+      record.sa_handler = RecordHeldSignal;
+      sigemptyset(&record.sa_mask);
+      ::sigaction(kHeldSignals[i], &record, &Previous()[i]);
+    }
   }
-  ~TerminationSignalsHeld() { ::pthread_sigmask(SIG_SETMASK, &previous_, nullptr); }
+  ~TerminationSignalsHeld() {
+    bool raise_now[3] = {false, false, false};
+    {
+      std::lock_guard<std::mutex> lock(Mutex());
+      if (--Depth() > 0) return;
+      for (int i = 0; i < 3; ++i) {
+        ::sigaction(kHeldSignals[i], &Previous()[i], nullptr);
+        raise_now[i] = held_pending[i] != 0;
+        held_pending[i] = 0;
+      }
+    }
+    for (int i = 0; i < 3; ++i)
+      if (raise_now[i]) std::raise(kHeldSignals[i]);
+  }
   TerminationSignalsHeld(const TerminationSignalsHeld&) = delete;
   TerminationSignalsHeld& operator=(const TerminationSignalsHeld&) = delete;
 
  private:
-  sigset_t previous_;
+  static std::mutex& Mutex() {
+    static std::mutex mu;
+    return mu;
+  }
+  static int& Depth() {
+    static int depth = 0;
+    return depth;
+  }
+  static struct sigaction* Previous() {
+    static struct sigaction previous[3];
+    return previous;
+  }
 };
 }  // namespace
 
