@@ -8,6 +8,7 @@
 #include "amrg/codec.h"
 #include "amrg/io.h"
 #include "amrg/synth.h"
+#include "cli_test_util.h"
 #include "test_util.h"
 
 namespace amrg {
@@ -20,15 +21,8 @@ std::string WriteFigure(const TempDir& dir, int frames, bool remesh) {
   options.frames = frames;
   options.triangles = 4000;
   options.remesh = remesh;
-  auto seq = MakeFigureSequence(options);
-  EXPECT_TRUE(seq.ok()) << seq.status().ToString();
   const std::string frames_dir = dir.File("frames");
-  std::filesystem::create_directories(frames_dir);
-  for (size_t t = 0; t < seq->size(); ++t) {
-    char name[64];
-    std::snprintf(name, sizeof name, "/frame_%04zu.obj", t);
-    EXPECT_TRUE(WriteFrame((*seq)[t], frames_dir + name, WriteOptions{}).ok());
-  }
+  test::WriteFigureFrames(frames_dir, options);
   return frames_dir;
 }
 

@@ -32,6 +32,7 @@
 #include "amrg/container.h"
 #include "amrg/io.h"
 #include "amrg/synth.h"
+#include "cli_test_util.h"
 #include "test_util.h"
 
 namespace amrg {
@@ -39,82 +40,15 @@ namespace {
 
 namespace fs = std::filesystem;
 using test::ListNames;
+using test::Quote;
+using test::RunCli;
+using test::RunResult;
+using test::Tool;
+using test::ToolsBuilt;
+using test::WriteFigureFrames;
 using test::ReadBytes;
 using test::TempDir;
 using test::WriteBytes;
-
-std::string Tool(const std::string& name) { return std::string(AMRG_TOOLS_DIR) + "/" + name; }
-
-bool ToolsBuilt() {
-  return fs::exists(Tool("amrg-encode")) && fs::exists(Tool("amrg-decode"));
-}
-
-#define SKIP_WITHOUT_TOOLS() \
-  if (!ToolsBuilt()) GTEST_SKIP() << "amrg-encode / amrg-decode not built in " << AMRG_TOOLS_DIR
-
-std::string Quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
-struct RunResult {
-  int exit_code = -1;  // the tool's exit code; 124 = timed out, >= 128 = killed by a signal
-  std::string out, err;
-
-  bool crashed() const { return exit_code >= 124 || exit_code < 0; }
-  std::vector<std::string> err_lines() const {
-    std::vector<std::string> lines;
-    size_t start = 0;
-    while (start < err.size()) {
-      const size_t end = err.find('\n', start);
-      lines.push_back(err.substr(start, end == std::string::npos ? std::string::npos : end - start));
-      if (end == std::string::npos) break;
-      start = end + 1;
-    }
-    return lines;
-  }
-  // Exactly one line on stderr, starting "error: ", ending in a newline.
-  bool one_error_line() const {
-    return err.rfind("error: ", 0) == 0 && std::count(err.begin(), err.end(), '\n') == 1 && err.back() == '\n';
-  }
-};
-
-std::ostream& operator<<(std::ostream& os, const RunResult& r) {
-  return os << "exit " << r.exit_code << ", stderr: " << r.err << ", stdout: " << r.out.substr(0, 500);
-}
-
-// Runs `tool args` under `timeout 20`, stdout and stderr captured in files
-// of `scratch`.
-RunResult RunCli(const std::string& tool, const std::string& args, const std::string& scratch) {
-  const std::string out = scratch + "/stdout.txt", err = scratch + "/stderr.txt";
-  const std::string cmd = "timeout 20 " + Quote(Tool(tool)) + " " + args + " > " + Quote(out) + " 2> " + Quote(err) +
-                          " < /dev/null";
-  const int rc = std::system(cmd.c_str());
-  RunResult r;
-  if (rc != -1 && WIFEXITED(rc)) r.exit_code = WEXITSTATUS(rc);
-  else if (rc != -1 && WIFSIGNALED(rc)) r.exit_code = 128 + WTERMSIG(rc);
-  r.out = ReadBytes(out);
-  r.err = ReadBytes(err);
-  std::remove(out.c_str());
-  std::remove(err.c_str());
-  return r;
-}
-
-// A small walking figure (about 2000 triangles), `frames` OBJ frames in `dir`.
-void WriteFigureFrames(const std::string& dir, int frames, size_t triangles = 2000) {
-  SynthOptions options;
-  options.frames = frames;
-  options.triangles = triangles;
-  auto seq = MakeFigureSequence(options);
-  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
-  fs::create_directories(dir);
-  for (size_t t = 0; t < seq->size(); ++t) {
-    char name[64];
-    std::snprintf(name, sizeof name, "/frame_%04zu.obj", t);
-    ASSERT_TRUE(WriteFrame((*seq)[t], dir + name, WriteOptions{}).ok());
-  }
-}
 
 // Bytes and modification time of every file under `dir`: inputs must come
 // out of every run exactly as they went in.
