@@ -17,6 +17,7 @@
 #include "amrg/codec.h"
 #include "amrg/corrections.h"
 #include "amrg/io.h"
+#include "amrg/join.h"
 #include "amrg/materials.h"
 #include "amrg/metrics.h"
 #include "amrg/texture.h"
@@ -537,12 +538,25 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
   EncodeReport local;
   EncodeReport& rep = report ? *report : local;
   rep = EncodeReport();
-  AMRG_ASSIGN_OR_RETURN(std::vector<std::string> files, ListFrames(frames_dir));
+  AMRG_ASSIGN_OR_RETURN(std::vector<std::string> all_files, ListFrames(frames_dir));
+  // A chunk (first_frame..last_frame): its own frames are 0..count-1 from
+  // here on; `first` places them in the directory (segment starts, the record).
+  const uint32_t first = options.first_frame;
+  if (all_files.empty() || first > options.last_frame || first >= all_files.size() ||
+      (options.last_frame != EncoderOptions::kLastFrame && options.last_frame >= all_files.size()))
+    return InvalidArgument("frames " + std::to_string(first) + ":" +
+                           (options.last_frame == EncoderOptions::kLastFrame ? std::string("end")
+                                                                             : std::to_string(options.last_frame)) +
+                           ": expected A:B with 0 <= A <= B < " + std::to_string(all_files.size()) + " (the frames of " +
+                           frames_dir + ")");
+  const size_t last = std::min<size_t>(options.last_frame, all_files.size() - 1);
+  const std::vector<std::string> files(all_files.begin() + first, all_files.begin() + last + 1);
 
   EncodedSequence seq;
   seq.frame_count = static_cast<uint32_t>(files.size());
   seq.fps = options.fps;
   seq.encoder = std::string("amrg ") + kVersionString;
+  SetSequenceFirstFrame(&seq, first);
   rep.frame_quality.assign(files.size(), FrameQuality());
   if (!options.pose_only && !(options.max_error_pct > 0 && options.max_error_pct <= 100))
     return InvalidArgument("max_error_pct must be in (0, 100], got " + std::to_string(options.max_error_pct));
@@ -651,6 +665,30 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
     StatusOr<Frame> frame = ReadFrame(files[i], &read_report);
     return FrameRead{std::move(frame), std::move(read_report), Seconds(t0)};
   };
+  // The texture and the materials are the directory's first frame's, for a
+  // chunk too: every chunk of a sequence then carries the same ones.
+  auto store_sequence_parts = [&](const Frame& first_frame) -> Status {
+    if (first_frame.materials.size() > 1) {
+      AMRG_RETURN_IF_ERROR(StoreMaterials(first_frame, options, rep, &seq));
+      sequence_materials = first_frame.materials;
+    } else if (!first_frame.texture_path.empty()) {
+      AMRG_ASSIGN_OR_RETURN(EncodedTexture tex, StoreTexture(first_frame.texture_path, options, rep));
+      seq.texture = std::move(tex);
+    }
+    return Status::Ok();
+  };
+  if (first > 0) {
+    AMRG_ASSIGN_OR_RETURN(Frame first_frame, ReadFrame(all_files[0]));
+    AMRG_RETURN_IF_ERROR(store_sequence_parts(first_frame));
+  }
+  // --segment-every: a frame whose index in the directory is a multiple of
+  // segment_every starts a segment, with nothing carried over from the frames
+  // before it (the pending frame is tracked, the tracker closed), so that the
+  // segments are those of a chunk that starts there.
+  auto starts_segment = [&](size_t i) {
+    return options.segment_every > 0 && i > 0 && (first + i) % options.segment_every == 0;
+  };
+
   const bool read_ahead = options.mu.threads != 1;
   std::future<FrameRead> next_read;
   if (read_ahead && !files.empty()) next_read = std::async(std::launch::async, read_frame, size_t{0});
@@ -668,15 +706,15 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
     seq.frame_names.push_back(FrameStem(files[i]));
     for (const std::string& w : read.warnings)
       if (std::find(rep.warnings.begin(), rep.warnings.end(), w) == rep.warnings.end()) rep.warnings.push_back(w);
-    if (i == 0 && frame->materials.size() > 1) {
-      AMRG_RETURN_IF_ERROR(StoreMaterials(*frame, options, rep, &seq));
-      sequence_materials = frame->materials;
-    } else if (i == 0 && !frame->texture_path.empty()) {
-      AMRG_ASSIGN_OR_RETURN(EncodedTexture tex, StoreTexture(frame->texture_path, options, rep));
-      seq.texture = std::move(tex);
-    }
+    if (i == 0 && first == 0) AMRG_RETURN_IF_ERROR(store_sequence_parts(*frame));
     MapFrameMaterials(sequence_materials, &*frame, &rep.warnings);
 
+    if (starts_segment(i)) {
+      AMRG_RETURN_IF_ERROR(close_consistent());
+      if (pending) AMRG_RETURN_IF_ERROR(track_frame(pending->first, std::move(pending->second)));
+      pending.reset();
+      AMRG_RETURN_IF_ERROR(close_tracker());
+    }
     if (consistent && SameConnectivity(consistent->base(), *frame) && consistent->HasRoomForAFrame()) {
       AMRG_RETURN_IF_ERROR(add_consistent(index, *frame));
     } else {

@@ -98,11 +98,9 @@ int main(int argc, char** argv) {
     if (output.empty()) return write_gltf();
     uint32_t first = 0, last = seq.frame_count ? seq.frame_count - 1 : 0;
     if (!range.empty()) {
-      unsigned a = 0, b = 0;
-      char extra = 0;
-      if (std::sscanf(range.c_str(), "%u:%u%c", &a, &b, &extra) != 2 || a > b || b >= seq.frame_count)
+      AMRG_RETURN_IF_ERROR(cli::ParseFrameRange("--frames", range, &first, &last));
+      if (last >= seq.frame_count)
         return InvalidArgument("--frames " + range + ": expected A:B with 0 <= A <= B < " + std::to_string(seq.frame_count));
-      first = a, last = b;
     }
     if (fs::exists(output) && !fs::is_directory(output)) return InvalidArgument(output + " exists and is not a directory");
 

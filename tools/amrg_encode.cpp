@@ -1,6 +1,7 @@
 // amrg-encode FRAMES_DIR -o OUT.amrg [--max-error E | --pose-only] [--levels R] [--base-points K] [--report FILE.json]
 //             [--threads N] [--force] [-q|-v] [--position-bits B] [--track-step S]
 //             [--gltf OUT.glb]   (also export what a decoder of OUT.amrg sees as glTF)
+//             [--frames A:B] [--segment-every N]   (a chunk of the directory, for amrg-cat)
 //
 // Encodes a frames directory into one .amrg file and prints a summary.
 #include <cstdio>
@@ -108,6 +109,12 @@ int main(int argc, char** argv) {
   app.add_option("--texture-quality", options.texture_quality,
                  "0: store the texture as given; 1..100: transcode it to JPEG at that quality")
       ->check(CLI::Range(0, 100))->capture_default_str();
+  std::string range;
+  app.add_option("--frames", range,
+                 "encode frames A:B of the directory only (inclusive, 0-based; a chunk for amrg-cat, docs/CHUNKS.md)");
+  app.add_option("--segment-every", options.segment_every,
+                 "start a segment at every frame whose index is a multiple of N (0 = as the content asks)")
+      ->capture_default_str();
   app.add_option("--report", report_path, "write a JSON report");
   app.add_option("--gltf", gltf, "also write the decoded sequence as one animated, skinned .glb (docs/GLTF.md)");
   GltfOptions gltf_options;
@@ -117,6 +124,8 @@ int main(int argc, char** argv) {
     AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(output, common.force));
     if (!report_path.empty()) AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(report_path, common.force));
     if (!gltf.empty()) AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(gltf, common.force));
+    if (!range.empty())
+      AMRG_RETURN_IF_ERROR(cli::ParseFrameRange("--frames", range, &options.first_frame, &options.last_frame));
     options.mu.threads = common.threads;
     std::unique_ptr<cli::Progress> progress;
     options.progress = [&](size_t done, size_t total) {
@@ -131,8 +140,12 @@ int main(int argc, char** argv) {
     AMRG_RETURN_IF_ERROR(WriteFileAtomic(output, bytes));
     const double seconds = timer.Seconds();
     const size_t geometry = rep.bytes_total - rep.bytes_texture;
-    std::printf("%s: %zu frames, %zu segments, %zu nodes, %.1f%% node-frames predicted\n", output.c_str(), rep.frames,
-                rep.segments, rep.nodes, rep.node_frames ? 100.0 * rep.predicted_node_frames / rep.node_frames : 0.0);
+    const std::string chunk = range.empty() ? std::string()
+                                            : " (frames " + std::to_string(options.first_frame) + ".." +
+                                                  std::to_string(options.last_frame) + " of the directory)";
+    std::printf("%s: %zu frames%s, %zu segments, %zu nodes, %.1f%% node-frames predicted\n", output.c_str(), rep.frames,
+                chunk.c_str(), rep.segments, rep.nodes,
+                rep.node_frames ? 100.0 * rep.predicted_node_frames / rep.node_frames : 0.0);
     if (rep.consistent_segments)
       std::printf("connectivity: consistent in %zu of %zu frames (%zu segment(s)): node motion fitted to the vertices, "
                   "mu and graph on base frames only; decoded frames keep the input's vertex order, faces and UVs\n",

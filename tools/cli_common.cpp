@@ -120,6 +120,20 @@ Status CheckOutputPath(const std::string& path, bool force) {
   return Status::Ok();
 }
 
+Status ParseFrameRange(const std::string& option, const std::string& text, uint32_t* first, uint32_t* last) {
+  auto number = [](const std::string& digits, uint32_t* v) {
+    if (digits.empty() || digits.size() > 9 || digits.find_first_not_of("0123456789") != std::string::npos) return false;
+    *v = static_cast<uint32_t>(std::stoul(digits));
+    return true;
+  };
+  const size_t colon = text.find(':');
+  uint32_t a = 0, b = 0;
+  if (colon == std::string::npos || !number(text.substr(0, colon), &a) || !number(text.substr(colon + 1), &b) || a > b)
+    return InvalidArgument(option + " " + text + ": expected A:B with 0 <= A <= B");
+  *first = a, *last = b;
+  return Status::Ok();
+}
+
 Status WriteJsonFile(const std::string& path, const nlohmann::json& j) {
   std::string text;
   try {

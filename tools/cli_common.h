@@ -80,6 +80,10 @@ int RunTool(int argc, char** argv, CLI::App& app, const std::function<Status()>&
 // otherwise.
 Status CheckOutputPath(const std::string& path, bool force);
 
+// Parses "A:B" (decimal, 0 <= A <= B) of option `option`; InvalidArgument
+// "OPTION TEXT: expected A:B with 0 <= A <= B" otherwise.
+Status ParseFrameRange(const std::string& option, const std::string& text, uint32_t* first, uint32_t* last);
+
 // Writes `j` (pretty-printed, trailing newline) atomically.
 Status WriteJsonFile(const std::string& path, const nlohmann::json& j);
 

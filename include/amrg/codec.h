@@ -50,6 +50,23 @@ struct EncoderOptions {
   int texture_quality = 0;
   // Called after each frame is analysed (frame index, frame count).
   std::function<void(size_t, size_t)> progress;
+
+  // Chunked encoding (docs/CHUNKS.md, join.h). Only frames first_frame ..
+  // last_frame (inclusive, 0-based over ListFrames of the directory;
+  // kLastFrame = the directory's last) are encoded: the file holds them as
+  // its frames 0..count-1, under their own names, with the texture and
+  // materials of the directory's first frame, and records first_frame
+  // (SequenceFirstFrame) so that amrg-cat can check that chunks follow each
+  // other. InvalidArgument when the range is empty or outside the directory.
+  static constexpr uint32_t kLastFrame = 0xFFFFFFFFu;
+  uint32_t first_frame = 0;
+  uint32_t last_frame = kLastFrame;
+  // > 0: a segment starts at every frame whose index in the directory is a
+  // multiple of it (a keyframe interval), with nothing carried over from
+  // the frames before: a one-process encode gives the segments, byte for
+  // byte, of chunks that start at multiples of it, joined. 0: segments start
+  // where the content asks only.
+  uint32_t segment_every = 0;
 };
 
 // What the encoder measured of one decoded frame.
