@@ -16,6 +16,7 @@
 
 #include "amrg/codec.h"
 #include "amrg/container.h"
+#include "amrg/join.h"
 #include "fuzz_util.h"
 
 namespace {
@@ -56,6 +57,9 @@ void DecodeAll(std::string_view bytes) {
     AMRG_FUZZ_CHECK(!sequence.status().message().empty());
     return;
   }
+  // The chunk record amrg-cat reads (join.h): any payload, an error or a value.
+  StatusOr<uint32_t> first_frame = SequenceFirstFrame(*sequence);
+  AMRG_FUZZ_CHECK(first_frame.ok() || !first_frame.status().message().empty());
   if (!BindSegments(*sequence).ok()) return;
   const uint32_t frames = sequence->frame_count < kMaxDecodedFrames ? sequence->frame_count : kMaxDecodedFrames;
   for (uint32_t t = 0; t < frames; ++t) {

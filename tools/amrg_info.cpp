@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "amrg/container.h"
+#include "amrg/join.h"
 #include "amrg/version.h"
 #include "cli_common.h"
 
@@ -161,6 +162,7 @@ int main(int argc, char** argv) {
                         {"extra_chunks", g.extra_chunks.size()}});
       }
       seq["segment_list"] = segs;
+      if (auto first = amrg::SequenceFirstFrame(s); first.ok()) seq["first_frame"] = *first;  // of a chunk (frst)
       j["sequence"] = seq;
     }
     uint64_t color_bytes = 0;
@@ -185,6 +187,12 @@ int main(int argc, char** argv) {
         if (!s.frame_names.empty()) {
           std::printf("frame names: %s .. %s\n", s.frame_names.front().c_str(), s.frame_names.back().c_str());
         }
+        const auto first = amrg::SequenceFirstFrame(s);
+        if (!first.ok())
+          std::printf("chunk: %s\n", first.status().message().c_str());
+        else if (*first > 0 && s.frame_count > 0)
+          std::printf("chunk: frames %u..%u of a longer sequence (frst; docs/CHUNKS.md)\n", *first,
+                      *first + s.frame_count - 1);
         if (s.texture) {
           std::printf("texture: %s (%s), %s\n", s.texture->file_name.c_str(),
                       s.texture->media_type.empty() ? "?" : s.texture->media_type.c_str(),
