@@ -32,12 +32,19 @@ using test::RunResult;
 using test::TempDir;
 using test::WriteBytes;
 
+// Consistent figures have two materials, each its own 16-pixel texture: a
+// chunk takes them from the directory's frame 0.
 std::string WriteFigure(const TempDir& dir, int frames, bool remesh) {
   SynthOptions synth;
   synth.frames = frames;
   synth.triangles = 2500;
   synth.remesh = remesh;
   synth.seed = 3;
+  if (!remesh) {
+    synth.texture = true;
+    synth.materials = 2;
+    synth.texture_size = 16;
+  }
   const std::string frames_dir = dir.File("frames");
   test::WriteFigureFrames(frames_dir, synth);
   return frames_dir;
@@ -102,6 +109,7 @@ void CheckChunkedEqualsWhole(const TempDir& dir, const std::string& frames_dir, 
   const std::string whole = Encode(frames_dir, ChunkOptions(0, EncoderOptions::kLastFrame, every));
   ASSERT_FALSE(whole.empty());
   const EncodedSequence whole_seq = Read(whole);
+  EXPECT_EQ(whole_seq.materials.size(), whole_seq.texture ? 2u : 0u);
   // A segment starts at every multiple of `every`.
   std::vector<uint32_t> starts;
   for (const EncodedSegment& s : whole_seq.segments) starts.push_back(s.first_frame);
@@ -150,6 +158,27 @@ TEST(Chunks, MixedFigureChunkedAndJoinedIsTheOneProcessEncode) {
   const std::string mixed = WriteMixedFigure(dir);
   CheckChunkedEqualsWhole(dir, mixed, 12, 3, {0, 3, 6, 9, 12});
   CheckChunkedEqualsWhole(dir, mixed, 12, 4, {0, 8, 12});
+}
+
+TEST(Chunks, AChunkTakesTheTexturesOfTheDirectorysFirstFrame) {
+  // Frames 4.. name another MTL, whose materials swap the two textures: the
+  // whole sequence stores frame 0's, and so must the chunk that starts at 4.
+  TempDir dir;
+  const std::string frames = WriteFigure(dir, 8, /*remesh=*/false);
+  std::string mtl = ReadBytes(frames + "/figure.mtl");
+  const size_t t0 = mtl.find("figure_texture_0.png"), t1 = mtl.find("figure_texture_1.png");
+  ASSERT_TRUE(t0 != std::string::npos && t1 != std::string::npos);
+  std::swap(mtl[t0 + 15], mtl[t1 + 15]);
+  WriteBytes(frames + "/late.mtl", mtl);
+  for (int t = 4; t < 8; ++t) {
+    char name[32];
+    std::snprintf(name, sizeof name, "/frame_%04d.obj", t);
+    std::string obj = ReadBytes(frames + name);
+    const size_t at = obj.find("mtllib figure.mtl");
+    ASSERT_NE(at, std::string::npos);
+    WriteBytes(frames + name, obj.replace(at, 17, "mtllib late.mtl"));
+  }
+  CheckChunkedEqualsWhole(dir, frames, 8, 4, {0, 4, 8});
 }
 
 TEST(Chunks, WithoutSegmentEveryAConsistentFigureIsOneSegment) {
@@ -232,15 +261,17 @@ TEST_F(ChunkJoin, DifferentFpsIsRefused) {
 }
 
 TEST_F(ChunkJoin, DifferentTextureIsRefused) {
+  ASSERT_TRUE(b_->texture.has_value());
+  ASSERT_EQ(b_->extra_textures.size(), 1u);
   EncodedSequence b = *b_;
-  b.texture = EncodedTexture{"figure_texture.png", "image/png", "other bytes"};
+  b.texture->bytes[b.texture->bytes.size() / 2] ^= 1;
+  EXPECT_EQ(JoinError(b), "b.amrg: texture.bytes differs from a.amrg's");
+  b = *b_;
+  b.extra_textures[0].bytes += "x";
+  EXPECT_EQ(JoinError(b), "b.amrg: extra_textures[0].bytes differs from a.amrg's");
+  b = *b_;
+  b.texture.reset();
   EXPECT_EQ(JoinError(b), "b.amrg: texture differs from a.amrg's");
-  EncodedSequence a_textured = *a_, b_other = *b_;
-  a_textured.texture = EncodedTexture{"t.png", "image/png", "one image"};
-  b_other.texture = EncodedTexture{"t.png", "image/png", "another image"};
-  SequenceJoiner joiner;
-  ASSERT_TRUE(joiner.Append("a.amrg", a_textured).ok());
-  EXPECT_EQ(joiner.Append("b.amrg", b_other).message(), "b.amrg: texture.bytes differs from a.amrg's");
 }
 
 TEST_F(ChunkJoin, DifferentMaterialsAreRefused) {

@@ -82,14 +82,19 @@ inline RunResult RunCli(const std::string& tool, const std::string& args, const 
 }
 
 // The walking figure of `options` as OBJ frames frame_0000.obj ... in `dir`.
+// With options.texture, the textures and the MTL beside them.
 inline void WriteFigureFrames(const std::string& dir, const SynthOptions& options) {
-  auto seq = MakeFigureSequence(options);
-  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+  auto generator = FigureGenerator::Create(options);
+  ASSERT_TRUE(generator.ok()) << generator.status().ToString();
   std::filesystem::create_directories(dir);
-  for (size_t t = 0; t < seq->size(); ++t) {
+  WriteOptions writer;
+  ASSERT_TRUE(WriteFigureMaterials(*generator, dir, &writer).ok());
+  for (int t = 0; t < options.frames; ++t) {
+    auto frame = generator->MakeFrame(t);
+    ASSERT_TRUE(frame.ok()) << frame.status().ToString();
     char name[64];
-    std::snprintf(name, sizeof name, "/frame_%04zu.obj", t);
-    ASSERT_TRUE(WriteFrame((*seq)[t], dir + name, WriteOptions{}).ok());
+    std::snprintf(name, sizeof name, "/frame_%04d.obj", t);
+    ASSERT_TRUE(WriteFrame(frame->frame, dir + name, writer).ok());
   }
 }
 
