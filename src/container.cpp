@@ -247,7 +247,8 @@ Status ValidateMaterials(const EncodedSequence& s) {
   return Status::Ok();
 }
 
-Status ValidateSequence(const EncodedSequence& s) {
+// Everything of `s` but its segments, for a file of `segment_count` segments.
+Status ValidateHeader(const EncodedSequence& s, size_t segment_count) {
   if (s.frame_count > ContainerLimits::kMaxFrames) {
     return InvalidArgument("frame_count " + std::to_string(s.frame_count) + " exceeds the limit " +
                            std::to_string(ContainerLimits::kMaxFrames));
@@ -269,8 +270,13 @@ Status ValidateSequence(const EncodedSequence& s) {
   if (s.texture) AMRG_RETURN_IF_ERROR(ValidateTexture(*s.texture, "texture"));
   AMRG_RETURN_IF_ERROR(ValidateMaterials(s));
   AMRG_RETURN_IF_ERROR(ValidateExtra(s.extra_chunks, "sequence"));
-  if (s.segments.size() > ContainerLimits::kMaxSegments) return InvalidArgument("too many segments");
-  if (s.frame_count > 0 && s.segments.empty()) return InvalidArgument("frames but no segment");
+  if (segment_count > ContainerLimits::kMaxSegments) return InvalidArgument("too many segments");
+  if (s.frame_count > 0 && segment_count == 0) return InvalidArgument("frames but no segment");
+  return Status::Ok();
+}
+
+Status ValidateSequence(const EncodedSequence& s) {
+  AMRG_RETURN_IF_ERROR(ValidateHeader(s, s.segments.size()));
   uint64_t next = 0;
   for (size_t i = 0; i < s.segments.size(); ++i) {
     const EncodedSegment& g = s.segments[i];
@@ -323,11 +329,11 @@ Status ValidateSequence(const EncodedSequence& s) {
   return Status::Ok();
 }
 
-std::string EncodeHead(const EncodedSequence& s) {
+std::string EncodeHead(const EncodedSequence& s, size_t segment_count) {
   std::string out;
   ByteWriter w(&out);
   w.PutVarint(s.frame_count);
-  w.PutVarint(s.segments.size());
+  w.PutVarint(segment_count);
   w.PutF64(s.fps);
   w.PutVarint(s.source_bytes);
   w.PutString(s.encoder);
@@ -364,12 +370,39 @@ std::string EncodeMaterials(const std::vector<EncodedMaterial>& materials) {
   return out;
 }
 
-std::string EncodeSegmentHeader(uint32_t index, const EncodedSegment& g) {
+std::string EncodeSegmentHeader(uint32_t index, uint32_t first_frame, uint32_t frame_count) {
   std::string out;
   ByteWriter w(&out);
   w.PutVarint(index);
-  w.PutVarint(g.first_frame);
-  w.PutVarint(g.frame_count);
+  w.PutVarint(first_frame);
+  w.PutVarint(frame_count);
+  return out;
+}
+
+// A SEGM payload; `offset` is its file offset (for messages).
+Status DecodeSegmentHeader(std::string_view payload, uint64_t offset, uint32_t* index, uint32_t* first,
+                           uint32_t* count) {
+  ByteReader r(payload, offset);
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxSegments, "segment index", index));
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxFrames, "first frame", first));
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxFrames, "frame count", count));
+  if (!r.at_end()) return r.Invalid(std::to_string(r.remaining()) + " trailing byte(s)");
+  return Status::Ok();
+}
+
+// The bytes of a file up to its first segment: magic, version, HEAD (for
+// `segment_count` segments), TEXR, TEXA, MATL, the sequence's extra chunks.
+std::string HeadBytes(const EncodedSequence& sequence, size_t segment_count) {
+  std::string out(kMagic, sizeof kMagic);
+  out.push_back(static_cast<char>(kFormatMajor));
+  out.push_back(static_cast<char>(kFormatMinor));
+  out.push_back(0);
+  out.push_back(0);
+  PutChunk(&out, kChunkHead, EncodeHead(sequence, segment_count));
+  if (sequence.texture) PutChunk(&out, kChunkTexture, EncodeTexture(*sequence.texture));
+  for (const EncodedTexture& t : sequence.extra_textures) PutChunk(&out, kChunkExtraTexture, EncodeTexture(t));
+  if (!sequence.materials.empty()) PutChunk(&out, kChunkMaterials, EncodeMaterials(sequence.materials));
+  for (const ExtraChunk& e : sequence.extra_chunks) PutChunk(&out, TypeOf(e.type), e.payload);
   return out;
 }
 
@@ -643,12 +676,8 @@ Status ReadInto(std::string_view bytes, EncodedSequence* s, const DecodeBudget& 
           AMRG_RETURN_IF_ERROR(close_segment(&*open));
           open.reset();
         }
-        ByteReader r(c.payload, c.offset + 8);
         uint32_t seg_index, first, count;
-        Status st = r.ReadVarintMax32(ContainerLimits::kMaxSegments, "segment index", &seg_index);
-        if (st.ok()) st = r.ReadVarintMax32(ContainerLimits::kMaxFrames, "first frame", &first);
-        if (st.ok()) st = r.ReadVarintMax32(ContainerLimits::kMaxFrames, "frame count", &count);
-        if (st.ok() && !r.at_end()) st = r.Invalid(std::to_string(r.remaining()) + " trailing byte(s)");
+        const Status st = DecodeSegmentHeader(c.payload, c.offset + 8, &seg_index, &first, &count);
         if (!st.ok()) return ChunkError(c, st);
         if (seg_index != s->segments.size() || seg_index >= head.segment_count) {
           return ChunkError(c, "segment index " + std::to_string(seg_index) + ", expected " +
@@ -842,20 +871,11 @@ bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const E
 
 StatusOr<std::string> WriteContainer(const EncodedSequence& sequence, const ContainerOptions& options) {
   AMRG_RETURN_IF_ERROR(ValidateSequence(sequence));
-  std::string out(kMagic, sizeof kMagic);
-  out.push_back(static_cast<char>(kFormatMajor));
-  out.push_back(static_cast<char>(kFormatMinor));
-  out.push_back(0);
-  out.push_back(0);
-  PutChunk(&out, kChunkHead, EncodeHead(sequence));
-  if (sequence.texture) PutChunk(&out, kChunkTexture, EncodeTexture(*sequence.texture));
-  for (const EncodedTexture& t : sequence.extra_textures) PutChunk(&out, kChunkExtraTexture, EncodeTexture(t));
-  if (!sequence.materials.empty()) PutChunk(&out, kChunkMaterials, EncodeMaterials(sequence.materials));
-  for (const ExtraChunk& e : sequence.extra_chunks) PutChunk(&out, TypeOf(e.type), e.payload);
+  std::string out = HeadBytes(sequence, sequence.segments.size());
   for (size_t i = 0; i < sequence.segments.size(); ++i) {
     const EncodedSegment& g = sequence.segments[i];
     const std::string w = "segments[" + std::to_string(i) + "]";
-    PutChunk(&out, kChunkSegment, EncodeSegmentHeader(static_cast<uint32_t>(i), g));
+    PutChunk(&out, kChunkSegment, EncodeSegmentHeader(static_cast<uint32_t>(i), g.first_frame, g.frame_count));
     PutChunk(&out, kChunkBaseMesh, g.base_mesh.bytes);
     if (!g.base_mesh.corner_uvs.empty()) PutChunk(&out, kChunkCornerUvs, g.base_mesh.corner_uvs);
     if (!g.base_mesh.face_materials.empty()) PutChunk(&out, kChunkFaceMaterials, g.base_mesh.face_materials);
@@ -893,6 +913,37 @@ StatusOr<std::string> WriteContainer(const EncodedSequence& sequence, const Cont
     }
   }
   return out;
+}
+
+StatusOr<std::string> WriteContainerWithSegmentChunks(const EncodedSequence& header, uint32_t segment_count,
+                                                      std::string_view segment_chunks) {
+  AMRG_RETURN_IF_ERROR(ValidateHeader(header, segment_count));
+  std::string out = HeadBytes(header, segment_count);
+  out.append(segment_chunks.data(), segment_chunks.size());
+  PutChunk(&out, kChunkEnd, {});
+  return out;
+}
+
+StatusOr<uint32_t> CopySegmentChunks(std::string_view file, uint32_t first_segment, uint32_t frame_shift,
+                                     std::string* out) {
+  AMRG_ASSIGN_OR_RETURN(std::vector<ChunkInfo> chunks, ListChunks(file));
+  uint32_t segments = 0;
+  for (const ChunkInfo& c : chunks) {
+    if (c.segment < 0) continue;
+    if (!c.crc_ok) return InvalidData("chunk " + c.type + " at offset " + std::to_string(c.offset) + ": CRC mismatch");
+    if (TypeOf(c.type) != kChunkSegment) {  // type, length, payload, CRC: verbatim
+      out->append(file.substr(c.offset, 12 + uint64_t{c.length}));
+      continue;
+    }
+    uint32_t index, first, count;
+    AMRG_RETURN_IF_ERROR(DecodeSegmentHeader(file.substr(c.offset + 8, c.length), c.offset + 8, &index, &first, &count));
+    if (uint64_t{first} + frame_shift > ContainerLimits::kMaxFrames ||
+        uint64_t{first_segment} + segments >= ContainerLimits::kMaxSegments)
+      return InvalidArgument("segment " + std::to_string(index) + " shifted past the limits");
+    PutChunk(out, kChunkSegment, EncodeSegmentHeader(first_segment + segments, first + frame_shift, count));
+    ++segments;
+  }
+  return segments;
 }
 
 StatusOr<EncodedSequence> ReadContainer(std::string_view bytes, const DecodeBudget& budget) {

@@ -1,5 +1,5 @@
-// Joining chunk files (include/amrg/join.h): segments moved over as they
-// are, headers compared with Equal().
+// Joining chunk files (include/amrg/join.h): segment chunks copied as they
+// are (CopySegmentChunks), headers compared with Equal().
 #include "amrg/join.h"
 
 #include <algorithm>
@@ -58,61 +58,69 @@ void SetSequenceFirstFrame(EncodedSequence* sequence, uint32_t first_frame) {
   extras.insert(extras.begin(), std::move(chunk));
 }
 
-Status SequenceJoiner::Append(const std::string& name, EncodedSequence part) {
+Status SequenceJoiner::Append(const std::string& name, std::string_view bytes, const DecodeBudget& budget) {
+  auto read = ReadContainer(bytes, budget);
+  if (!read.ok()) return Status(read.status().code(), name + ": " + read.status().message());
+  EncodedSequence& part = *read;
   auto first = SequenceFirstFrame(part);
   if (!first.ok()) return InvalidArgument(name + ": " + first.status().message());
+  if (parts_ > 0) {
+    const int64_t expected = int64_t{first_frame_} + header_.frame_count;
+    if (*first != expected) {
+      const int64_t d = int64_t{*first} - expected;
+      return InvalidArgument(name + " starts at " + FrameText(*first) + " but " +
+                             (parts_ > 1 ? first_name_ + ".." : std::string()) + last_name_ + " ends at " +
+                             FrameText(expected - 1) + " (" + (d > 0 ? "a gap of " : "an overlap of ") +
+                             std::to_string(d > 0 ? d : -d) + " frames)");
+    }
+    if (part.fps != header_.fps) {
+      char text[128];
+      std::snprintf(text, sizeof text, ": fps %g differs from %g", part.fps, header_.fps);
+      return InvalidArgument(name + text + " (" + first_name_ + ")");
+    }
+    if (part.frame_names.empty() != header_.frame_names.empty())
+      return InvalidArgument(name + (part.frame_names.empty() ? " has no frame names but " : " has frame names but ") +
+                             first_name_ + (part.frame_names.empty() ? " has" : " has none"));
+    std::string difference;
+    if (!Equal(SharedHeader(part), SharedHeader(header_), &difference))
+      return InvalidArgument(name + ": " + difference + " differs from " + first_name_ + "'s");
+    if (uint64_t{header_.frame_count} + part.frame_count > ContainerLimits::kMaxFrames)
+      return InvalidArgument(name + ": the joined sequence would have more than " +
+                             std::to_string(ContainerLimits::kMaxFrames) + " frames");
+  }
+  const size_t size_before = segment_chunks_.size();
+  auto copied = CopySegmentChunks(bytes, segment_count_, header_.frame_count, &segment_chunks_);
+  if (!copied.ok()) {
+    segment_chunks_.resize(size_before);
+    return Status(copied.status().code(), name + ": " + copied.status().message());
+  }
+  segment_count_ += *copied;
   if (parts_ == 0) {
     first_frame_ = *first;
-    first_name_ = last_name_ = name;
+    first_name_ = name;
+    part.segments.clear();
     SetSequenceFirstFrame(&part, 0);  // set again by Finish
-    joined_ = std::move(part);
-    parts_ = 1;
-    return Status::Ok();
+    header_ = std::move(part);
+  } else {
+    header_.frame_count += part.frame_count;
+    header_.frame_names.insert(header_.frame_names.end(), std::make_move_iterator(part.frame_names.begin()),
+                               std::make_move_iterator(part.frame_names.end()));
+    header_.source_bytes += part.source_bytes;
   }
-  const int64_t expected = int64_t{first_frame_} + joined_.frame_count;
-  if (*first != expected) {
-    const int64_t d = int64_t{*first} - expected;
-    return InvalidArgument(name + " starts at " + FrameText(*first) + " but " +
-                           (parts_ > 1 ? first_name_ + ".." : std::string()) + last_name_ + " ends at " +
-                           FrameText(expected - 1) + " (" + (d > 0 ? "a gap of " : "an overlap of ") +
-                           std::to_string(d > 0 ? d : -d) + " frames)");
-  }
-  if (part.fps != joined_.fps) {
-    char text[128];
-    std::snprintf(text, sizeof text, ": fps %g differs from %g", part.fps, joined_.fps);
-    return InvalidArgument(name + text + " (" + first_name_ + ")");
-  }
-  if (part.frame_names.empty() != joined_.frame_names.empty())
-    return InvalidArgument(name + (part.frame_names.empty() ? " has no frame names but " : " has frame names but ") +
-                           first_name_ + (part.frame_names.empty() ? " has" : " has none"));
-  std::string difference;
-  if (!Equal(SharedHeader(part), SharedHeader(joined_), &difference))
-    return InvalidArgument(name + ": " + difference + " differs from " + first_name_ + "'s");
-  if (uint64_t{joined_.frame_count} + part.frame_count > ContainerLimits::kMaxFrames)
-    return InvalidArgument(name + ": the joined sequence would have more than " +
-                           std::to_string(ContainerLimits::kMaxFrames) + " frames");
-  if (joined_.segments.size() + part.segments.size() > ContainerLimits::kMaxSegments)
-    return InvalidArgument(name + ": the joined sequence would have more than " +
-                           std::to_string(ContainerLimits::kMaxSegments) + " segments");
-
-  const uint32_t shift = joined_.frame_count;
-  for (EncodedSegment& seg : part.segments) {
-    seg.first_frame += shift;
-    joined_.segments.push_back(std::move(seg));
-  }
-  joined_.frame_count += part.frame_count;
-  joined_.frame_names.insert(joined_.frame_names.end(), std::make_move_iterator(part.frame_names.begin()),
-                             std::make_move_iterator(part.frame_names.end()));
-  joined_.source_bytes += part.source_bytes;
   last_name_ = name;
   ++parts_;
   return Status::Ok();
 }
 
-StatusOr<EncodedSequence> SequenceJoiner::Finish() {
+StatusOr<std::string> SequenceJoiner::Finish(JoinReport* report) {
   if (parts_ == 0) return InvalidArgument("nothing to join");
-  EncodedSequence out = std::move(joined_);
-  SetSequenceFirstFrame(&out, first_frame_);
+  SetSequenceFirstFrame(&header_, first_frame_);
+  AMRG_ASSIGN_OR_RETURN(std::string out, WriteContainerWithSegmentChunks(header_, segment_count_, segment_chunks_));
+  if (report) {
+    report->first_frame = first_frame_;
+    report->frame_count = header_.frame_count;
+    report->segments = segment_count_;
+  }
   *this = SequenceJoiner();
   return out;
 }
@@ -122,17 +130,9 @@ StatusOr<std::string> JoinFiles(const std::vector<std::string>& paths, const Dec
   SequenceJoiner joiner;
   for (const std::string& path : paths) {
     AMRG_ASSIGN_OR_RETURN(std::string bytes, ReadFileMaybeGzip(path));  // its errors name the path
-    auto part = ReadContainer(bytes, budget);
-    if (!part.ok()) return Status(part.status().code(), path + ": " + part.status().message());
-    AMRG_RETURN_IF_ERROR(joiner.Append(path, std::move(part).value()));
+    AMRG_RETURN_IF_ERROR(joiner.Append(path, bytes, budget));
   }
-  AMRG_ASSIGN_OR_RETURN(EncodedSequence joined, joiner.Finish());
-  if (report) {
-    AMRG_ASSIGN_OR_RETURN(report->first_frame, SequenceFirstFrame(joined));
-    report->frame_count = joined.frame_count;
-    report->segments = joined.segments.size();
-  }
-  return WriteContainer(joined);
+  return joiner.Finish(report);
 }
 
 }  // namespace amrg

@@ -86,12 +86,21 @@ std::string Encode(const std::string& frames, const EncoderOptions& options) {
   return bytes.ok() ? *bytes : std::string();
 }
 
-EncodedSequence Read(const std::string& bytes) {
+// `bind`: ready to decode (BindSegments); else as stored, to be written again.
+EncodedSequence Read(const std::string& bytes, bool bind = true) {
   auto seq = ReadContainer(bytes);
   EXPECT_TRUE(seq.ok()) << seq.status().ToString();
   if (!seq.ok()) return {};
-  EXPECT_TRUE(BindSegments(*seq).ok());
+  if (bind) {
+    EXPECT_TRUE(BindSegments(*seq).ok());
+  }
   return std::move(seq).value();
+}
+
+std::string Write(const EncodedSequence& sequence) {
+  auto bytes = WriteContainer(sequence);
+  EXPECT_TRUE(bytes.ok()) << bytes.status().ToString();
+  return bytes.ok() ? *bytes : std::string();
 }
 
 void ExpectSameFrame(const EncodedSequence& a, uint32_t ta, const EncodedSequence& b, uint32_t tb) {
@@ -209,8 +218,8 @@ class ChunkJoin : public ::testing::Test {
   static void SetUpTestSuite() {
     TempDir dir;
     const std::string frames = WriteFigure(dir, 8, false);
-    a_ = new EncodedSequence(Read(Encode(frames, ChunkOptions(0, 3, 4))));
-    b_ = new EncodedSequence(Read(Encode(frames, ChunkOptions(4, 7, 4))));
+    a_ = new EncodedSequence(Read(Encode(frames, ChunkOptions(0, 3, 4)), /*bind=*/false));
+    b_ = new EncodedSequence(Read(Encode(frames, ChunkOptions(4, 7, 4)), /*bind=*/false));
   }
   static void TearDownTestSuite() {
     delete a_;
@@ -219,8 +228,9 @@ class ChunkJoin : public ::testing::Test {
   // The error of joining a_ then `b`, "" when it joins.
   static std::string JoinError(const EncodedSequence& b) {
     SequenceJoiner joiner;
-    EXPECT_TRUE(joiner.Append("a.amrg", *a_).ok());
-    const Status status = joiner.Append("b.amrg", b);
+    EXPECT_TRUE(joiner.Append("a.amrg", Write(*a_)).ok());
+    const std::string b_bytes = Write(b);
+    const Status status = joiner.Append("b.amrg", b_bytes);
     if (status.ok()) return "";
     EXPECT_EQ(status.code(), StatusCode::kInvalidArgument);
     EXPECT_EQ(status.message().find('\n'), std::string::npos) << "one line";
@@ -235,10 +245,13 @@ EncodedSequence* ChunkJoin::b_ = nullptr;
 TEST_F(ChunkJoin, FollowingChunksJoin) {
   EXPECT_EQ(JoinError(*b_), "");
   SequenceJoiner joiner;
-  ASSERT_TRUE(joiner.Append("b.amrg", *b_).ok());
-  auto alone = joiner.Finish();
+  ASSERT_TRUE(joiner.Append("b.amrg", Write(*b_)).ok());
+  JoinReport report;
+  auto alone = joiner.Finish(&report);
   ASSERT_TRUE(alone.ok());
-  EXPECT_EQ(*SequenceFirstFrame(*alone), 4u) << "a join that starts later keeps its first frame";
+  EXPECT_EQ(*alone, Write(*b_)) << "one part joins to itself";
+  EXPECT_EQ(report.first_frame, 4u) << "a join that starts later keeps its first frame";
+  EXPECT_EQ(report.frame_count, 4u);
 }
 
 TEST_F(ChunkJoin, GapIsRefused) {
@@ -270,8 +283,27 @@ TEST_F(ChunkJoin, DifferentTextureIsRefused) {
   b.extra_textures[0].bytes += "x";
   EXPECT_EQ(JoinError(b), "b.amrg: extra_textures[0].bytes differs from a.amrg's");
   b = *b_;
+  b.materials.clear();  // a file without materials has no extra textures, and then one texture or none
+  b.extra_textures.clear();
   b.texture.reset();
+  for (EncodedSegment& seg : b.segments) seg.base_mesh.face_materials.clear();
   EXPECT_EQ(JoinError(b), "b.amrg: texture differs from a.amrg's");
+}
+
+TEST_F(ChunkJoin, ADamagedPartIsRefusedAndNothingOfItAdded) {
+  SequenceJoiner joiner;
+  ASSERT_TRUE(joiner.Append("a.amrg", Write(*a_)).ok());
+  std::string damaged = Write(*b_);
+  damaged[damaged.size() / 2] ^= 0x10;
+  const Status status = joiner.Append("b.amrg", damaged);
+  EXPECT_EQ(status.code(), StatusCode::kInvalidData);
+  EXPECT_EQ(status.message().rfind("b.amrg: ", 0), 0u) << status.message();
+  ASSERT_TRUE(joiner.Append("b.amrg", Write(*b_)).ok()) << "the joiner is as before the damaged part";
+  auto joined = joiner.Finish();
+  ASSERT_TRUE(joined.ok());
+  auto seq = ReadContainer(*joined);
+  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+  EXPECT_EQ(seq->frame_count, 8u);
 }
 
 TEST_F(ChunkJoin, DifferentMaterialsAreRefused) {

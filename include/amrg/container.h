@@ -272,6 +272,20 @@ struct ContainerOptions {
 StatusOr<std::string> WriteContainer(const EncodedSequence& sequence,
                                      const ContainerOptions& options = {});
 
+// Joining files without decoding their segments again (join.h). The file
+// of `header` (its `segments` ignored; validated as WriteContainer does)
+// with `segment_count` segments whose chunks are `segment_chunks`, as
+// CopySegmentChunks appends them; the caller guarantees that they cover
+// header.frame_count frames in order.
+StatusOr<std::string> WriteContainerWithSegmentChunks(const EncodedSequence& header, uint32_t segment_count,
+                                                      std::string_view segment_chunks);
+// Appends to `out` every chunk of every segment of `file` (a file
+// ReadContainer accepts), in order and verbatim, but for the SEGM chunks:
+// written anew with the segment index counted from `first_segment` and the
+// first frame + `frame_shift`. Returns the number of segments.
+StatusOr<uint32_t> CopySegmentChunks(std::string_view file, uint32_t first_segment, uint32_t frame_shift,
+                                     std::string* out);
+
 // What a reader of untrusted files is willing to spend on one file
 // (docs/HOSTILE_INPUT.md "Decode budget"). Every count is checked against it
 // before anything is allocated for it; exceeding one is an error

@@ -13,6 +13,7 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "amrg/container.h"
@@ -31,39 +32,44 @@ StatusOr<uint32_t> SequenceFirstFrame(const EncodedSequence& sequence);
 // Records `first_frame` (replacing any earlier record; 0 removes it).
 void SetSequenceFirstFrame(EncodedSequence* sequence, uint32_t first_frame);
 
-// Appends sequences whose frames follow each other into one, without
-// re-encoding: segments are moved over with their first_frame shifted, frame
-// names and source bytes concatenated / summed; the result starts where the
-// first part starts. Every part must agree with the first on everything but
-// its frames (fps, textures, materials, frame names present or not, other
-// sequence-level chunks: Equal() of the headers) and start at the frame
-// where the parts before it end. Errors (InvalidArgument) are one line
-// naming the part and what disagrees, e.g.
-//   "b.amrg starts at frame 40 but a.amrg ends at frame 29 (a gap of 10 frames)".
-class SequenceJoiner {
- public:
-  // `name` names the part in errors (its file name). On an error nothing
-  // of `part` has been added.
-  Status Append(const std::string& name, EncodedSequence part);
-  // The joined sequence (the joiner is then empty). InvalidArgument if
-  // nothing was appended.
-  StatusOr<EncodedSequence> Finish();
-  size_t parts() const { return parts_; }
-
- private:
-  EncodedSequence joined_;
-  std::string first_name_, last_name_;
-  uint32_t first_frame_ = 0;  // of the first part
-  size_t parts_ = 0;
-};
-
 struct JoinReport {
   uint32_t first_frame = 0, frame_count = 0;  // of the joined sequence
   size_t segments = 0;
 };
 
-// Reads every file (ReadContainer with `budget`), joins them in order and
-// returns the joined file's bytes (WriteContainer). Errors name the file.
+// Joins files whose frames follow each other into one, without re-encoding:
+// every segment's chunks are copied verbatim, but for its SEGM chunk (index
+// and first frame renumbered); frame names are concatenated, source bytes
+// summed; the result starts where the first part starts. Every part must
+// agree with the first on everything but its frames (fps, textures,
+// materials, frame names present or not, other sequence-level chunks:
+// Equal() of the headers) and start at the frame where the parts before it
+// end. Errors are one line naming the part and what disagrees, e.g.
+//   "b.amrg starts at frame 40 but a.amrg ends at frame 29 (a gap of 10 frames)".
+// Memory: one part decoded at a time (each is read whole, so a damaged part
+// is refused), plus the joined file's bytes.
+class SequenceJoiner {
+ public:
+  // `bytes`: a whole .amrg file, named `name` in errors, read with
+  // `budget`. On an error nothing of it has been added.
+  Status Append(const std::string& name, std::string_view bytes,
+                const DecodeBudget& budget = DecodeBudget::FormatLimits());
+  // The joined file's bytes (the joiner is then empty). InvalidArgument if
+  // nothing was appended.
+  StatusOr<std::string> Finish(JoinReport* report = nullptr);
+  size_t parts() const { return parts_; }
+
+ private:
+  EncodedSequence header_;      // the joined sequence without its segments
+  std::string segment_chunks_;  // theirs, as CopySegmentChunks gives them
+  uint32_t segment_count_ = 0;
+  std::string first_name_, last_name_;
+  uint32_t first_frame_ = 0;  // of the first part
+  size_t parts_ = 0;
+};
+
+// Reads every file and joins them in order (SequenceJoiner); returns the
+// joined file's bytes. Errors name the file.
 StatusOr<std::string> JoinFiles(const std::vector<std::string>& paths,
                                 const DecodeBudget& budget = DecodeBudget::FormatLimits(),
                                 JoinReport* report = nullptr);
