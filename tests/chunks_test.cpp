@@ -143,6 +143,14 @@ void CheckChunkedEqualsWhole(const TempDir& dir, const std::string& frames_dir, 
   ASSERT_TRUE(joined.ok()) << joined.status().ToString();
   EXPECT_TRUE(*joined == whole) << "the joined chunks are not the one-process encode (" << joined->size() << " vs "
                                 << whole.size() << " bytes)";
+  if (paths.size() >= 3) {  // joins join again: the later chunks first, then the first with them
+    auto tail = JoinFiles(std::vector<std::string>(paths.begin() + 1, paths.end()));
+    ASSERT_TRUE(tail.ok()) << tail.status().ToString();
+    WriteBytes(dir.File("tail.amrg"), *tail);
+    auto nested = JoinFiles({paths[0], dir.File("tail.amrg")});
+    ASSERT_TRUE(nested.ok()) << nested.status().ToString();
+    EXPECT_TRUE(*nested == whole) << "a join of a join is not the one-process encode";
+  }
   const EncodedSequence joined_seq = Read(*joined);
   std::string difference;
   EXPECT_TRUE(Equal(joined_seq, whole_seq, &difference)) << difference;
