@@ -126,6 +126,11 @@ int main(int argc, char** argv) {
     if (!gltf.empty()) AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(gltf, common.force));
     if (!range.empty())
       AMRG_RETURN_IF_ERROR(cli::ParseFrameRange("--frames", range, &options.first_frame, &options.last_frame));
+    if (!range.empty() && options.segment_every > 0 && options.first_frame % options.segment_every != 0)
+      cli::Log(cli::LogLevel::kWarning,
+               "--frames starts at %u, not a multiple of --segment-every %u: the joined chunks will decode the same "
+               "but not be the bytes of a one-process encode (docs/CHUNKS.md)",
+               options.first_frame, options.segment_every);
     options.mu.threads = common.threads;
     std::unique_ptr<cli::Progress> progress;
     options.progress = [&](size_t done, size_t total) {
@@ -177,7 +182,7 @@ int main(int argc, char** argv) {
                   rep.duplicated_vertices, rep.degenerate_faces, rep.nonfinite_vertices, rep.tiny_components);
     if (!report_path.empty()) {
       nlohmann::json j = {
-          {"frames", rep.frames}, {"segments", rep.segments}, {"nodes", rep.nodes},
+          {"frames", rep.frames}, {"first_frame", options.first_frame}, {"segments", rep.segments}, {"nodes", rep.nodes},
           {"predicted_node_frames", rep.predicted_node_frames}, {"node_frames", rep.node_frames},
           {"consistent_segments", rep.consistent_segments}, {"consistent_frames", rep.consistent_frames},
           {"shape_cuts", rep.shape_cuts},
