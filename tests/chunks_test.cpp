@@ -220,6 +220,30 @@ TEST(Chunks, RangeOutsideTheDirectoryIsRefused) {
   }
 }
 
+TEST(Chunks, FirstFrameRecordRoundTripsAndMalformedOnesAreErrors) {
+  EncodedSequence s;
+  s.extra_chunks.push_back(ExtraChunk{"xMET", "other"});
+  SetSequenceFirstFrame(&s, 300);
+  ASSERT_EQ(s.extra_chunks.size(), 2u);
+  EXPECT_EQ(s.extra_chunks[0].payload, std::string("\xac\x02", 2)) << "VARUI 300";
+  EXPECT_EQ(*SequenceFirstFrame(s), 300u);
+  SetSequenceFirstFrame(&s, 7);
+  EXPECT_EQ(*SequenceFirstFrame(s), 7u);
+  SetSequenceFirstFrame(&s, 0);
+  ASSERT_EQ(s.extra_chunks.size(), 1u) << "0 is recorded by no chunk";
+  for (const std::string& payload : {std::string(), std::string("\x80", 1), std::string("\x05\x00", 2),
+                                     std::string("\x80\x80\x80\x01", 4)}) {
+    EncodedSequence bad;
+    bad.extra_chunks.push_back(ExtraChunk{kFirstFrameChunk, payload});
+    auto first = SequenceFirstFrame(bad);
+    EXPECT_FALSE(first.ok()) << "payload of " << payload.size() << " bytes";
+    EXPECT_EQ(first.status().code(), StatusCode::kInvalidData);
+  }
+  EncodedSequence twice;
+  twice.extra_chunks = {ExtraChunk{kFirstFrameChunk, "\x01"}, ExtraChunk{kFirstFrameChunk, "\x02"}};
+  EXPECT_FALSE(SequenceFirstFrame(twice).ok());
+}
+
 // Joins refused: the chunks of a small figure, edited.
 class ChunkJoin : public ::testing::Test {
  protected:
