@@ -1,6 +1,7 @@
 // amrg-encode FRAMES_DIR -o OUT.amrg [--max-error E | --pose-only] [--levels R] [--base-points K] [--report FILE.json]
 //             [--threads N] [--force] [-q|-v] [--position-bits B] [--track-step S]
 //             [--gltf OUT.glb]   (also export what a decoder of OUT.amrg sees as glTF)
+//             [--frames A:B] [--segment-every N]   (a chunk of the directory, for amrg-cat)
 //
 // Encodes a frames directory into one .amrg file and prints a summary.
 #include <cstdio>
@@ -111,6 +112,12 @@ int main(int argc, char** argv) {
   app.add_option("--texture-quality", options.texture_quality,
                  "0: store the texture as given; 1..100: transcode it to JPEG at that quality")
       ->check(CLI::Range(0, 100))->capture_default_str();
+  std::string range;
+  app.add_option("--frames", range,
+                 "encode frames A:B of the directory only (inclusive, 0-based; a chunk for amrg-cat, docs/CHUNKS.md)");
+  app.add_option("--segment-every", options.segment_every,
+                 "start a segment at every frame whose index is a multiple of N (0 = as the content asks)")
+      ->capture_default_str();
   app.add_option("--report", report_path, "write a JSON report");
   app.add_option("--gltf", gltf, "also write the decoded sequence as one animated, skinned .glb (docs/GLTF.md)");
   GltfOptions gltf_options;
@@ -120,6 +127,13 @@ int main(int argc, char** argv) {
     AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(output, common.force));
     if (!report_path.empty()) AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(report_path, common.force));
     if (!gltf.empty()) AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(gltf, common.force));
+    if (!range.empty())
+      AMRG_RETURN_IF_ERROR(cli::ParseFrameRange("--frames", range, &options.first_frame, &options.last_frame));
+    if (!range.empty() && options.segment_every > 0 && options.first_frame % options.segment_every != 0)
+      cli::Log(cli::LogLevel::kWarning,
+               "--frames starts at %u, not a multiple of --segment-every %u: the joined chunks will decode the same "
+               "but not be the bytes of a one-process encode (docs/CHUNKS.md)",
+               options.first_frame, options.segment_every);
     options.mu.threads = common.threads;
     std::unique_ptr<cli::Progress> progress;
     options.progress = [&](size_t done, size_t total) {
@@ -134,8 +148,12 @@ int main(int argc, char** argv) {
     AMRG_RETURN_IF_ERROR(WriteFileAtomic(output, bytes));
     const double seconds = timer.Seconds();
     const size_t geometry = rep.bytes_total - rep.bytes_texture;
-    std::printf("%s: %zu frames, %zu segments, %zu nodes, %.1f%% node-frames predicted\n", output.c_str(), rep.frames,
-                rep.segments, rep.nodes, rep.node_frames ? 100.0 * rep.predicted_node_frames / rep.node_frames : 0.0);
+    const std::string chunk = range.empty() ? std::string()
+                                            : " (frames " + std::to_string(options.first_frame) + ".." +
+                                                  std::to_string(options.last_frame) + " of the directory)";
+    std::printf("%s: %zu frames%s, %zu segments, %zu nodes, %.1f%% node-frames predicted\n", output.c_str(), rep.frames,
+                chunk.c_str(), rep.segments, rep.nodes,
+                rep.node_frames ? 100.0 * rep.predicted_node_frames / rep.node_frames : 0.0);
     if (rep.consistent_segments)
       std::printf("connectivity: consistent in %zu of %zu frames (%zu segment(s)): node motion fitted to the vertices, "
                   "mu and graph on base frames only; decoded frames keep the input's vertex order, faces and UVs\n",
@@ -167,7 +185,7 @@ int main(int argc, char** argv) {
                   rep.duplicated_vertices, rep.degenerate_faces, rep.nonfinite_vertices, rep.tiny_components);
     if (!report_path.empty()) {
       nlohmann::json j = {
-          {"frames", rep.frames}, {"segments", rep.segments}, {"nodes", rep.nodes},
+          {"frames", rep.frames}, {"first_frame", options.first_frame}, {"segments", rep.segments}, {"nodes", rep.nodes},
           {"predicted_node_frames", rep.predicted_node_frames}, {"node_frames", rep.node_frames},
           {"consistent_segments", rep.consistent_segments}, {"consistent_frames", rep.consistent_frames},
           {"shape_cuts", rep.shape_cuts},
