@@ -316,8 +316,10 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
                                                         options.max_morph_targets));
     ++report->corrected_segments;
     report->morph_targets += morph.targets.size();
-    const bool capped = morph.max_error > options.morph_max_error_pct / 100.0 * diagonal;
+    const bool capped = morph.max_error - morph.blend_error > options.morph_max_error_pct / 100.0 * diagonal;
     if (capped) ++report->morph_capped_segments;
+    report->morph_blend_limited += morph.blend_limited;
+    report->morph_blend_error_pct = std::max(report->morph_blend_error_pct, 100.0 * morph.blend_error / diagonal);
     report->morph_max_error_pct = std::max(report->morph_max_error_pct, 100.0 * morph.max_error / diagonal);
     std::vector<float> target(G * 3);
     for (const std::vector<float>& displacement : morph.targets) {

@@ -29,13 +29,16 @@ Mat3 BlendedRotation(const SkinBinding& binding, const std::vector<RigidTransfor
 }
 
 // Bind-space d with M d ≈ c. A blend of rotations is well conditioned unless
-// its rotations nearly cancel; there the pseudo-inverse keeps d bounded
-// (|d| ≤ 10 |c|) and the caller counts what it leaves.
+// its rotations nearly cancel (a vertex between two nodes turned ~180°
+// apart, which a remeshed segment's pose can do); there the pseudo-inverse
+// keeps d bounded (|d| ≤ 50 |c|: a target that large would swing the vertex
+// between keyframes) and the caller counts what it leaves.
 Vec3 SolveBlend(const Mat3& m, const Vec3& c) {
-  if (std::fabs(m.determinant()) > 0.1) return m.inverse() * c;
+  constexpr double kSmallest = 0.02;
+  if (std::fabs(m.determinant()) > kSmallest) return m.inverse() * c;  // det ≤ σ_min: all σ ≥ det
   Eigen::JacobiSVD<Mat3> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Vec3 s = svd.singularValues();
-  for (int i = 0; i < 3; ++i) s[i] = s[i] >= 0.1 ? 1.0 / s[i] : 0.0;
+  for (int i = 0; i < 3; ++i) s[i] = s[i] >= kSmallest ? 1.0 / s[i] : 0.0;
   return svd.matrixV() * s.asDiagonal() * svd.matrixU().transpose() * c;
 }
 
@@ -79,7 +82,9 @@ StatusOr<MorphTargets> CorrectionMorphTargets(const EncodedSegment& segment, dou
       const Mat3 m = BlendedRotation(segment.binding, transforms, v);
       const Vec3 bind = SolveBlend(m, c);
       largest_correction = std::max(largest_correction, c.norm());
-      solve_error = std::max(solve_error, (m * bind - c).norm());
+      const double left = (m * bind - c).norm();
+      if (left > 1e-9 * c.norm()) ++out.blend_limited;
+      solve_error = std::max(solve_error, left);
       d.col(static_cast<Eigen::Index>(t)).segment<3>(static_cast<Eigen::Index>(3 * v)) = bind.cast<float>();
     }
   }
@@ -97,7 +102,8 @@ StatusOr<MorphTargets> CorrectionMorphTargets(const EncodedSegment& segment, dou
   Eigen::MatrixXf residual = d;
   Eigen::MatrixXf basis(d.rows(), 0);
   double worst = WorstVertex(residual);
-  while (worst + solve_error > tolerance && static_cast<size_t>(basis.cols()) < cap) {
+  out.blend_error = solve_error;
+  while (worst > tolerance && static_cast<size_t>(basis.cols()) < cap) {
     const Eigen::Index b = static_cast<Eigen::Index>(std::min<size_t>(kBlock, cap - basis.cols()));
     Eigen::MatrixXf omega(d.cols(), b);
     for (Eigen::Index j = 0; j < b; ++j)

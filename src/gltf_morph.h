@@ -31,8 +31,13 @@ struct MorphTargets {
   std::vector<float> weights;
   // Largest distance over every vertex and frame between the skinned,
   // morphed base vertex and the corrected decode (in exact arithmetic; the
-  // glTF adds float32 rounding), in the segment's units.
+  // glTF adds float32 rounding), in the segment's units: the basis's
+  // truncation plus blend_error.
   double max_error = 0;
+  // What no target can carry: vertex-frames whose joints' rotations nearly
+  // cancel (the blend M is near singular), and the largest distance left there.
+  size_t blend_limited = 0;
+  double blend_error = 0;
 };
 
 // The morph targets of a bound segment with corrections. `tolerance`: the

@@ -211,7 +211,12 @@ Status WriteGltfAndReport(const std::string& path, const std::string& glb, const
         "glTF: the corrections of %zu segment(s) need more than --gltf-morph-targets morph targets for the "
         "tolerance; its vertices are up to %.3f %% of the diagonal from the corrected decode",
         report.morph_capped_segments, report.morph_max_error_pct);
-  else if (report.corrected_segments)
+  if (report.morph_targets && report.morph_blend_limited)
+    Log(LogLevel::kWarning,
+        "glTF: %zu vertex-frames lie between joints whose rotations nearly cancel: no morph target reaches the "
+        "decode there (up to %.3f %% of the diagonal from it)",
+        report.morph_blend_limited, report.morph_blend_error_pct);
+  if (report.corrected_segments && report.morph_targets && !report.morph_capped_segments)
     Log(LogLevel::kInfo,
         "glTF: corrections of %zu segment(s) as %zu morph targets, every vertex within %.4f %% of the diagonal of "
         "the corrected decode",

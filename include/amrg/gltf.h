@@ -61,6 +61,11 @@ struct GltfReport {
   // max_morph_targets was reached before the tolerance.
   size_t corrected_segments = 0, morph_targets = 0, morph_capped_segments = 0;
   double morph_max_error_pct = 0;
+  // Of that: vertex-frames between joints whose rotations nearly cancel,
+  // where no bind-pose displacement reaches the decode, and the largest
+  // distance left there (% of the diagonal).
+  size_t morph_blend_limited = 0;
+  double morph_blend_error_pct = 0;
   size_t bytes = 0;
 };
 
