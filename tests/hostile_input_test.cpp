@@ -298,8 +298,19 @@ int SpawnWithDefaultSignals(const std::vector<std::string>& argv) {
 
 // amrg-decode INPUT ARGS..., sent SIGINT after `delay` seconds (timeout -s
 // INT); returns the wait status.
+// Under the sanitizers, a SIGINT that lands while LeakSanitizer stops the
+// world at exit can hang the process (its tracer loops; seen once in ~40
+// runs here: 5 minutes, most of it system time; the google/sanitizers
+// StopTheWorld hangs): these runs are about exit codes and files, so leak
+// checking is off for them (every other CLI test keeps it), and a process
+// still alive 60 s after the signal is killed (exit 137: the test fails, it
+// does not stall).
 int DecodeInterruptedAfter(const std::string& delay, const std::string& input, const std::vector<std::string>& args) {
-  std::vector<std::string> argv = {"timeout", "--preserve-status", "-s", "INT", delay, Tool("amrg-decode"), input};
+  const char* asan = std::getenv("ASAN_OPTIONS");
+  const std::string asan_options =
+      std::string("ASAN_OPTIONS=") + (asan && *asan ? std::string(asan) + ":" : std::string()) + "detect_leaks=0";
+  std::vector<std::string> argv = {"env", asan_options, "timeout", "--preserve-status", "-k", "60", "-s", "INT",
+                                   delay, Tool("amrg-decode"), input};
   argv.insert(argv.end(), args.begin(), args.end());
   return SpawnWithDefaultSignals(argv);
 }
