@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Start-up cost and peak memory of amrg-encode (issue 12): `amrg-encode
-# --help` (start-up alone) and a whole encode of a sequence, each run RUNS
-# times under /usr/bin/time; the median wall time and the median peak RSS.
+# Start-up cost and peak memory (issue 12): `amrg-encode --help` (start-up
+# alone), a whole encode of a sequence and the decode of that file to OBJ,
+# each run RUNS times under /usr/bin/time; the median wall time and the
+# median peak RSS.
 # With --before DIR, the same runs of DIR's tools, interleaved run by run
 # with BUILD's (same machine, same moment: a fair before/after).
 #
@@ -26,26 +27,28 @@ done
 TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
 
-# measure LABEL TOOL_DIR ARGS...: appends "seconds kb" lines to $TMP/LABEL
+# measure LABEL TOOL ARGS...: appends "seconds kb" lines to $TMP/LABEL
 measure() {
-  local label=$1 dir=$2; shift 2
-  /usr/bin/time -f "%e %M" -o "$TMP/one" "$dir/amrg-encode" "$@" > /dev/null 2>&1 || {
-    echo "error: $dir/amrg-encode $* failed" >&2; exit 1; }
+  local label=$1 tool=$2; shift 2
+  /usr/bin/time -f "%e %M" -o "$TMP/one" "$tool" "$@" > /dev/null 2>&1 || {
+    echo "error: $tool $* failed" >&2; exit 1; }
   cat "$TMP/one" >> "$TMP/$label"
 }
 for ((r = 0; r < RUNS; ++r)); do
   for side in after before; do
     dir=$BUILD; [ $side = before ] && dir=$BEFORE
     [ -n "$dir" ] || continue
-    measure "${side}_help" "$dir" --help
-    measure "${side}_encode" "$dir" "$FRAMES" -o "$TMP/x.amrg" --force -q
+    measure "${side}_help" "$dir/amrg-encode" --help
+    measure "${side}_encode" "$dir/amrg-encode" "$FRAMES" -o "$TMP/$side.amrg" --force -q
+    rm -rf "$TMP/decoded"
+    measure "${side}_decode" "$dir/amrg-decode" "$TMP/$side.amrg" -o "$TMP/decoded" -q
   done
 done
 median() { sort -n | awk '{v[NR]=$1} END {print (NR % 2) ? v[(NR+1)/2] : (v[NR/2]+v[NR/2+1])/2}'; }
 json() {
   local side=$1 first=1
   printf '"%s": {' "$side"
-  for what in help encode; do
+  for what in help encode decode; do
     local f="$TMP/${side}_$what"
     [ $first = 1 ] || printf ', '
     first=0
