@@ -53,6 +53,14 @@ target_link_libraries(amrg_oiio PRIVATE PkgConfig::OIIO amrg_warnings)
 set_target_properties(amrg_oiio PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 target_compile_definitions(amrg PRIVATE AMRG_PLUGIN_DIR="${CMAKE_BINARY_DIR}")
 add_dependencies(amrg amrg_oiio)
+if(AMRG_SANITIZE)
+  # LeakSanitizer's at-exit tracer crashed (SIGSEGV, 1 run in 2) scanning a
+  # process that had opened OpenImageIO with dlopen: the sanitizer build
+  # links the plugin's code and OpenImageIO directly, as before the plugin.
+  target_sources(amrg PRIVATE ${PROJECT_SOURCE_DIR}/src/plugins/oiio_texture.cpp)
+  target_link_libraries(amrg PRIVATE PkgConfig::OIIO)
+  set_source_files_properties(${PROJECT_SOURCE_DIR}/src/io_texture.cpp PROPERTIES COMPILE_DEFINITIONS AMRG_LINK_OIIO=1)
+endif()
 
 if(AMRG_BUILD_TOOLS)
   find_package(CLI11 REQUIRED)

@@ -22,6 +22,11 @@
 #define AMRG_PLUGIN_DIR ""
 #endif
 
+#ifdef AMRG_LINK_OIIO  // the sanitizer build: the plugin's code is linked in (CMakeLists.txt)
+extern "C" bool amrg_oiio_inspect(const std::string& path, amrg::TextureInfo* info, std::string* error);
+extern "C" bool amrg_oiio_transcode_jpeg(const std::string& path, int quality, std::string* jpeg, std::string* error);
+#endif
+
 namespace amrg {
 namespace {
 
@@ -112,6 +117,11 @@ const OiioPlugin& Plugin() {
   static OiioPlugin plugin;
   static std::once_flag once;
   std::call_once(once, [] {
+#ifdef AMRG_LINK_OIIO
+    plugin.inspect = amrg_oiio_inspect;
+    plugin.transcode = amrg_oiio_transcode_jpeg;
+    return;
+#endif
     std::vector<std::filesystem::path> dirs;
     if (const char* env = std::getenv("AMRG_PLUGIN_DIR"); env && *env) dirs.emplace_back(env);
     std::error_code ec;
