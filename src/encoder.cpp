@@ -204,6 +204,16 @@ StatusOr<EncodedSegment> PackTrackedSegment(const TrackSegment& track, const Bas
                      options.store_rotations, options);
 }
 
+// The corrections' quantisation grid for a bound (absolute): λ times finer
+// than the bound alone needs, the quantiser's slack λ/2 steps
+// (AppendQuantizedFrame), λ = --stickiness.
+CorrectionSteps QuantisationSteps(double bound, const EncoderOptions& options) {
+  CorrectionSteps steps = StepsForBound(std::max(bound, 1e-12), options.tangent_step_ratio);
+  steps.normal /= options.correction_stickiness;
+  steps.tangent /= options.correction_stickiness;
+  return steps;
+}
+
 constexpr uint32_t kConsistentSkinSpreadMilli = 1000;
 
 // A scene cut between remeshed frames: the surface area changes by more than
@@ -367,14 +377,8 @@ class ConsistentSegment {
   }
 
  private:
-  // The quantisation grid: λ times finer than the bound alone needs, the
-  // quantiser's slack λ/2 steps (AppendQuantizedFrame).
   CorrectionSteps StepsFor(const Frame& frame) const {
-    const double bound = options_->max_error_pct / 100.0 * BoundingBoxDiagonal(frame.positions);
-    CorrectionSteps steps = StepsForBound(std::max(bound, 1e-12), options_->tangent_step_ratio);
-    steps.normal /= options_->correction_stickiness;
-    steps.tangent /= options_->correction_stickiness;
-    return steps;
+    return QuantisationSteps(options_->max_error_pct / 100.0 * BoundingBoxDiagonal(frame.positions), *options_);
   }
 
   // Appends the frame's poses; reconstructs it as the decoder will (pose
@@ -476,9 +480,7 @@ Status FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::strin
     const double diagonal = BoundingBoxDiagonal(original.positions);
     if (correct) {
       const double bound = std::max(options.max_error_pct / 100.0 * diagonal, floor);
-      CorrectionSteps steps = StepsForBound(std::max(bound, 1e-12), options.tangent_step_ratio);
-      steps.normal /= options.correction_stickiness;
-      steps.tangent /= options.correction_stickiness;
+      const CorrectionSteps steps = QuantisationSteps(bound, options);
       SurfaceFitOptions fit;
       fit.max_offset = kSurfaceMaxOffsetShare * diagonal;
       AMRG_ASSIGN_OR_RETURN(decoded.positions,
