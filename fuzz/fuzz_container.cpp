@@ -17,6 +17,7 @@
 #include "amrg/codec.h"
 #include "amrg/container.h"
 #include "amrg/join.h"
+#include "amrg/sequence_file.h"
 #include "fuzz_util.h"
 
 namespace {
@@ -48,11 +49,34 @@ std::string WithValidCrcs(std::string b) {
   return b;
 }
 
+// Random access (SequenceFile) over the same bytes: every segment it reads
+// must be ReadContainer's, and a file ReadContainer accepts it must accept.
+void ReadEverySegment(std::string_view bytes, const amrg::StatusOr<amrg::EncodedSequence>& whole) {
+  using namespace amrg;
+  auto file = SequenceFile::OpenBytes(std::string(bytes));
+  if (!file.ok()) {
+    AMRG_FUZZ_CHECK(!whole.ok() && !file.status().message().empty());
+    return;
+  }
+  AMRG_FUZZ_CHECK((*file)->sequence().segments.empty());
+  for (uint32_t k = 0; k < (*file)->segments().size(); ++k) {
+    StatusOr<EncodedSegment> segment = (*file)->ReadSegment(k);
+    if (!whole.ok()) continue;
+    AMRG_FUZZ_CHECK(segment.ok() && k < whole->segments.size());
+    EncodedSequence a, b;
+    a.segments.push_back(std::move(segment).value());
+    b.segments.push_back(whole->segments[k]);
+    AMRG_FUZZ_CHECK(Equal(a, b));
+  }
+  if (whole.ok()) AMRG_FUZZ_CHECK((*file)->segments().size() == whole->segments.size());
+}
+
 void DecodeAll(std::string_view bytes) {
   using namespace amrg;
   (void)ListChunks(bytes);
   (void)ReadContainerHeader(bytes);
   StatusOr<EncodedSequence> sequence = ReadContainer(bytes);
+  ReadEverySegment(bytes, sequence);
   if (!sequence.ok()) {
     AMRG_FUZZ_CHECK(!sequence.status().message().empty());
     return;

@@ -3,6 +3,7 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -13,16 +14,22 @@
 #include "amrg/version.h"
 #include "bitstream.h"
 #include "codecs.h"
+#include "container_parser.h"
 
 namespace amrg {
 namespace {
 
 using internal::ByteReader;
 using internal::ByteWriter;
+using internal::CheckFileHeader;
+using internal::DecodeSegmentHeader;
+using internal::ContainerParser;
+using internal::kChunkOverhead;
+using internal::kFileHeaderBytes;
+using internal::NextChunk;
+using internal::RawChunk;
 
 constexpr char kMagic[8] = {'\x89', 'A', 'M', 'R', 'G', '\r', '\n', '\x1a'};
-constexpr size_t kHeaderBytes = 12;      // magic, major, minor, u16 reserved
-constexpr size_t kChunkOverhead = 12;    // type, length, CRC
 
 constexpr uint32_t FourCc(const char (&s)[5]) {
   return static_cast<uint32_t>(static_cast<uint8_t>(s[0])) |
@@ -47,6 +54,7 @@ enum ChunkType : uint32_t {
   kChunkExtraTexture = FourCc("TEXA"),   // a texture after the first (optional, repeated; since 1.2)
   kChunkFaceMaterials = FourCc("FMAT"),  // segment: per-triangle material indices (optional; since 1.2)
   kChunkCorrections = FourCc("CORR"),  // segment: per-vertex corrections (optional; since 1.2)
+  kChunkFrameIndex = FourCc("FIDX"),   // where each segment starts (optional, before END; since 1.3)
   kChunkEnd = FourCc("END "),      // last chunk, empty
 };
 
@@ -61,7 +69,7 @@ bool IsKnownType(uint32_t t) {
     case kChunkHead: case kChunkTexture: case kChunkSegment: case kChunkBaseMesh:
     case kChunkGraph: case kChunkSkin: case kChunkTracks: case kChunkCornerUvs:
     case kChunkSkinParameters: case kChunkMaterials: case kChunkExtraTexture: case kChunkFaceMaterials:
-    case kChunkCorrections: case kChunkEnd:
+    case kChunkCorrections: case kChunkFrameIndex: case kChunkEnd:
       return true;
     default:
       return false;
@@ -120,18 +128,9 @@ uint32_t Crc(std::string_view type, std::string_view payload) {
 // Framing
 // ---------------------------------------------------------------------------
 
-struct RawChunk {
-  std::string_view type;     // 4 bytes
-  std::string_view payload;
-  uint64_t offset = 0;       // of the type field
-  uint32_t index = 0;        // ordinal in the file
-  uint32_t stored_crc = 0;
-  uint32_t computed_crc = 0;
-};
-
 std::string ChunkWhere(const RawChunk& c) {
-  return "chunk " + PrintableType(c.type) + " #" + std::to_string(c.index) + " at offset " +
-         std::to_string(c.offset);
+  const std::string ordinal = c.index == internal::kUnknownChunkIndex ? "" : " #" + std::to_string(c.index);
+  return "chunk " + PrintableType(c.type) + ordinal + " at offset " + std::to_string(c.offset);
 }
 
 Status ChunkError(const RawChunk& c, const Status& s) {
@@ -142,14 +141,18 @@ Status ChunkError(const RawChunk& c, const std::string& message) {
   return InvalidData(ChunkWhere(c) + ": " + message);
 }
 
-Status CheckHeader(std::string_view bytes, ContainerHeader* header) {
+}  // namespace
+
+namespace internal {
+
+Status CheckFileHeader(std::string_view bytes, ContainerHeader* header) {
   if (bytes.size() < sizeof kMagic || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0) {
     if (bytes.size() < sizeof kMagic && std::memcmp(bytes.data(), kMagic, bytes.size()) == 0) {
       return InvalidData("truncated: file of " + std::to_string(bytes.size()) + " bytes ends inside the magic");
     }
     return InvalidData("not an .amrg file: bad magic at offset 0");
   }
-  if (bytes.size() < kHeaderBytes) {
+  if (bytes.size() < kFileHeaderBytes) {
     return InvalidData("truncated: file of " + std::to_string(bytes.size()) + " bytes ends inside the header");
   }
   header->format_major = static_cast<uint8_t>(bytes[8]);
@@ -163,17 +166,33 @@ Status CheckHeader(std::string_view bytes, ContainerHeader* header) {
   return Status::Ok();
 }
 
-// Reads the chunk at `pos` (framing and CRC value only, no CRC check).
-Status NextChunk(std::string_view bytes, size_t pos, uint32_t index, RawChunk* c) {
-  c->offset = pos;
+Status ChunkHeader(std::string_view eight, uint64_t offset, std::string* type, uint32_t* length) {
+  if (eight.size() < 8) {
+    return InvalidData("truncated: chunk at offset " + std::to_string(offset) + ": chunk header needs 8 bytes, " +
+                       std::to_string(eight.size()) + " left");
+  }
+  type->assign(eight.substr(0, 4));
+  ByteReader r(eight.substr(4, 4), offset + 4);
+  AMRG_RETURN_IF_ERROR(r.ReadU32(length));
+  if (*length > ContainerLimits::kMaxChunkBytes)
+    return InvalidData("chunk " + PrintableType(*type) + " at offset " + std::to_string(offset) + ": length " +
+                       std::to_string(*length) + " over the limit");
+  return Status::Ok();
+}
+
+bool IsChunkType(const RawChunk& c, const char (&four)[5]) { return TypeOf(c.type) == FourCc(four); }
+
+Status NextChunk(std::string_view bytes, size_t pos, uint64_t base, uint32_t index, RawChunk* c) {
+  c->offset = base + pos;
   c->index = index;
   const size_t left = bytes.size() - pos;
-  const std::string where = "chunk #" + std::to_string(index) + " at offset " + std::to_string(pos);
+  const std::string where = (index == kUnknownChunkIndex ? "chunk" : "chunk #" + std::to_string(index)) +
+                            " at offset " + std::to_string(base + pos);
   if (left < 8) {
     return InvalidData("truncated: " + where + ": chunk header needs 8 bytes, " + std::to_string(left) + " left");
   }
   c->type = bytes.substr(pos, 4);
-  ByteReader r(bytes.substr(pos + 4, 4), pos + 4);
+  ByteReader r(bytes.substr(pos + 4, 4), base + pos + 4);
   uint32_t length;
   AMRG_RETURN_IF_ERROR(r.ReadU32(&length));
   if (length > ContainerLimits::kMaxChunkBytes || uint64_t{length} + kChunkOverhead > left) {
@@ -182,11 +201,15 @@ Status NextChunk(std::string_view bytes, size_t pos, uint32_t index, RawChunk* c
                        " payload bytes left)");
   }
   c->payload = bytes.substr(pos + 8, length);
-  ByteReader crc_reader(bytes.substr(pos + 8 + length, 4), pos + 8 + length);
+  ByteReader crc_reader(bytes.substr(pos + 8 + length, 4), base + pos + 8 + length);
   AMRG_RETURN_IF_ERROR(crc_reader.ReadU32(&c->stored_crc));
   c->computed_crc = Crc(c->type, c->payload);
   return Status::Ok();
 }
+
+}  // namespace internal
+
+namespace {
 
 void PutChunk(std::string* out, uint32_t type, std::string_view payload) {
   ByteWriter w(out);
@@ -379,6 +402,10 @@ std::string EncodeSegmentHeader(uint32_t index, uint32_t first_frame, uint32_t f
   return out;
 }
 
+}  // namespace
+
+namespace internal {
+
 // A SEGM payload; `offset` is its file offset (for messages).
 Status DecodeSegmentHeader(std::string_view payload, uint64_t offset, uint32_t* index, uint32_t* first,
                            uint32_t* count) {
@@ -389,6 +416,10 @@ Status DecodeSegmentHeader(std::string_view payload, uint64_t offset, uint32_t* 
   if (!r.at_end()) return r.Invalid(std::to_string(r.remaining()) + " trailing byte(s)");
   return Status::Ok();
 }
+
+}  // namespace internal
+
+namespace {
 
 // The bytes of a file up to its first segment: magic, version, HEAD (for
 // `segment_count` segments), TEXR, TEXA, MATL, the sequence's extra chunks.
@@ -478,13 +509,6 @@ Status DecodeMaterials(const RawChunk& c, std::vector<EncodedMaterial>* material
   return Status::Ok();
 }
 
-// The chunks of the segment being read.
-struct OpenSegment {
-  RawChunk segm;
-  EncodedSegment seg;
-  std::optional<RawChunk> bmsh, grph, skin, trck, cuvs, sknp, fmat, corr;
-};
-
 // Bytes a decoded segment holds in memory (DecodeBudget::max_memory_bytes).
 uint64_t SegmentBytes(const EncodedSegment& g) {
   const Frame& m = g.base_mesh.mesh;
@@ -500,7 +524,15 @@ uint64_t SegmentBytes(const EncodedSegment& g) {
   return b;
 }
 
-Status CloseSegment(OpenSegment* open, EncodedSequence* s, const DecodeBudget& budget) {
+}  // namespace
+
+namespace internal {
+
+Status ContainerParser::CloseSegment() {
+  OpenSegment* open = &*open_;
+  EncodedSequence* s = s_;
+  DecodeBudget budget = budget_;  // what the segments read so far leave to this one
+  budget.max_memory_bytes = held_ < budget_.max_memory_bytes ? budget_.max_memory_bytes - held_ : 0;
   EncodedSegment& g = open->seg;
   const char* missing = !open->bmsh ? "BMSH" : (!open->grph ? "GRPH" : (!open->trck ? "TRCK" : nullptr));
   if (missing) return ChunkError(open->segm, std::string("segment has no ") + missing + " chunk");
@@ -572,47 +604,252 @@ Status CloseSegment(OpenSegment* open, EncodedSequence* s, const DecodeBudget& b
                                          " frames");
     g.corrections = std::move(corrections).value();
   }
+  held_ += SegmentBytes(g);
   s->segments.push_back(std::move(g));
+  open_.reset();
   return Status::Ok();
 }
 
-Status ReadInto(std::string_view bytes, EncodedSequence* s, const DecodeBudget& budget) {
-  // What the segments read so far hold; the next base mesh may use the rest.
-  uint64_t held = 0;
-  auto rest_of_budget = [&]() {
-    DecodeBudget b = budget;
-    b.max_memory_bytes = held < budget.max_memory_bytes ? budget.max_memory_bytes - held : 0;
-    return b;
-  };
-  auto close_segment = [&](OpenSegment* open) -> Status {
-    AMRG_RETURN_IF_ERROR(CloseSegment(open, s, rest_of_budget()));
-    held += SegmentBytes(s->segments.back());
-    return Status::Ok();
-  };
-  ContainerHeader header;
-  AMRG_RETURN_IF_ERROR(CheckHeader(bytes, &header));
-  size_t pos = kHeaderBytes;
-  uint32_t index = 0;
-  HeadInfo head;
-  bool have_texture = false, have_materials = false, sequence_scope_checked = false;
-  std::optional<OpenSegment> open;
-  // Material texture indices name TEXR / TEXA chunks, which may come in any
-  // order before the first SEGM: checked once the sequence scope ends.
-  auto check_sequence_scope = [&](const RawChunk& c) -> Status {
-    if (sequence_scope_checked) return Status::Ok();
-    sequence_scope_checked = true;
-    if (!s->extra_textures.empty() && !have_materials) return ChunkError(c, "TEXA chunk(s) without a MATL chunk");
-    if (!s->extra_textures.empty() && !have_texture) return ChunkError(c, "TEXA chunk(s) without a TEXR chunk");
-    const size_t textures = (have_texture ? 1 : 0) + s->extra_textures.size();
-    for (size_t i = 0; i < s->materials.size(); ++i)
-      if (s->materials[i].texture != kInvalidIndex && s->materials[i].texture >= textures)
-        return ChunkError(c, "material " + std::to_string(i) + " names texture " +
-                                 std::to_string(s->materials[i].texture) + " of " + std::to_string(textures));
-    return Status::Ok();
-  };
-  uint64_t next_frame = 0;
+// Material texture indices name TEXR / TEXA chunks, which may come in any
+// order before the first SEGM: checked once the sequence scope ends.
+Status ContainerParser::EndSequenceScope(const RawChunk& c) {
+  if (scope_checked_) return Status::Ok();
+  scope_checked_ = true;
+  const EncodedSequence* s = s_;
+  if (!s->extra_textures.empty() && !have_materials_) return ChunkError(c, "TEXA chunk(s) without a MATL chunk");
+  if (!s->extra_textures.empty() && !have_texture_) return ChunkError(c, "TEXA chunk(s) without a TEXR chunk");
+  const size_t textures = (have_texture_ ? 1 : 0) + s->extra_textures.size();
+  for (size_t i = 0; i < s->materials.size(); ++i)
+    if (s->materials[i].texture != kInvalidIndex && s->materials[i].texture >= textures)
+      return ChunkError(c, "material " + std::to_string(i) + " names texture " +
+                               std::to_string(s->materials[i].texture) + " of " + std::to_string(textures));
+  return Status::Ok();
+}
 
-  for (;; ++index) {
+void ContainerParser::BeginSegment(uint32_t index, uint32_t first_frame, uint32_t segment_count) {
+  scope_checked_ = true;
+  head_segment_count_ = segment_count;
+  next_segment_ = index;
+  next_frame_ = first_frame;
+  held_ = 0;
+  open_.reset();
+  s_->segments.clear();
+}
+
+Status ContainerParser::FinishSegment(const RawChunk& at) {
+  if (!open_) return ChunkError(at, "no segment starts here");
+  return CloseSegment();
+}
+
+// The index must say what the file holds: the segments' frame counts and the
+// offsets of their SEGM chunks, and the index itself right after the last.
+Status ContainerParser::CheckIndex(const RawChunk& c, const FrameIndex& index) const {
+  if (index.segments.size() != starts_.size())
+    return ChunkError(c, "frame index of " + std::to_string(index.segments.size()) + " segments in a file of " +
+                             std::to_string(starts_.size()));
+  for (size_t k = 0; k < starts_.size(); ++k) {
+    const SegmentLocation& l = index.segments[k];
+    if (l.offset != starts_[k].offset || l.frame_count != starts_[k].frame_count)
+      return ChunkError(c, "frame index entry " + std::to_string(k) + " (offset " + std::to_string(l.offset) +
+                               ", " + std::to_string(l.frame_count) + " frames) disagrees with segment " +
+                               std::to_string(k) + " (offset " + std::to_string(starts_[k].offset) + ", " +
+                               std::to_string(starts_[k].frame_count) + " frames)");
+  }
+  const SegmentLocation& last = index.segments.back();
+  if (last.offset + last.bytes != c.offset)
+    return ChunkError(c, "the frame index's last segment ends at offset " + std::to_string(last.offset + last.bytes) +
+                             ", not where the index starts");
+  return Status::Ok();
+}
+
+Status ContainerParser::Feed(const RawChunk& c) {
+  const uint32_t count = chunks_++;
+  if (ended_) return ChunkError(c, "a chunk after END");
+  if (c.stored_crc != c.computed_crc) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "CRC mismatch (stored %08x, computed %08x)", c.stored_crc, c.computed_crc);
+    return ChunkError(c, buf);
+  }
+  EncodedSequence* s = s_;
+  const uint32_t type = TypeOf(c.type);
+  const bool in_sequence_scope = !scope_checked_;
+  if (count == 0 && in_sequence_scope) {
+    if (type != kChunkHead) return ChunkError(c, "the first chunk must be HEAD");
+    HeadInfo head;
+    Status st = DecodeHead(c, s, &head);
+    if (st.ok() && s->frame_count > budget_.max_frames) {
+      st = ResourceExhausted(std::to_string(s->frame_count) + " frames exceed the decode budget's max_frames " +
+                             std::to_string(budget_.max_frames));
+    }
+    if (!st.ok()) return ChunkError(c, st);
+    head_segment_count_ = head.segment_count;
+    return Status::Ok();
+  }
+  if (index_seen_ && type != kChunkEnd) return ChunkError(c, "the frame index (FIDX) must be the last chunk before END");
+  switch (type) {
+    case kChunkHead:
+      return ChunkError(c, "a second HEAD chunk");
+    case kChunkTexture: {
+      if (!in_sequence_scope) return ChunkError(c, "TEXR must come before the first SEGM");
+      if (have_texture_) return ChunkError(c, "a second TEXR chunk");
+      EncodedTexture t;
+      Status st = DecodeTexture(c, &t);
+      if (!st.ok()) return ChunkError(c, st);
+      s->texture = std::move(t);
+      have_texture_ = true;
+      return Status::Ok();
+    }
+    case kChunkExtraTexture: {
+      if (!in_sequence_scope) return ChunkError(c, "TEXA must come before the first SEGM");
+      if (s->extra_textures.size() + 1 >= ContainerLimits::kMaxMaterials) return ChunkError(c, "too many TEXA chunks");
+      EncodedTexture t;
+      Status st = DecodeTexture(c, &t);
+      if (!st.ok()) return ChunkError(c, st);
+      s->extra_textures.push_back(std::move(t));
+      return Status::Ok();
+    }
+    case kChunkMaterials: {
+      if (!in_sequence_scope) return ChunkError(c, "MATL must come before the first SEGM");
+      if (have_materials_) return ChunkError(c, "a second MATL chunk");
+      Status st = DecodeMaterials(c, &s->materials);
+      if (!st.ok()) return ChunkError(c, st);
+      have_materials_ = true;
+      return Status::Ok();
+    }
+    case kChunkSegment: {
+      AMRG_RETURN_IF_ERROR(EndSequenceScope(c));
+      if (open_) AMRG_RETURN_IF_ERROR(CloseSegment());
+      uint32_t seg_index, first, frames;
+      const Status st = DecodeSegmentHeader(c.payload, c.offset + 8, &seg_index, &first, &frames);
+      if (!st.ok()) return ChunkError(c, st);
+      if (seg_index != next_segment_ || seg_index >= head_segment_count_) {
+        return ChunkError(c, "segment index " + std::to_string(seg_index) + ", expected " +
+                                 std::to_string(next_segment_) + " of " + std::to_string(head_segment_count_));
+      }
+      if (first != next_frame_ || frames == 0 || uint64_t{first} + frames > s->frame_count) {
+        return ChunkError(c, "segment frames [" + std::to_string(first) + ", +" + std::to_string(frames) +
+                                 ") do not continue at frame " + std::to_string(next_frame_) + " of " +
+                                 std::to_string(s->frame_count));
+      }
+      ++next_segment_;
+      next_frame_ = uint64_t{first} + frames;
+      starts_.push_back({c.offset, frames});
+      open_.emplace();
+      open_->segm = c;
+      open_->seg.first_frame = first;
+      open_->seg.frame_count = frames;
+      return Status::Ok();
+    }
+    case kChunkBaseMesh:
+    case kChunkGraph:
+    case kChunkSkin:
+    case kChunkTracks:
+    case kChunkCornerUvs:
+    case kChunkSkinParameters:
+    case kChunkFaceMaterials:
+    case kChunkCorrections: {
+      if (!open_) return ChunkError(c, "segment chunk outside a segment (no SEGM before it)");
+      OpenSegment& o = *open_;
+      std::optional<RawChunk>& slot = type == kChunkBaseMesh ? o.bmsh
+                                      : type == kChunkGraph  ? o.grph
+                                      : type == kChunkSkin   ? o.skin
+                                      : type == kChunkTracks ? o.trck
+                                      : type == kChunkCornerUvs ? o.cuvs
+                                      : type == kChunkFaceMaterials ? o.fmat
+                                      : type == kChunkSkinParameters ? o.sknp
+                                                                     : o.corr;
+      if (slot) return ChunkError(c, "a second " + PrintableType(c.type) + " chunk in segment " +
+                                         std::to_string(next_segment_ - 1));
+      slot = c;
+      return Status::Ok();
+    }
+    case kChunkFrameIndex: {
+      AMRG_RETURN_IF_ERROR(EndSequenceScope(c));
+      if (open_) AMRG_RETURN_IF_ERROR(CloseSegment());
+      if (starts_.empty()) return ChunkError(c, "a frame index (FIDX) in a file without segments");
+      AMRG_ASSIGN_OR_RETURN(FrameIndex index, DecodeFrameIndex(c));
+      AMRG_RETURN_IF_ERROR(CheckIndex(c, index));
+      index_seen_ = true;
+      return Status::Ok();
+    }
+    case kChunkEnd: {
+      if (!c.payload.empty()) return ChunkError(c, "END chunk is not empty");
+      AMRG_RETURN_IF_ERROR(EndSequenceScope(c));
+      if (open_) AMRG_RETURN_IF_ERROR(CloseSegment());
+      if (next_segment_ != head_segment_count_ || next_frame_ != s->frame_count) {
+        return ChunkError(c, "file ends after " + std::to_string(next_segment_) + " of " +
+                                 std::to_string(head_segment_count_) + " segments, " + std::to_string(next_frame_) +
+                                 " of " + std::to_string(s->frame_count) + " frames");
+      }
+      ended_ = true;
+      return Status::Ok();
+    }
+    default: {
+      // Unknown chunk: not interpreted, kept verbatim in its scope.
+      std::vector<ExtraChunk>& extras = open_ ? open_->seg.extra_chunks : s->extra_chunks;
+      if (extras.size() >= ContainerLimits::kMaxExtraChunks) return ChunkError(c, "more than 1024 unknown chunks");
+      extras.push_back(ExtraChunk{std::string(c.type), std::string(c.payload)});
+      return Status::Ok();
+    }
+  }
+}
+
+namespace {
+
+Status DecodeFrameIndexPayload(const RawChunk& c, FrameIndex* out) {
+  FrameIndex& index = *out;
+  ByteReader r(c.payload, c.offset + 8);
+  uint32_t segments;
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxSegments, "segment count", &segments));
+  if (segments == 0) return r.Invalid("frame index of 0 segments");
+  // Each entry takes at least 2 bytes, the trailer 4: no allocation beyond the payload.
+  if (uint64_t{segments} * 2 + 4 > r.remaining()) return r.Truncated("segments", uint64_t{segments} * 2);
+  index.segments.resize(segments);
+  uint64_t offset, frame = 0;
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax(c.offset, "first segment offset", &offset));
+  if (offset < kFileHeaderBytes + kChunkOverhead) return r.Invalid("first segment offset before HEAD's end");
+  for (SegmentLocation& l : index.segments) {
+    uint64_t bytes;
+    AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxFrames, "frame count", &l.frame_count));
+    AMRG_RETURN_IF_ERROR(r.ReadVarintMax(c.offset, "segment bytes", &bytes));
+    if (l.frame_count == 0) return r.Invalid("a segment of 0 frames");
+    if (bytes < kChunkOverhead) return r.Invalid("a segment of " + std::to_string(bytes) + " bytes");
+    if (offset + bytes > c.offset) return r.Invalid("segments run past the frame index");
+    l.first_frame = static_cast<uint32_t>(frame);
+    l.offset = offset;
+    l.bytes = bytes;
+    frame += l.frame_count;
+    offset += bytes;
+    if (frame > ContainerLimits::kMaxFrames) return r.Invalid("more than 2^20 frames");
+  }
+  uint32_t trailer;
+  AMRG_RETURN_IF_ERROR(r.ReadU32(&trailer));
+  if (trailer != c.payload.size())
+    return r.Invalid("payload length " + std::to_string(trailer) + " in the trailer, " +
+                             std::to_string(c.payload.size()) + " in the chunk");
+  if (!r.at_end()) return r.Invalid(std::to_string(r.remaining()) + " trailing byte(s)");
+  return Status::Ok();
+}
+
+}  // namespace
+
+StatusOr<FrameIndex> DecodeFrameIndex(const RawChunk& c) {
+  FrameIndex index;
+  const Status st = DecodeFrameIndexPayload(c, &index);
+  if (!st.ok()) return ChunkError(c, st);
+  return index;
+}
+
+}  // namespace internal
+
+namespace {
+
+Status ReadInto(std::string_view bytes, EncodedSequence* s, const DecodeBudget& budget) {
+  ContainerHeader header;
+  AMRG_RETURN_IF_ERROR(CheckFileHeader(bytes, &header));
+  ContainerParser parser(s, budget);
+  size_t pos = kFileHeaderBytes;
+  for (uint32_t index = 0; !parser.ended(); ++index) {
     if (pos == bytes.size()) {
       return InvalidData("truncated: the file ends at offset " + std::to_string(pos) +
                          (index == 0 ? std::string(" right after the header")
@@ -620,130 +857,14 @@ Status ReadInto(std::string_view bytes, EncodedSequence* s, const DecodeBudget& 
                          " without an END chunk");
     }
     RawChunk c;
-    AMRG_RETURN_IF_ERROR(NextChunk(bytes, pos, index, &c));
+    AMRG_RETURN_IF_ERROR(NextChunk(bytes, pos, 0, index, &c));
     pos += kChunkOverhead + c.payload.size();
-    if (c.stored_crc != c.computed_crc) {
-      char buf[64];
-      std::snprintf(buf, sizeof buf, "CRC mismatch (stored %08x, computed %08x)", c.stored_crc, c.computed_crc);
-      return ChunkError(c, buf);
-    }
-    const uint32_t type = TypeOf(c.type);
-    if (index == 0) {
-      if (type != kChunkHead) return ChunkError(c, "the first chunk must be HEAD");
-      AMRG_RETURN_IF_ERROR([&]() -> Status {
-        Status st = DecodeHead(c, s, &head);
-        if (st.ok() && s->frame_count > budget.max_frames) {
-          st = ResourceExhausted(std::to_string(s->frame_count) + " frames exceed the decode budget's max_frames " +
-                                 std::to_string(budget.max_frames));
-        }
-        return st.ok() ? st : ChunkError(c, st);
-      }());
-      continue;
-    }
-    switch (type) {
-      case kChunkHead:
-        return ChunkError(c, "a second HEAD chunk");
-      case kChunkTexture: {
-        if (open || !s->segments.empty()) return ChunkError(c, "TEXR must come before the first SEGM");
-        if (have_texture) return ChunkError(c, "a second TEXR chunk");
-        EncodedTexture t;
-        Status st = DecodeTexture(c, &t);
-        if (!st.ok()) return ChunkError(c, st);
-        s->texture = std::move(t);
-        have_texture = true;
-        break;
-      }
-      case kChunkExtraTexture: {
-        if (open || !s->segments.empty()) return ChunkError(c, "TEXA must come before the first SEGM");
-        if (s->extra_textures.size() + 1 >= ContainerLimits::kMaxMaterials) return ChunkError(c, "too many TEXA chunks");
-        EncodedTexture t;
-        Status st = DecodeTexture(c, &t);
-        if (!st.ok()) return ChunkError(c, st);
-        s->extra_textures.push_back(std::move(t));
-        break;
-      }
-      case kChunkMaterials: {
-        if (open || !s->segments.empty()) return ChunkError(c, "MATL must come before the first SEGM");
-        if (have_materials) return ChunkError(c, "a second MATL chunk");
-        Status st = DecodeMaterials(c, &s->materials);
-        if (!st.ok()) return ChunkError(c, st);
-        have_materials = true;
-        break;
-      }
-      case kChunkSegment: {
-        AMRG_RETURN_IF_ERROR(check_sequence_scope(c));
-        if (open) {
-          AMRG_RETURN_IF_ERROR(close_segment(&*open));
-          open.reset();
-        }
-        uint32_t seg_index, first, count;
-        const Status st = DecodeSegmentHeader(c.payload, c.offset + 8, &seg_index, &first, &count);
-        if (!st.ok()) return ChunkError(c, st);
-        if (seg_index != s->segments.size() || seg_index >= head.segment_count) {
-          return ChunkError(c, "segment index " + std::to_string(seg_index) + ", expected " +
-                                   std::to_string(s->segments.size()) + " of " + std::to_string(head.segment_count));
-        }
-        if (first != next_frame || count == 0 || uint64_t{first} + count > s->frame_count) {
-          return ChunkError(c, "segment frames [" + std::to_string(first) + ", +" + std::to_string(count) +
-                                   ") do not continue at frame " + std::to_string(next_frame) + " of " +
-                                   std::to_string(s->frame_count));
-        }
-        next_frame = uint64_t{first} + count;
-        open.emplace();
-        open->segm = c;
-        open->seg.first_frame = first;
-        open->seg.frame_count = count;
-        break;
-      }
-      case kChunkBaseMesh:
-      case kChunkGraph:
-      case kChunkSkin:
-      case kChunkTracks:
-      case kChunkCornerUvs:
-      case kChunkSkinParameters:
-      case kChunkFaceMaterials:
-      case kChunkCorrections: {
-        if (!open) return ChunkError(c, "segment chunk outside a segment (no SEGM before it)");
-        std::optional<RawChunk>& slot = type == kChunkBaseMesh ? open->bmsh
-                                        : type == kChunkGraph  ? open->grph
-                                        : type == kChunkSkin   ? open->skin
-                                        : type == kChunkTracks ? open->trck
-                                        : type == kChunkCornerUvs ? open->cuvs
-                                        : type == kChunkFaceMaterials ? open->fmat
-                                        : type == kChunkSkinParameters ? open->sknp
-                                                                       : open->corr;
-        if (slot) return ChunkError(c, "a second " + PrintableType(c.type) + " chunk in segment " +
-                                           std::to_string(s->segments.size()));
-        slot = c;
-        break;
-      }
-      case kChunkEnd: {
-        if (!c.payload.empty()) return ChunkError(c, "END chunk is not empty");
-        AMRG_RETURN_IF_ERROR(check_sequence_scope(c));
-        if (open) {
-          AMRG_RETURN_IF_ERROR(close_segment(&*open));
-          open.reset();
-        }
-        if (s->segments.size() != head.segment_count || next_frame != s->frame_count) {
-          return ChunkError(c, "file ends after " + std::to_string(s->segments.size()) + " of " +
-                                   std::to_string(head.segment_count) + " segments, " + std::to_string(next_frame) +
-                                   " of " + std::to_string(s->frame_count) + " frames");
-        }
-        if (pos != bytes.size()) {
-          return InvalidData(std::to_string(bytes.size() - pos) + " trailing byte(s) after the END chunk at offset " +
-                             std::to_string(pos));
-        }
-        return Status::Ok();
-      }
-      default: {
-        // Unknown chunk: not interpreted, kept verbatim in its scope.
-        std::vector<ExtraChunk>& extras = open ? open->seg.extra_chunks : s->extra_chunks;
-        if (extras.size() >= ContainerLimits::kMaxExtraChunks) return ChunkError(c, "more than 1024 unknown chunks");
-        extras.push_back(ExtraChunk{std::string(c.type), std::string(c.payload)});
-        break;
-      }
-    }
+    AMRG_RETURN_IF_ERROR(parser.Feed(c));
   }
+  if (pos != bytes.size())
+    return InvalidData(std::to_string(bytes.size() - pos) + " trailing byte(s) after the END chunk at offset " +
+                       std::to_string(pos));
+  return Status::Ok();
 }
 
 // ---------------------------------------------------------------------------
@@ -863,6 +984,39 @@ bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const E
          SameExtras(d, n + ".extra_chunks", a.extra_chunks, b.extra_chunks);
 }
 
+// Appends the frame index (FIDX) of the segments that start at
+// `first_segment` of `out` and run to its end, then END. The segments are
+// this writer's own chunks (or chunks copied with their CRCs checked).
+void AppendFrameIndexAndEnd(size_t first_segment, std::string* out) {
+  std::vector<std::pair<uint32_t, uint64_t>> segments;  // frame count, bytes
+  for (size_t pos = first_segment; pos < out->size();) {
+    RawChunk c;
+    const Status framing = NextChunk(*out, pos, 0, internal::kUnknownChunkIndex, &c);
+    assert(framing.ok());
+    (void)framing;
+    if (TypeOf(c.type) == kChunkSegment) {
+      uint32_t index = 0, first = 0, count = 0;
+      (void)DecodeSegmentHeader(c.payload, c.offset + 8, &index, &first, &count);
+      segments.push_back({count, 0});
+    }
+    segments.back().second += kChunkOverhead + c.payload.size();
+    pos += kChunkOverhead + c.payload.size();
+  }
+  if (!segments.empty()) {
+    std::string payload;
+    ByteWriter w(&payload);
+    w.PutVarint(segments.size());
+    w.PutVarint(first_segment);
+    for (const auto& [frames, bytes] : segments) {
+      w.PutVarint(frames);
+      w.PutVarint(bytes);
+    }
+    w.PutU32(static_cast<uint32_t>(payload.size() + 4));  // the trailer: a reader finds the index from the end
+    PutChunk(out, kChunkFrameIndex, payload);
+  }
+  PutChunk(out, kChunkEnd, {});
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------
@@ -872,6 +1026,7 @@ bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const E
 StatusOr<std::string> WriteContainer(const EncodedSequence& sequence, const ContainerOptions& options) {
   AMRG_RETURN_IF_ERROR(ValidateSequence(sequence));
   std::string out = HeadBytes(sequence, sequence.segments.size());
+  const size_t first_segment = out.size();
   for (size_t i = 0; i < sequence.segments.size(); ++i) {
     const EncodedSegment& g = sequence.segments[i];
     const std::string w = "segments[" + std::to_string(i) + "]";
@@ -902,7 +1057,7 @@ StatusOr<std::string> WriteContainer(const EncodedSequence& sequence, const Cont
     }
     for (const ExtraChunk& e : g.extra_chunks) PutChunk(&out, TypeOf(e.type), e.payload);
   }
-  PutChunk(&out, kChunkEnd, {});
+  AppendFrameIndexAndEnd(first_segment, &out);
   if (options.verify) {
     auto back = ReadContainer(out);
     if (!back.ok()) return Internal("verify: the written file does not read back: " + back.status().message());
@@ -919,8 +1074,9 @@ StatusOr<std::string> WriteContainerWithSegmentChunks(const EncodedSequence& hea
                                                       std::string_view segment_chunks) {
   AMRG_RETURN_IF_ERROR(ValidateHeader(header, segment_count));
   std::string out = HeadBytes(header, segment_count);
+  const size_t first_segment = out.size();
   out.append(segment_chunks.data(), segment_chunks.size());
-  PutChunk(&out, kChunkEnd, {});
+  AppendFrameIndexAndEnd(first_segment, &out);
   return out;
 }
 
@@ -954,7 +1110,7 @@ StatusOr<EncodedSequence> ReadContainer(std::string_view bytes, const DecodeBudg
 
 StatusOr<ContainerHeader> ReadContainerHeader(std::string_view bytes) {
   ContainerHeader h;
-  AMRG_RETURN_IF_ERROR(CheckHeader(bytes, &h));
+  AMRG_RETURN_IF_ERROR(CheckFileHeader(bytes, &h));
   return h;
 }
 
@@ -965,16 +1121,16 @@ StatusOr<std::vector<ChunkInfo>> ListChunks(std::string_view bytes, std::vector<
     return s;
   };
   ContainerHeader header;
-  Status st = CheckHeader(bytes, &header);
+  Status st = CheckFileHeader(bytes, &header);
   if (!st.ok()) return fail(st);
-  size_t pos = kHeaderBytes;
+  size_t pos = kFileHeaderBytes;
   int32_t segment = -1;
   for (uint32_t index = 0;; ++index) {
     if (pos == bytes.size()) {
       return fail(InvalidData("truncated: the file ends at offset " + std::to_string(pos) + " without an END chunk"));
     }
     RawChunk c;
-    st = NextChunk(bytes, pos, index, &c);
+    st = NextChunk(bytes, pos, 0, index, &c);
     if (!st.ok()) return fail(st);
     pos += kChunkOverhead + c.payload.size();
     const uint32_t type = TypeOf(c.type);
@@ -986,7 +1142,7 @@ StatusOr<std::vector<ChunkInfo>> ListChunks(std::string_view bytes, std::vector<
     info.crc_ok = c.stored_crc == c.computed_crc;
     info.known = IsKnownType(type);
     info.segment = (type == kChunkHead || type == kChunkTexture || type == kChunkExtraTexture ||
-                    type == kChunkMaterials || type == kChunkEnd)
+                    type == kChunkMaterials || type == kChunkFrameIndex || type == kChunkEnd)
                        ? -1
                        : segment;
     chunks.push_back(info);

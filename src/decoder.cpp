@@ -19,15 +19,18 @@ SkinOptions SegmentSkinOptions(const EncodedSegment& segment, const SkinOptions&
   return out;
 }
 
-Status BindSegments(EncodedSequence& sequence, const SkinOptions& options) {
-  for (EncodedSegment& s : sequence.segments) {
-    if (s.binding.vertices.empty()) {
-      AMRG_ASSIGN_OR_RETURN(s.binding, ComputeSkinBinding(s.base_mesh.mesh, s.graph.vertex_node, s.tracks.node_count,
-                                                          SegmentSkinOptions(s, options)));
-    }
-    if (s.corrections && s.correction_frames.basis.size() != s.base_mesh.mesh.positions.size())
-      s.correction_frames = ComputeCorrectionFrames(s.base_mesh.mesh, s.binding);
+Status BindSegment(EncodedSegment& s, const SkinOptions& options) {
+  if (s.binding.vertices.empty()) {
+    AMRG_ASSIGN_OR_RETURN(s.binding, ComputeSkinBinding(s.base_mesh.mesh, s.graph.vertex_node, s.tracks.node_count,
+                                                        SegmentSkinOptions(s, options)));
   }
+  if (s.corrections && s.correction_frames.basis.size() != s.base_mesh.mesh.positions.size())
+    s.correction_frames = ComputeCorrectionFrames(s.base_mesh.mesh, s.binding);
+  return Status::Ok();
+}
+
+Status BindSegments(EncodedSequence& sequence, const SkinOptions& options) {
+  for (EncodedSegment& s : sequence.segments) AMRG_RETURN_IF_ERROR(BindSegment(s, options));
   return Status::Ok();
 }
 

@@ -13,6 +13,7 @@
 #include "amrg/container.h"
 #include "amrg/version.h"
 #include "codec_test_util.h"
+#include "test_util.h"
 
 namespace amrg {
 namespace {
@@ -215,7 +216,9 @@ TEST(Container, UnknownChunksAreSkippedAndKept) {
   std::string edited = bytes;
   edited.insert(after_trck, Chunk("fUTR", "a future per-frame correction"));
   edited.insert(after_texr, Chunk("nEWS", std::string(100, '\x7f')));
-  auto read = ReadContainer(edited);
+  // The frame index still names the old offsets: refused until it is dropped.
+  EXPECT_FALSE(ReadContainer(edited).ok());
+  auto read = ReadContainer(test::WithoutFrameIndex(edited));
   ASSERT_TRUE(read.ok()) << read.status().message();
   EncodedSequence expected = MakeTestSequence();
   expected.extra_chunks.insert(expected.extra_chunks.begin(), ExtraChunk{"nEWS", std::string(100, '\x7f')});
@@ -288,7 +291,7 @@ TEST(Container, ListChunksShowsTheLayout) {
     EXPECT_TRUE(c.crc_ok);
   }
   EXPECT_EQ(types,
-            "HEAD|TEXR|xMET|SEGM0|BMSH0|GRPH0|SKIN0|TRCK0|xRES0|SEGM1|BMSH1|GRPH1|SKIN1|TRCK1|xRES1|END |");
+            "HEAD|TEXR|xMET|SEGM0|BMSH0|GRPH0|SKIN0|TRCK0|xRES0|SEGM1|BMSH1|GRPH1|SKIN1|TRCK1|xRES1|FIDX|END |");
   EXPECT_EQ((*chunks)[0].offset, 12u);
   for (size_t i = 1; i < chunks->size(); ++i) {
     EXPECT_EQ((*chunks)[i].offset, (*chunks)[i - 1].offset + 12 + (*chunks)[i - 1].length);
@@ -464,7 +467,7 @@ TEST(AmrgInfo, ListsAValidFileAndRejectsATruncatedOne) {
     return s.str();
   };
   ASSERT_EQ(run(good), 0) << slurp(err);
-  EXPECT_NE(slurp(out).find("chunks: 16"), std::string::npos) << slurp(out);
+  EXPECT_NE(slurp(out).find("chunks: 17"), std::string::npos) << slurp(out);
   EXPECT_NE(slurp(out).find("segment 1: frames 3..4"), std::string::npos) << slurp(out);
   ASSERT_EQ(run(good + " --json"), 0);
   EXPECT_NE(slurp(out).find("\"crc_ok\": true"), std::string::npos);

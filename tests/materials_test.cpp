@@ -256,6 +256,7 @@ TEST(ContainerMaterials, WithoutTheNewChunksTheFileDecodesWithOneMaterial) {
     older += bytes.substr(c.offset, c.length + 12);
   }
   EXPECT_EQ(skipped, 4u);  // MATL, 2 TEXA, 1 FMAT
+  older = test::WithoutFrameIndex(older);  // it records the offsets before the cut
   auto seq = ReadContainer(older);
   ASSERT_TRUE(seq.ok()) << seq.status().ToString();
   std::string diff;

@@ -16,6 +16,7 @@
 #include <utility>
 #include <vector>
 
+#include "amrg/container.h"
 #include "amrg/mesh.h"
 
 namespace amrg::test {
@@ -130,6 +131,19 @@ inline size_t CountBoundaryEdges(const Frame& f) {
     i = j;
   }
   return boundary;
+}
+
+// The file without its frame index (FIDX): what a test that splices chunks
+// in or out must do, since the index records every segment's offset (a
+// file without one is valid: 1.0-1.2 files have none).
+inline std::string WithoutFrameIndex(const std::string& bytes) {
+  auto chunks = ListChunks(bytes);
+  EXPECT_TRUE(chunks.ok()) << chunks.status().ToString();
+  if (!chunks.ok()) return bytes;
+  std::string out = bytes.substr(0, 12);
+  for (const ChunkInfo& c : *chunks)
+    if (c.type != "FIDX") out += bytes.substr(c.offset, 12 + uint64_t{c.length});
+  return out;
 }
 
 }  // namespace amrg::test

@@ -24,6 +24,7 @@
 
 #include "amrg/codec.h"
 #include "amrg/gltf.h"
+#include "amrg/sequence_file.h"
 #include "amrg/io.h"
 #include "amrg/materials.h"
 #include "cli_common.h"
@@ -80,21 +81,30 @@ int main(int argc, char** argv) {
   return cli::RunTool(argc, argv, app, [&]() -> Status {
     if (output.empty() && gltf.empty()) return InvalidArgument("nothing to write: give -o OUT_DIR and/or --gltf OUT.glb");
     if (!gltf.empty()) AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(gltf, common.force));
-    AMRG_ASSIGN_OR_RETURN(std::string bytes, ReadFileMaybeGzip(input));
-    auto sequence = ReadContainer(bytes, budget);
-    if (!sequence.ok()) return Status(sequence.status().code(), input + ": " + sequence.status().message());
-    AMRG_RETURN_IF_ERROR(BindSegments(*sequence));
-    const EncodedSequence& seq = *sequence;
+    if (!gltf.empty() && !range.empty())
+      return InvalidArgument("--frames applies to -o only: the .glb holds the whole sequence");
+    // The .glb needs the whole sequence in memory. Frames alone are decoded
+    // one segment at a time, reading only the segments --frames needs.
+    std::optional<EncodedSequence> whole;
+    std::unique_ptr<SequenceFile> file;
+    if (!gltf.empty()) {
+      AMRG_ASSIGN_OR_RETURN(std::string bytes, ReadFileMaybeGzip(input));
+      auto sequence = ReadContainer(bytes, budget);
+      if (!sequence.ok()) return Status(sequence.status().code(), input + ": " + sequence.status().message());
+      AMRG_RETURN_IF_ERROR(BindSegments(*sequence));
+      whole = std::move(sequence).value();
+    } else {
+      AMRG_ASSIGN_OR_RETURN(file, SequenceFile::Open(input, budget));
+    }
+    const EncodedSequence& seq = whole ? *whole : file->sequence();
     // The .glb, written atomically: alone, or after the frames have been committed.
     auto write_gltf = [&]() -> Status {
       cli::Timer gltf_timer;
       if (pose_only) gltf_options.max_morph_targets = 0;  // the same layer as the frames
       GltfReport report;
-      AMRG_ASSIGN_OR_RETURN(std::string glb, ExportGltf(seq, gltf_options, &report));
+      AMRG_ASSIGN_OR_RETURN(std::string glb, ExportGltf(*whole, gltf_options, &report));
       return cli::WriteGltfAndReport(gltf, glb, report, gltf_timer.Seconds());
     };
-    if (!gltf.empty() && !range.empty())
-      return InvalidArgument("--frames applies to -o only: the .glb holds the whole sequence");
     if (output.empty()) return write_gltf();
     uint32_t first = 0, last = seq.frame_count ? seq.frame_count - 1 : 0;
     if (!range.empty()) {
@@ -158,9 +168,32 @@ int main(int argc, char** argv) {
     }
     cli::Progress progress("decode", last - first + 1);
     cli::Timer timer;
+    // From a file: the segment that holds frame t, alone in `current`.
+    // Materials name their textures; the frames need the names, not the bytes.
+    EncodedSequence current;
+    current.frame_count = seq.frame_count;
+    current.materials = seq.materials;
+    auto texture_name = [](const EncodedTexture& t) { return EncodedTexture{t.file_name, t.media_type, {}}; };
+    if (seq.texture) current.texture = texture_name(*seq.texture);
+    for (const EncodedTexture& t : seq.extra_textures) current.extra_textures.push_back(texture_name(t));
+    bool corrected = false;
+    auto sequence_holding = [&](uint32_t t) -> StatusOr<const EncodedSequence*> {
+      if (whole) return &*whole;
+      const uint32_t k = file->SegmentOfFrame(t);
+      if (current.segments.empty() || current.segments[0].first_frame != file->segments()[k].first_frame) {
+        current.segments.clear();  // before the next one is read: one segment in memory
+        AMRG_ASSIGN_OR_RETURN(EncodedSegment segment, file->ReadSegment(k));
+        AMRG_RETURN_IF_ERROR(BindSegment(segment));
+        current.segments.push_back(std::move(segment));
+      }
+      return &current;
+    };
     for (uint32_t t = first; t <= last; ++t) {
       if (g_interrupted) return IoError("interrupted: nothing written to " + output);
-      AMRG_ASSIGN_OR_RETURN(Frame frame, DecodeFrame(seq, t, method, pose_only));
+      AMRG_ASSIGN_OR_RETURN(const EncodedSequence* holding, sequence_holding(t));
+      for (const EncodedSegment& s : holding->segments)
+        if (t >= s.first_frame && t < s.first_frame + s.frame_count) corrected |= s.corrections.has_value();
+      AMRG_ASSIGN_OR_RETURN(Frame frame, DecodeFrame(*holding, t, method, pose_only));
       AMRG_RETURN_IF_ERROR(WriteFrame(frame, staged(names[next++]), wo));
       progress.Update(t - first + 1);
     }
@@ -171,8 +204,6 @@ int main(int argc, char** argv) {
     }
     guard.Commit();
     progress.Finish();
-    const bool corrected = std::any_of(seq.segments.begin(), seq.segments.end(),
-                                       [](const EncodedSegment& s) { return s.corrections.has_value(); });
     const char* layers = !corrected ? "" : (pose_only || method == ReconstructMethod::kPaper ? ", pose layer only" : ", corrections applied");
     std::printf("%s: wrote frames %u..%u (%u) to %s as %s, method %s%s, %.1f ms/frame\n", input.c_str(), first, last,
                 last - first + 1, output.c_str(), format.c_str(), method_name.c_str(), layers,

@@ -30,7 +30,8 @@ amrg::StatusOr<std::string> ReadWholeFile(const std::string& path) {
 
 // Bytes per part from the chunk listing (payload bytes; framing counted apart).
 struct Parts {
-  uint64_t base_mesh = 0, texture = 0, binding = 0, tracks = 0, graph = 0, header = 0, other = 0, framing = 0;
+  uint64_t base_mesh = 0, texture = 0, binding = 0, tracks = 0, graph = 0, corrections = 0, header = 0,
+           frame_index = 0, other = 0, framing = 0;
   uint64_t total_without_texture(uint64_t file) const { return file - texture; }
 };
 
@@ -39,13 +40,15 @@ Parts CountParts(const std::vector<ChunkInfo>& chunks) {
   p.framing = 12;  // file header
   for (const ChunkInfo& c : chunks) {
     p.framing += 12;
-    if (c.type == "BMSH") p.base_mesh += c.length;
+    if (!c.known) p.other += c.length;
+    else if (c.type == "BMSH" || c.type == "CUVS" || c.type == "FMAT") p.base_mesh += c.length;
     else if (c.type == "TEXR" || c.type == "TEXA") p.texture += c.length;
-    else if (c.type == "SKIN") p.binding += c.length;
+    else if (c.type == "SKIN" || c.type == "SKNP") p.binding += c.length;
     else if (c.type == "TRCK") p.tracks += c.length;
     else if (c.type == "GRPH") p.graph += c.length;
-    else if (c.type == "HEAD" || c.type == "SEGM" || c.type == "END ") p.header += c.length;
-    else p.other += c.length;
+    else if (c.type == "CORR") p.corrections += c.length;
+    else if (c.type == "FIDX") p.frame_index += c.length;
+    else p.header += c.length;  // HEAD, MATL, SEGM, END
   }
   return p;
 }
@@ -116,7 +119,8 @@ int main(int argc, char** argv) {
     j["reader_format"] = std::to_string(amrg::kFormatMajor) + "." + std::to_string(amrg::kFormatMinor);
     j["chunks"] = ChunksJson(chunks);
     j["bytes"] = {{"base_mesh", parts.base_mesh}, {"texture", parts.texture}, {"binding", parts.binding},
-                  {"tracks", parts.tracks},       {"graph", parts.graph},     {"header", parts.header},
+                  {"tracks", parts.tracks},       {"graph", parts.graph},     {"corrections", parts.corrections},
+                  {"header", parts.header},       {"frame_index", parts.frame_index},
                   {"unknown_chunks", parts.other}, {"framing", parts.framing}, {"total", bytes.size()},
                   {"total_without_texture", parts.total_without_texture(bytes.size())}};
     if (sequence.ok()) {
@@ -224,10 +228,11 @@ int main(int argc, char** argv) {
       }
       PrintChunks(chunks);
       std::printf("bytes: base mesh %s (colours ~%s of it), texture %s, binding %s, tracks %s, graph %s, "
-                  "headers %s, unknown chunks %s, framing %s; total %s, without texture %s",
+                  "corrections %s, headers %s, frame index %s, unknown chunks %s, framing %s; total %s, without texture %s",
                   HumanBytes(parts.base_mesh).c_str(), HumanBytes(color_bytes).c_str(), HumanBytes(parts.texture).c_str(),
                   HumanBytes(parts.binding).c_str(), HumanBytes(parts.tracks).c_str(), HumanBytes(parts.graph).c_str(),
-                  HumanBytes(parts.header).c_str(), HumanBytes(parts.other).c_str(), HumanBytes(parts.framing).c_str(),
+                  HumanBytes(parts.corrections).c_str(), HumanBytes(parts.header).c_str(),
+                  HumanBytes(parts.frame_index).c_str(), HumanBytes(parts.other).c_str(), HumanBytes(parts.framing).c_str(),
                   HumanBytes(bytes.size()).c_str(), HumanBytes(parts.total_without_texture(bytes.size())).c_str());
       if (sequence.ok() && sequence->source_bytes > 0) {
         std::printf(" (ratio %.1f : 1 against %s of input)", static_cast<double>(sequence->source_bytes) /

@@ -124,6 +124,8 @@ StatusOr<std::string> EncodeToBytes(const std::string& frames_dir, const Encoder
 // corrections. Deterministic; run once after ReadContainer.
 // A segment's SKNP parameters, when it has them, override `options`.
 Status BindSegments(EncodedSequence& sequence, const SkinOptions& options = {});
+// BindSegments for one segment (a segment read alone: SequenceFile).
+Status BindSegment(EncodedSegment& segment, const SkinOptions& options = {});
 // The options BindSegments derives `segment`'s binding with.
 SkinOptions SegmentSkinOptions(const EncodedSegment& segment, const SkinOptions& options = {});
 
