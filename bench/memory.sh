@@ -5,15 +5,16 @@
 # its "Maximum resident set size". Memory is flat in sequence length when
 # the LONG run's peak stays within 1.2x the SHORT run's (issue 6).
 #
-#   bench/memory.sh [--build DIR] [--triangles N] [--short F] [--long F] [--out FILE.json]
+#   bench/memory.sh [--build DIR] [--triangles N] [--short F] [--long F] [--every N] [--remesh] [--out FILE.json]
 #
 # Defaults: build/, 20000 triangles (amrg-synth's default), 60 and 600
-# frames, JSON on stdout.
+# frames, JSON on stdout. --every N encodes with --segment-every N;
+# --remesh generates a remeshed sequence (the tracker's path).
 # Scratch files (about 1 MB per frame at 20000 triangles) go to a temporary directory that
 # is removed at the end. Exit 0 whatever the ratio; the JSON says "flat".
 set -euo pipefail
 cd "$(dirname "$0")/.."
-BUILD=build TRIANGLES=20000 SHORT=60 LONG=600 OUT=""
+BUILD=build TRIANGLES=20000 SHORT=60 LONG=600 OUT="" EVERY=() REMESH=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --build) BUILD="$2"; shift 2 ;;
@@ -21,6 +22,8 @@ while [ $# -gt 0 ]; do
     --short) SHORT="$2"; shift 2 ;;
     --long) LONG="$2"; shift 2 ;;
     --out) OUT="$2"; shift 2 ;;
+    --every) EVERY=(--segment-every "$2"); shift 2 ;;
+    --remesh) REMESH=(--remesh); shift ;;
     *) echo "error: unknown argument $1 (see the header of $0)" >&2; exit 100 ;;
   esac
 done
@@ -45,8 +48,9 @@ measure() {
 runs=()
 for F in "$SHORT" "$LONG"; do
   D="$SCRATCH/f$F"
-  "$BUILD/amrg-synth" --frames "$F" --triangles "$TRIANGLES" -q "$D/frames" > /dev/null
-  read -r ekb es < <(measure "$D/encode.log" "$BUILD/amrg-encode" "$D/frames" -o "$D/seq.amrg" --threads 1 -q)
+  "$BUILD/amrg-synth" --frames "$F" --triangles "$TRIANGLES" "${REMESH[@]}" -q "$D/frames" > /dev/null
+  read -r ekb es < <(measure "$D/encode.log" "$BUILD/amrg-encode" "$D/frames" -o "$D/seq.amrg" --threads 1 -q \
+                     "${EVERY[@]}")
   read -r dkb ds < <(measure "$D/decode.log" "$BUILD/amrg-decode" "$D/seq.amrg" -o "$D/decoded" -q)
   bytes=$(stat -c %s "$D/seq.amrg")
   runs+=("{\"frames\": $F, \"encode_peak_rss_kb\": $ekb, \"encode_seconds\": $es, \"decode_peak_rss_kb\": $dkb, \"decode_seconds\": $ds, \"amrg_bytes\": $bytes}")
@@ -54,12 +58,14 @@ for F in "$SHORT" "$LONG"; do
   rm -rf "$D/frames" "$D/decoded"
 done
 eval "es=\$enc_$SHORT el=\$enc_$LONG ds=\$dec_$SHORT dl=\$dec_$LONG"
-json=$(python3 - "$TRIANGLES" "$es" "$el" "$ds" "$dl" "${runs[@]}" <<'PY'
+json=$(python3 - "$TRIANGLES" "$es" "$el" "$ds" "$dl" "${EVERY[*]} ${REMESH[*]}" "${runs[@]}" <<'PY'
 import json, sys
 tri, es, el, ds, dl = int(sys.argv[1]), *map(float, sys.argv[2:6])
-runs = [json.loads(r) for r in sys.argv[6:]]
+options = sys.argv[6].split()
+runs = [json.loads(r) for r in sys.argv[7:]]
 er, dr = el / es, dl / ds
-print(json.dumps({"benchmark": "memory_vs_sequence_length", "triangles": tri, "runs": runs,
+print(json.dumps({"benchmark": "memory_vs_sequence_length", "triangles": tri, "options": options,
+                  "runs": runs,
                   "encode_peak_ratio": round(er, 3), "decode_peak_ratio": round(dr, 3),
                   "target_ratio": 1.2, "flat": er <= 1.2 and dr <= 1.2}, indent=2))
 PY

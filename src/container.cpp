@@ -298,53 +298,58 @@ Status ValidateHeader(const EncodedSequence& s, size_t segment_count) {
   return Status::Ok();
 }
 
+// Segment `i` of a sequence (with MATL when `has_materials`) that must start
+// at frame `first_frame`.
+Status ValidateSegment(const EncodedSegment& g, size_t i, uint64_t first_frame, bool has_materials) {
+  const std::string w = "segments[" + std::to_string(i) + "]";
+  if (g.first_frame != first_frame) {
+    return InvalidArgument(w + ".first_frame is " + std::to_string(g.first_frame) + ", expected " +
+                           std::to_string(first_frame) + " (segments cover the frames in order)");
+  }
+  if (g.frame_count == 0) return InvalidArgument(w + ".frame_count is 0");
+  if (g.base_mesh.bytes.empty()) {
+    return InvalidArgument(w + ".base_mesh.bytes is empty: encode it with EncodeBaseMeshCanonical");
+  }
+  auto vertices = internal::BaseMeshVertexCount(g.base_mesh.bytes);
+  if (!vertices.ok()) return InvalidArgument(w + ".base_mesh.bytes: " + vertices.status().message());
+  if (g.tracks.frame_count != g.frame_count) {
+    return InvalidArgument(w + ".tracks.frame_count " + std::to_string(g.tracks.frame_count) +
+                           " differs from the segment's " + std::to_string(g.frame_count));
+  }
+  if (g.tracks.node_count != g.graph.nodes.size()) {
+    return InvalidArgument(w + ".tracks.node_count " + std::to_string(g.tracks.node_count) + " differs from " +
+                           std::to_string(g.graph.nodes.size()) + " graph nodes");
+  }
+  if (!g.binding.vertices.empty() && g.binding.vertices.size() != *vertices) {
+    return InvalidArgument(w + ".binding has " + std::to_string(g.binding.vertices.size()) +
+                           " vertices, the base mesh " + std::to_string(*vertices));
+  }
+  if (!g.graph.vertex_node.empty() && g.graph.vertex_node.size() != *vertices) {
+    return InvalidArgument(w + ".graph.vertex_node has " + std::to_string(g.graph.vertex_node.size()) +
+                           " entries, the base mesh " + std::to_string(*vertices) + " vertices");
+  }
+  if (!g.base_mesh.face_materials.empty() && !has_materials)
+    return InvalidArgument(w + ".base_mesh.face_materials in a sequence without materials");
+  if (g.skin_parameters && !g.binding.vertices.empty())
+    return InvalidArgument(w + " has skin_parameters and a stored binding: the parameters only say how to derive one");
+  if (g.corrections && (g.corrections->vertex_count != *vertices || g.corrections->frame_count != g.frame_count))
+    return InvalidArgument(w + ".corrections are for " + std::to_string(g.corrections->vertex_count) +
+                           " vertices x " + std::to_string(g.corrections->frame_count) + " frames, the segment has " +
+                           std::to_string(*vertices) + " x " + std::to_string(g.frame_count));
+  if (g.binding.vertices.empty() && !AnyVertexHasANode(g.graph)) {
+    return InvalidArgument(w + " stores no binding and no vertex with a node (graph.vertex_node): "
+                               "no decoder could derive its skin");
+  }
+  return ValidateExtra(g.extra_chunks, w);
+}
+
 Status ValidateSequence(const EncodedSequence& s) {
   AMRG_RETURN_IF_ERROR(ValidateHeader(s, s.segments.size()));
   uint64_t next = 0;
   for (size_t i = 0; i < s.segments.size(); ++i) {
-    const EncodedSegment& g = s.segments[i];
-    const std::string w = "segments[" + std::to_string(i) + "]";
-    if (g.first_frame != next) {
-      return InvalidArgument(w + ".first_frame is " + std::to_string(g.first_frame) + ", expected " +
-                             std::to_string(next) + " (segments cover the frames in order)");
-    }
-    if (g.frame_count == 0) return InvalidArgument(w + ".frame_count is 0");
-    next += g.frame_count;
-    if (next > s.frame_count) return InvalidArgument(w + " runs past frame_count");
-    if (g.base_mesh.bytes.empty()) {
-      return InvalidArgument(w + ".base_mesh.bytes is empty: encode it with EncodeBaseMeshCanonical");
-    }
-    auto vertices = internal::BaseMeshVertexCount(g.base_mesh.bytes);
-    if (!vertices.ok()) return InvalidArgument(w + ".base_mesh.bytes: " + vertices.status().message());
-    if (g.tracks.frame_count != g.frame_count) {
-      return InvalidArgument(w + ".tracks.frame_count " + std::to_string(g.tracks.frame_count) +
-                             " differs from the segment's " + std::to_string(g.frame_count));
-    }
-    if (g.tracks.node_count != g.graph.nodes.size()) {
-      return InvalidArgument(w + ".tracks.node_count " + std::to_string(g.tracks.node_count) + " differs from " +
-                             std::to_string(g.graph.nodes.size()) + " graph nodes");
-    }
-    if (!g.binding.vertices.empty() && g.binding.vertices.size() != *vertices) {
-      return InvalidArgument(w + ".binding has " + std::to_string(g.binding.vertices.size()) +
-                             " vertices, the base mesh " + std::to_string(*vertices));
-    }
-    if (!g.graph.vertex_node.empty() && g.graph.vertex_node.size() != *vertices) {
-      return InvalidArgument(w + ".graph.vertex_node has " + std::to_string(g.graph.vertex_node.size()) +
-                             " entries, the base mesh " + std::to_string(*vertices) + " vertices");
-    }
-    if (!g.base_mesh.face_materials.empty() && s.materials.empty())
-      return InvalidArgument(w + ".base_mesh.face_materials in a sequence without materials");
-    if (g.skin_parameters && !g.binding.vertices.empty())
-      return InvalidArgument(w + " has skin_parameters and a stored binding: the parameters only say how to derive one");
-    if (g.corrections && (g.corrections->vertex_count != *vertices || g.corrections->frame_count != g.frame_count))
-      return InvalidArgument(w + ".corrections are for " + std::to_string(g.corrections->vertex_count) +
-                             " vertices x " + std::to_string(g.corrections->frame_count) + " frames, the segment has " +
-                             std::to_string(*vertices) + " x " + std::to_string(g.frame_count));
-    if (g.binding.vertices.empty() && !AnyVertexHasANode(g.graph)) {
-      return InvalidArgument(w + " stores no binding and no vertex with a node (graph.vertex_node): "
-                                 "no decoder could derive its skin");
-    }
-    AMRG_RETURN_IF_ERROR(ValidateExtra(g.extra_chunks, w));
+    AMRG_RETURN_IF_ERROR(ValidateSegment(s.segments[i], i, next, !s.materials.empty()));
+    next += s.segments[i].frame_count;
+    if (next > s.frame_count) return InvalidArgument("segments[" + std::to_string(i) + "] runs past frame_count");
   }
   if (next != s.frame_count) {
     return InvalidArgument("segments cover " + std::to_string(next) + " of " + std::to_string(s.frame_count) + " frames");
@@ -984,6 +989,38 @@ bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const E
          SameExtras(d, n + ".extra_chunks", a.extra_chunks, b.extra_chunks);
 }
 
+// Segment `index`'s chunks, appended to `out` in the reference order.
+Status AppendSegmentChunks(const EncodedSegment& g, uint32_t index, std::string* out) {
+  const std::string w = "segments[" + std::to_string(index) + "]";
+  PutChunk(out, kChunkSegment, EncodeSegmentHeader(index, g.first_frame, g.frame_count));
+  PutChunk(out, kChunkBaseMesh, g.base_mesh.bytes);
+  if (!g.base_mesh.corner_uvs.empty()) PutChunk(out, kChunkCornerUvs, g.base_mesh.corner_uvs);
+  if (!g.base_mesh.face_materials.empty()) PutChunk(out, kChunkFaceMaterials, g.base_mesh.face_materials);
+  auto graph = EncodeGraph(g.graph);
+  if (!graph.ok()) return Status(graph.status().code(), w + "." + graph.status().message());
+  PutChunk(out, kChunkGraph, *graph);
+  if (!g.binding.vertices.empty()) {
+    auto skin = EncodeSkinBinding(g.binding, static_cast<uint32_t>(g.graph.nodes.size()));
+    if (!skin.ok()) return Status(skin.status().code(), w + "." + skin.status().message());
+    PutChunk(out, kChunkSkin, *skin);
+  }
+  if (g.skin_parameters) {
+    auto parameters = EncodeSkinParameters(*g.skin_parameters);
+    if (!parameters.ok()) return Status(parameters.status().code(), w + "." + parameters.status().message());
+    PutChunk(out, kChunkSkinParameters, *parameters);
+  }
+  auto tracks = EncodeTracks(g.tracks);
+  if (!tracks.ok()) return Status(tracks.status().code(), w + "." + tracks.status().message());
+  PutChunk(out, kChunkTracks, *tracks);
+  if (g.corrections) {
+    auto corrections = EncodeVertexCorrections(*g.corrections, g.base_mesh.mesh.triangles);
+    if (!corrections.ok()) return Status(corrections.status().code(), w + "." + corrections.status().message());
+    PutChunk(out, kChunkCorrections, *corrections);
+  }
+  for (const ExtraChunk& e : g.extra_chunks) PutChunk(out, TypeOf(e.type), e.payload);
+  return Status::Ok();
+}
+
 // Appends the frame index (FIDX) of the segments that start at
 // `first_segment` of `out` and run to its end, then END. The segments are
 // this writer's own chunks (or chunks copied with their CRCs checked).
@@ -1027,36 +1064,8 @@ StatusOr<std::string> WriteContainer(const EncodedSequence& sequence, const Cont
   AMRG_RETURN_IF_ERROR(ValidateSequence(sequence));
   std::string out = HeadBytes(sequence, sequence.segments.size());
   const size_t first_segment = out.size();
-  for (size_t i = 0; i < sequence.segments.size(); ++i) {
-    const EncodedSegment& g = sequence.segments[i];
-    const std::string w = "segments[" + std::to_string(i) + "]";
-    PutChunk(&out, kChunkSegment, EncodeSegmentHeader(static_cast<uint32_t>(i), g.first_frame, g.frame_count));
-    PutChunk(&out, kChunkBaseMesh, g.base_mesh.bytes);
-    if (!g.base_mesh.corner_uvs.empty()) PutChunk(&out, kChunkCornerUvs, g.base_mesh.corner_uvs);
-    if (!g.base_mesh.face_materials.empty()) PutChunk(&out, kChunkFaceMaterials, g.base_mesh.face_materials);
-    auto graph = EncodeGraph(g.graph);
-    if (!graph.ok()) return Status(graph.status().code(), w + "." + graph.status().message());
-    PutChunk(&out, kChunkGraph, *graph);
-    if (!g.binding.vertices.empty()) {
-      auto skin = EncodeSkinBinding(g.binding, static_cast<uint32_t>(g.graph.nodes.size()));
-      if (!skin.ok()) return Status(skin.status().code(), w + "." + skin.status().message());
-      PutChunk(&out, kChunkSkin, *skin);
-    }
-    if (g.skin_parameters) {
-      auto parameters = EncodeSkinParameters(*g.skin_parameters);
-      if (!parameters.ok()) return Status(parameters.status().code(), w + "." + parameters.status().message());
-      PutChunk(&out, kChunkSkinParameters, *parameters);
-    }
-    auto tracks = EncodeTracks(g.tracks);
-    if (!tracks.ok()) return Status(tracks.status().code(), w + "." + tracks.status().message());
-    PutChunk(&out, kChunkTracks, *tracks);
-    if (g.corrections) {
-      auto corrections = EncodeVertexCorrections(*g.corrections, g.base_mesh.mesh.triangles);
-      if (!corrections.ok()) return Status(corrections.status().code(), w + "." + corrections.status().message());
-      PutChunk(&out, kChunkCorrections, *corrections);
-    }
-    for (const ExtraChunk& e : g.extra_chunks) PutChunk(&out, TypeOf(e.type), e.payload);
-  }
+  for (size_t i = 0; i < sequence.segments.size(); ++i)
+    AMRG_RETURN_IF_ERROR(AppendSegmentChunks(sequence.segments[i], static_cast<uint32_t>(i), &out));
   AppendFrameIndexAndEnd(first_segment, &out);
   if (options.verify) {
     auto back = ReadContainer(out);
@@ -1077,6 +1086,15 @@ StatusOr<std::string> WriteContainerWithSegmentChunks(const EncodedSequence& hea
   const size_t first_segment = out.size();
   out.append(segment_chunks.data(), segment_chunks.size());
   AppendFrameIndexAndEnd(first_segment, &out);
+  return out;
+}
+
+StatusOr<std::string> WriteSegmentChunks(const EncodedSegment& segment, uint32_t index, uint64_t first_frame,
+                                         bool has_materials) {
+  if (index >= ContainerLimits::kMaxSegments) return InvalidArgument("too many segments");
+  AMRG_RETURN_IF_ERROR(ValidateSegment(segment, index, first_frame, has_materials));
+  std::string out;
+  AMRG_RETURN_IF_ERROR(AppendSegmentChunks(segment, index, &out));
   return out;
 }
 

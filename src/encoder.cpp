@@ -603,8 +603,8 @@ Status StoreMaterials(const Frame& frame, const EncoderOptions& options, EncodeR
 // starts (or continues) a consistent segment; any other frame goes to the
 // tracker. Deciding needs one frame of lookahead: a frame waits as `pending`
 // until the next one shows whether it is the base of a consistent run.
-StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const EncoderOptions& options,
-                                       EncodeReport* report) {
+StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, const EncoderOptions& options,
+                                             const SegmentSink& sink, EncodeReport* report) {
   EncodeReport local;
   EncodeReport& rep = report ? *report : local;
   rep = EncodeReport();
@@ -635,6 +635,13 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
   if (!(options.correction_stickiness >= 1 && options.correction_stickiness <= 16))
     return InvalidArgument("correction_stickiness must be in [1, 16]");
 
+  // Each segment leaves as soon as it is closed: the encoder holds one at a time.
+  auto emit = [&](EncodedSegment&& segment) -> Status {
+    rep.nodes += segment.tracks.node_count;
+    rep.node_frames += static_cast<size_t>(segment.tracks.node_count) * segment.frame_count;
+    rep.segments += 1;
+    return sink(seq, std::move(segment));
+  };
   std::optional<Tracker> tracker;
   std::vector<BaseFrame> tracked_bases;
   std::optional<ConsistentSegment> consistent;
@@ -654,7 +661,7 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
       AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, options, rep));
       rep.t_measure += Seconds(t1);
       rep.predicted_node_frames += tracks[s].predicted_node_frames();
-      seq.segments.push_back(std::move(seg));
+      AMRG_RETURN_IF_ERROR(emit(std::move(seg)));
     }
     tracker.reset();
     tracked_bases.clear();
@@ -675,7 +682,7 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
       q.correction_bytes = correction_bytes[t];
       rep.bytes_corrections += correction_bytes[t];
     }
-    seq.segments.push_back(std::move(seg));
+    AMRG_RETURN_IF_ERROR(emit(std::move(seg)));
     consistent.reset();
     rep.t_pack += Seconds(t0);
     return Status::Ok();
@@ -803,29 +810,58 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
   AMRG_RETURN_IF_ERROR(close_consistent());
   AMRG_RETURN_IF_ERROR(close_tracker());
 
-  for (const EncodedSegment& seg : seq.segments) {
-    rep.nodes += seg.tracks.node_count;
-    rep.node_frames += static_cast<size_t>(seg.tracks.node_count) * seg.frame_count;
-  }
   seq.source_bytes = rep.input_bytes;
   rep.frames = files.size();
-  rep.segments = seq.segments.size();
   return seq;
 }
 
+StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const EncoderOptions& options,
+                                       EncodeReport* report) {
+  std::vector<EncodedSegment> segments;
+  AMRG_ASSIGN_OR_RETURN(EncodedSequence seq,
+                        EncodeFramesToSink(
+                            frames_dir, options,
+                            [&segments](const EncodedSequence&, EncodedSegment&& segment) {
+                              segments.push_back(std::move(segment));
+                              return Status::Ok();
+                            },
+                            report));
+  seq.segments = std::move(segments);
+  return seq;
+}
+
+// Each segment is written into its chunks when it is closed and dropped:
+// the memory of an encode does not grow with the sequence's length beyond
+// the compressed bytes themselves.
 StatusOr<std::string> EncodeToBytes(const std::string& frames_dir, const EncoderOptions& options,
                                     EncodeReport* report) {
-  AMRG_ASSIGN_OR_RETURN(EncodedSequence seq, EncodeFrames(frames_dir, options, report));
-  AMRG_ASSIGN_OR_RETURN(std::string bytes, WriteContainer(seq));
+  std::string chunks;
+  uint32_t segments = 0;
+  uint64_t next_frame = 0;
+  auto write_segment = [&](const EncodedSequence& header, EncodedSegment&& segment) -> Status {
+    AMRG_ASSIGN_OR_RETURN(std::string bytes,
+                          WriteSegmentChunks(segment, segments, next_frame, !header.materials.empty()));
+    chunks += bytes;
+    segments += 1;
+    next_frame += segment.frame_count;
+    return Status::Ok();
+  };
+  AMRG_ASSIGN_OR_RETURN(EncodedSequence header, EncodeFramesToSink(frames_dir, options, write_segment, report));
+  AMRG_ASSIGN_OR_RETURN(std::string bytes, WriteContainerWithSegmentChunks(header, segments, chunks));
   if (report) {
-    AMRG_ASSIGN_OR_RETURN(PartSizes parts, MeasureParts(seq));
+    AMRG_ASSIGN_OR_RETURN(std::vector<ChunkInfo> listed, ListChunks(bytes));
     report->bytes_total = bytes.size();
-    report->bytes_base_mesh = parts.base_mesh;
-    report->bytes_texture = parts.texture;
-    report->bytes_binding = parts.binding;
-    report->bytes_tracks = parts.tracks;
-    report->bytes_graph = parts.graph;
-    report->bytes_corrections = parts.corrections;
+    report->bytes_base_mesh = report->bytes_binding = 0;
+    report->bytes_tracks = report->bytes_graph = report->bytes_corrections = 0;
+    report->bytes_texture = header.texture ? header.texture->bytes.size() : 0;  // the image files, as MeasureParts
+    for (const EncodedTexture& t : header.extra_textures) report->bytes_texture += t.bytes.size();
+    for (const ChunkInfo& c : listed) {  // payloads, as MeasureParts counts them
+      if (c.type == "BMSH" || c.type == "CUVS" || c.type == "FMAT") report->bytes_base_mesh += c.length;
+      else if (c.type == "SKIN") report->bytes_binding += c.length;
+      else if (c.type == "TRCK") report->bytes_tracks += c.length;
+      else if (c.type == "GRPH") report->bytes_graph += c.length;
+      else if (c.type == "CORR") report->bytes_corrections += c.length;
+    }
   }
   return bytes;
 }

@@ -114,7 +114,15 @@ struct EncodeReport {
 StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const EncoderOptions& options,
                                        EncodeReport* report = nullptr);
 
-// Convenience: EncodeFrames + WriteContainer.
+// EncodeFrames handing each segment to `sink` as soon as it is closed, in
+// order, with the sequence's header as it stands (textures, materials, names
+// of the frames read so far); the returned sequence has no segments. What
+// EncodeToBytes uses, so that memory does not grow with the sequence.
+using SegmentSink = std::function<Status(const EncodedSequence& header, EncodedSegment&& segment)>;
+StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, const EncoderOptions& options,
+                                             const SegmentSink& sink, EncodeReport* report = nullptr);
+
+// Convenience: EncodeFrames + WriteContainer (segment by segment, the same bytes).
 StatusOr<std::string> EncodeToBytes(const std::string& frames_dir, const EncoderOptions& options,
                                     EncodeReport* report = nullptr);
 

@@ -279,6 +279,13 @@ StatusOr<std::string> WriteContainer(const EncodedSequence& sequence,
 // header.frame_count frames in order.
 StatusOr<std::string> WriteContainerWithSegmentChunks(const EncodedSequence& header, uint32_t segment_count,
                                                       std::string_view segment_chunks);
+// One segment's chunks exactly as WriteContainer writes them, for a writer
+// that emits each segment when it is made (then WriteContainerWithSegmentChunks):
+// `index` is its segment index, `first_frame` where the segments before it
+// end, `has_materials` whether the sequence has materials. Checked as
+// WriteContainer checks a segment.
+StatusOr<std::string> WriteSegmentChunks(const EncodedSegment& segment, uint32_t index, uint64_t first_frame,
+                                         bool has_materials);
 // Appends to `out` every chunk of every segment of `file` (a file
 // ReadContainer accepts), in order and verbatim, but for the SEGM chunks:
 // written anew with the segment index counted from `first_segment` and the
