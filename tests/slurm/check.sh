@@ -43,7 +43,7 @@ done
 parallel --version 2>/dev/null | grep -q '^GNU parallel' || skip "GNU parallel not found (scripts/install-slurm-deps.sh)"
 
 T="$(mktemp -d "${TMPDIR:-/tmp}/amrg-slurm-check.XXXXXX")"
-DAEMONS=()  # pids, in the order started
+DAEMONS=()  # pids: munged, slurmctld, slurmd (stopped in reverse order)
 SLURM_UP=0
 cleanup() {
   # Jobs first: slurmd does not take its running jobs down with it.
@@ -80,8 +80,9 @@ free_port() {
   done
   return 1
 }
-# last_error FILE: the last line of a daemon's log that says error or fatal.
-last_error() { grep -Ei 'error|fatal' "$1" 2>/dev/null | tail -n 1 || true; }
+# last_error FILE: the last line of a daemon's output that says fatal, else
+# error (a starting slurmctld logs harmless errors: no state files yet).
+last_error() { { grep -i fatal "$1" || grep -i error "$1"; } 2>/dev/null | tail -n 1 || true; }
 seconds_since() { awk -v a="$1" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.1f", b - a }'; }
 
 # 0. Slurm in $T.
@@ -95,6 +96,7 @@ munged -F -f --socket="$SOCKET" --key-file="$T/munge/munge.key" --pid-file="$T/m
 DAEMONS+=($!)
 for _ in $(seq 50); do
   munge -S "$SOCKET" -n >/dev/null 2>&1 && break
+  kill -0 "${DAEMONS[0]}" 2>/dev/null || break
   sleep 0.2
 done
 munge -S "$SOCKET" -n >/dev/null 2>&1 || skip "munged did not start: $(last_error "$T/munged.out")"
@@ -139,10 +141,8 @@ slurmd -D >"$T/slurmd.out" 2>&1 &
 DAEMONS+=($!)
 START=$EPOCHREALTIME
 until [ "$(sinfo -h -N -o %T 2>/dev/null)" = idle ]; do
-  for pid in "${DAEMONS[@]}"; do
-    kill -0 "$pid" 2>/dev/null ||
-      skip "a Slurm daemon exited: $(last_error "$T/slurmctld.out") $(last_error "$T/slurmd.out")"
-  done
+  kill -0 "${DAEMONS[1]}" 2>/dev/null || skip "slurmctld exited: $(last_error "$T/slurmctld.out")"
+  kill -0 "${DAEMONS[2]}" 2>/dev/null || skip "slurmd exited: $(last_error "$T/slurmd.out")"
   if [ "$(seconds_since "$START" | cut -d. -f1)" -ge 30 ]; then
     skip "node $HOST not idle after 30 s: $(last_error "$T/slurmctld.out") $(last_error "$T/slurmd.out")"
   fi
