@@ -70,21 +70,22 @@ parts=()
 for ((i = 0; i < CHUNKS; i++)); do
   a=$((i * CHUNK))
   b=$((a + CHUNK - 1 < FRAME_COUNT ? a + CHUNK - 1 : FRAME_COUNT - 1))
-  parts+=("$(printf '%s/part-%06d.amrg' "$T" "$i")")
-  printf '%d:%d\t%s\n' "$a" "$b" "${parts[i]}"
+  parts+=("$(printf '%s/part-%06d.amrg' "$T" "$i")")  # encode_chunk's names
+  printf '%d:%d\t%d\n' "$a" "$b" "$i"
 done >"$T/chunks"
 
 # parallel runs each job in a new shell: the command is a function, exported
-# with its arguments in variables, so that no path or argument of the user's is
-# parsed by parallel (braces would be replacement strings) or split by a shell.
-encode_chunk() {  # RANGE PART
+# with the paths and options in variables, so that nothing of the user's is
+# parsed by parallel (braces would be replacement strings) or split by a shell;
+# its input is numbers only. Exported functions need bash as that shell.
+encode_chunk() {  # A:B I
   local extra
   eval "extra=($AMRG_EP_EXTRA)"
-  "$AMRG_EP_BUILD/amrg-encode" "$AMRG_EP_FRAMES" --frames "$1" --segment-every "$AMRG_EP_CHUNK" \
-    --threads 1 -q -o "$2" "${extra[@]}" >/dev/null  # its summary; errors are on stderr
+  "$AMRG_EP_BUILD/amrg-encode" "$AMRG_EP_FRAMES" --frames "$1" --segment-every "$AMRG_EP_CHUNK" --threads 1 -q \
+    -o "$(printf '%s/part-%06d.amrg' "$AMRG_EP_PARTS" "$2")" "${extra[@]}" >/dev/null  # its summary; errors: stderr
 }
 export -f encode_chunk
-export AMRG_EP_BUILD="$BUILD" AMRG_EP_FRAMES="$FRAMES" AMRG_EP_CHUNK="$CHUNK"
+export AMRG_EP_BUILD="$BUILD" AMRG_EP_FRAMES="$FRAMES" AMRG_EP_CHUNK="$CHUNK" AMRG_EP_PARTS="$T"
 AMRG_EP_EXTRA=""
 [ "${#EXTRA[@]}" = 0 ] || AMRG_EP_EXTRA="$(printf '%q ' "${EXTRA[@]}")"
 export AMRG_EP_EXTRA
