@@ -1,16 +1,19 @@
 // The .amrg container (docs/FORMAT.md): file header, chunk framing with
 // CRC-32, the sequence/segment chunk grammar, and the cross-chunk checks.
+#include <unistd.h>
 #include <zlib.h>
 
 #include <algorithm>
 #include <cassert>
 #include <cmath>
 #include <cstdio>
+#include <cerrno>
 #include <cstring>
 #include <functional>
 #include <utility>
 
 #include "amrg/container.h"
+#include "amrg/io.h"
 #include "amrg/version.h"
 #include "bitstream.h"
 #include "codecs.h"
@@ -1021,9 +1024,29 @@ Status AppendSegmentChunks(const EncodedSegment& g, uint32_t index, std::string*
   return Status::Ok();
 }
 
-// Appends the frame index (FIDX) of the segments that start at
-// `first_segment` of `out` and run to its end, then END. The segments are
-// this writer's own chunks (or chunks copied with their CRCs checked).
+// The frame index (FIDX) of `segments` (frame count, bytes), the first of
+// which starts at `first_segment`, then END: the end of every file.
+std::string FrameIndexAndEnd(uint64_t first_segment, const std::vector<std::pair<uint32_t, uint64_t>>& segments) {
+  std::string out;
+  if (!segments.empty()) {
+    std::string payload;
+    ByteWriter w(&payload);
+    w.PutVarint(segments.size());
+    w.PutVarint(first_segment);
+    for (const auto& [frames, bytes] : segments) {
+      w.PutVarint(frames);
+      w.PutVarint(bytes);
+    }
+    w.PutU32(static_cast<uint32_t>(payload.size() + 4));  // the trailer: a reader finds the index from the end
+    PutChunk(&out, kChunkFrameIndex, payload);
+  }
+  PutChunk(&out, kChunkEnd, {});
+  return out;
+}
+
+// Appends FrameIndexAndEnd for the segments that start at `first_segment` of
+// `out` and run to its end: this writer's own chunks, or chunks copied with
+// their CRCs checked.
 void AppendFrameIndexAndEnd(size_t first_segment, std::string* out) {
   std::vector<std::pair<uint32_t, uint64_t>> segments;  // frame count, bytes
   for (size_t pos = first_segment; pos < out->size();) {
@@ -1039,19 +1062,7 @@ void AppendFrameIndexAndEnd(size_t first_segment, std::string* out) {
     segments.back().second += kChunkOverhead + c.payload.size();
     pos += kChunkOverhead + c.payload.size();
   }
-  if (!segments.empty()) {
-    std::string payload;
-    ByteWriter w(&payload);
-    w.PutVarint(segments.size());
-    w.PutVarint(first_segment);
-    for (const auto& [frames, bytes] : segments) {
-      w.PutVarint(frames);
-      w.PutVarint(bytes);
-    }
-    w.PutU32(static_cast<uint32_t>(payload.size() + 4));  // the trailer: a reader finds the index from the end
-    PutChunk(out, kChunkFrameIndex, payload);
-  }
-  PutChunk(out, kChunkEnd, {});
+  *out += FrameIndexAndEnd(first_segment, segments);
 }
 
 }  // namespace
@@ -1096,6 +1107,62 @@ StatusOr<std::string> WriteSegmentChunks(const EncodedSegment& segment, uint32_t
   std::string out;
   AMRG_RETURN_IF_ERROR(AppendSegmentChunks(segment, index, &out));
   return out;
+}
+
+StatusOr<std::unique_ptr<ContainerFileWriter>> ContainerFileWriter::Create(const std::string& path) {
+  std::unique_ptr<ContainerFileWriter> w(new ContainerFileWriter());
+  w->path_ = path;
+  const size_t slash = path.find_last_of('/');
+  std::string spill = (slash == std::string::npos ? std::string() : path.substr(0, slash + 1)) + ".amrg-spill.XXXXXX";
+  const int fd = ::mkstemp(spill.data());
+  if (fd < 0) return IoError(path + ": cannot create a spill file beside it (" + std::strerror(errno) + ")");
+  ::unlink(spill.c_str());  // unnamed from here on: gone with the last descriptor
+  w->spill_ = ::fdopen(fd, "w+b");
+  if (!w->spill_) {
+    ::close(fd);
+    return IoError(path + ": cannot open the spill file (" + std::strerror(errno) + ")");
+  }
+  return w;
+}
+
+ContainerFileWriter::~ContainerFileWriter() {
+  if (spill_) std::fclose(spill_);
+}
+
+StatusOr<std::string> ContainerFileWriter::Add(const EncodedSegment& segment, bool has_materials) {
+  AMRG_ASSIGN_OR_RETURN(std::string chunks, WriteSegmentChunks(segment, static_cast<uint32_t>(segments_.size()),
+                                                               next_frame_, has_materials));
+  if (std::fwrite(chunks.data(), 1, chunks.size(), spill_) != chunks.size())
+    return IoError(path_ + ": cannot write the spill file (" + std::strerror(errno) + ")");
+  segments_.push_back({segment.frame_count, chunks.size()});
+  next_frame_ += segment.frame_count;
+  return chunks;
+}
+
+StatusOr<uint64_t> ContainerFileWriter::Finish(const EncodedSequence& header) {
+  AMRG_RETURN_IF_ERROR(ValidateHeader(header, segments_.size()));
+  if (next_frame_ != header.frame_count)
+    return InvalidArgument("segments cover " + std::to_string(next_frame_) + " of " +
+                           std::to_string(header.frame_count) + " frames");
+  const std::string head = HeadBytes(header, segments_.size());
+  const std::string tail = FrameIndexAndEnd(head.size(), segments_);
+  if (std::fflush(spill_) != 0 || std::fseek(spill_, 0, SEEK_SET) != 0)
+    return IoError(path_ + ": cannot read the spill file back (" + std::strerror(errno) + ")");
+  uint64_t size = head.size() + tail.size();
+  const Status written = WriteFileAtomicWith(path_, [&](std::FILE* f) -> Status {
+    auto put = [&](const char* data, size_t n) {
+      return std::fwrite(data, 1, n, f) == n ? Status::Ok()
+                                             : IoError(path_ + ": write failed (" + std::strerror(errno) + ")");
+    };
+    AMRG_RETURN_IF_ERROR(put(head.data(), head.size()));
+    std::string block(1 << 20, '\0');
+    for (size_t n; (n = std::fread(block.data(), 1, block.size(), spill_)) > 0; size += n)
+      AMRG_RETURN_IF_ERROR(put(block.data(), n));
+    if (std::ferror(spill_)) return IoError(path_ + ": cannot read the spill file back");
+    return put(tail.data(), tail.size());
+  });
+  if (!written.ok()) return written;
+  return size;
 }
 
 StatusOr<uint32_t> CopySegmentChunks(std::string_view file, uint32_t first_segment, uint32_t frame_shift,

@@ -830,17 +830,54 @@ StatusOr<EncodedSequence> EncodeFrames(const std::string& frames_dir, const Enco
   return seq;
 }
 
+namespace {
+
+// The report's byte counts: payloads by part (as MeasureParts counts them),
+// from the segments' chunks as written and the header's textures.
+class PartCounter {
+ public:
+  void Segment(std::string_view chunks) {
+    for (size_t pos = 0; pos + 8 <= chunks.size();) {
+      const std::string_view type = chunks.substr(pos, 4);
+      uint32_t length = 0;
+      for (int i = 0; i < 4; ++i) length |= uint32_t{static_cast<uint8_t>(chunks[pos + 4 + i])} << (8 * i);
+      if (type == "BMSH" || type == "CUVS" || type == "FMAT") base_mesh_ += length;
+      else if (type == "SKIN") binding_ += length;
+      else if (type == "TRCK") tracks_ += length;
+      else if (type == "GRPH") graph_ += length;
+      else if (type == "CORR") corrections_ += length;
+      pos += 12 + uint64_t{length};
+    }
+  }
+  void Report(const EncodedSequence& header, uint64_t total, EncodeReport* report) const {
+    report->bytes_total = total;
+    report->bytes_texture = header.texture ? header.texture->bytes.size() : 0;  // the image files
+    for (const EncodedTexture& t : header.extra_textures) report->bytes_texture += t.bytes.size();
+    report->bytes_base_mesh = base_mesh_;
+    report->bytes_binding = binding_;
+    report->bytes_tracks = tracks_;
+    report->bytes_graph = graph_;
+    report->bytes_corrections = corrections_;
+  }
+
+ private:
+  size_t base_mesh_ = 0, binding_ = 0, tracks_ = 0, graph_ = 0, corrections_ = 0;
+};
+
+}  // namespace
+
 // Each segment is written into its chunks when it is closed and dropped:
-// the memory of an encode does not grow with the sequence's length beyond
-// the compressed bytes themselves.
+// an encode holds one segment and the compressed bytes.
 StatusOr<std::string> EncodeToBytes(const std::string& frames_dir, const EncoderOptions& options,
                                     EncodeReport* report) {
   std::string chunks;
   uint32_t segments = 0;
   uint64_t next_frame = 0;
+  PartCounter parts;
   auto write_segment = [&](const EncodedSequence& header, EncodedSegment&& segment) -> Status {
     AMRG_ASSIGN_OR_RETURN(std::string bytes,
                           WriteSegmentChunks(segment, segments, next_frame, !header.materials.empty()));
+    parts.Segment(bytes);
     chunks += bytes;
     segments += 1;
     next_frame += segment.frame_count;
@@ -848,22 +885,25 @@ StatusOr<std::string> EncodeToBytes(const std::string& frames_dir, const Encoder
   };
   AMRG_ASSIGN_OR_RETURN(EncodedSequence header, EncodeFramesToSink(frames_dir, options, write_segment, report));
   AMRG_ASSIGN_OR_RETURN(std::string bytes, WriteContainerWithSegmentChunks(header, segments, chunks));
-  if (report) {
-    AMRG_ASSIGN_OR_RETURN(std::vector<ChunkInfo> listed, ListChunks(bytes));
-    report->bytes_total = bytes.size();
-    report->bytes_base_mesh = report->bytes_binding = 0;
-    report->bytes_tracks = report->bytes_graph = report->bytes_corrections = 0;
-    report->bytes_texture = header.texture ? header.texture->bytes.size() : 0;  // the image files, as MeasureParts
-    for (const EncodedTexture& t : header.extra_textures) report->bytes_texture += t.bytes.size();
-    for (const ChunkInfo& c : listed) {  // payloads, as MeasureParts counts them
-      if (c.type == "BMSH" || c.type == "CUVS" || c.type == "FMAT") report->bytes_base_mesh += c.length;
-      else if (c.type == "SKIN") report->bytes_binding += c.length;
-      else if (c.type == "TRCK") report->bytes_tracks += c.length;
-      else if (c.type == "GRPH") report->bytes_graph += c.length;
-      else if (c.type == "CORR") report->bytes_corrections += c.length;
-    }
-  }
+  if (report) parts.Report(header, bytes.size(), report);
   return bytes;
+}
+
+// The same bytes, with the segments spilled to disk as they are made: the
+// memory does not grow with the sequence's length at all.
+Status EncodeToFile(const std::string& frames_dir, const std::string& path, const EncoderOptions& options,
+                    EncodeReport* report) {
+  AMRG_ASSIGN_OR_RETURN(std::unique_ptr<ContainerFileWriter> writer, ContainerFileWriter::Create(path));
+  PartCounter parts;
+  auto write_segment = [&](const EncodedSequence& header, EncodedSegment&& segment) -> Status {
+    AMRG_ASSIGN_OR_RETURN(std::string bytes, writer->Add(segment, !header.materials.empty()));
+    parts.Segment(bytes);
+    return Status::Ok();
+  };
+  AMRG_ASSIGN_OR_RETURN(EncodedSequence header, EncodeFramesToSink(frames_dir, options, write_segment, report));
+  AMRG_ASSIGN_OR_RETURN(uint64_t size, writer->Finish(header));
+  if (report) parts.Report(header, size, report);
+  return Status::Ok();
 }
 
 StatusOr<PartSizes> MeasureParts(const EncodedSequence& sequence) {

@@ -1413,18 +1413,19 @@ class TerminationSignalsHeld {
 };
 }  // namespace
 
-Status WriteFileAtomic(const std::string& path, const std::string& bytes) {
+Status WriteFileAtomicWith(const std::string& path, const std::function<Status(std::FILE* file)>& write) {
   const TerminationSignalsHeld held;
   static std::atomic<unsigned> counter{0};
   const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
   std::FILE* f = std::fopen(tmp.c_str(), "wb");
   if (!f) return IoError(path + ": cannot create (" + std::strerror(errno) + ")");
-  const size_t written = bytes.empty() ? 0 : std::fwrite(bytes.data(), 1, bytes.size(), f);
-  const bool write_ok = written == bytes.size() && std::fflush(f) == 0;
+  const Status written = write(f);
+  const bool write_ok = written.ok() && std::fflush(f) == 0;
   const int saved_errno = errno;
   const bool close_ok = std::fclose(f) == 0;
   if (!write_ok || !close_ok) {
     std::remove(tmp.c_str());
+    if (!written.ok()) return written;
     return IoError(path + ": write failed (" + std::strerror(write_ok ? errno : saved_errno) + ")");
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
@@ -1433,6 +1434,13 @@ Status WriteFileAtomic(const std::string& path, const std::string& bytes) {
     return IoError(path + ": cannot rename temporary file into place (" + std::strerror(e) + ")");
   }
   return Status::Ok();
+}
+
+Status WriteFileAtomic(const std::string& path, const std::string& bytes) {
+  return WriteFileAtomicWith(path, [&](std::FILE* f) {
+    const size_t written = bytes.empty() ? 0 : std::fwrite(bytes.data(), 1, bytes.size(), f);
+    return written == bytes.size() ? Status::Ok() : IoError(path + ": write failed (" + std::strerror(errno) + ")");
+  });
 }
 
 Status WriteFrame(const Frame& frame, const std::string& path, const WriteOptions& options) {

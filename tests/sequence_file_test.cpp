@@ -257,6 +257,40 @@ TEST(SequenceFile, DamagedAndTruncatedFilesAreRefused) {
   EXPECT_FALSE((*file)->ReadSegment(1).ok());
 }
 
+// amrg-encode's path: segments spilled to an unnamed file, then assembled.
+TEST(SequenceFile, EncodeToFileWritesEncodeToBytesBytesAndLeavesNothingElse) {
+  TempDir dir;
+  SynthOptions synth;
+  synth.frames = 14;
+  synth.triangles = 2000;
+  synth.texture = true;
+  synth.texture_size = 16;
+  const std::string frames = dir.File("frames");
+  test::WriteFigureFrames(frames, synth);
+  EncoderOptions options;
+  options.segment_every = 5;
+  options.tracked_error_samples = 0;
+  EncodeReport in_memory, on_disk;
+  auto bytes = EncodeToBytes(frames, options, &in_memory);
+  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+  const std::string out_dir = dir.File("out");
+  std::filesystem::create_directories(out_dir);
+  const std::string path = out_dir + "/seq.amrg";
+  ASSERT_TRUE(EncodeToFile(frames, path, options, &on_disk).ok());
+  EXPECT_TRUE(ReadBytes(path) == *bytes);
+  EXPECT_EQ(test::ListNames(out_dir), std::vector<std::string>{"seq.amrg"});
+  EXPECT_EQ(on_disk.bytes_total, bytes->size());
+  EXPECT_EQ(on_disk.bytes_tracks, in_memory.bytes_tracks);
+  EXPECT_EQ(on_disk.bytes_corrections, in_memory.bytes_corrections);
+  EXPECT_EQ(on_disk.bytes_base_mesh, in_memory.bytes_base_mesh);
+  EXPECT_EQ(on_disk.segments, 3u);
+  // A frame that fails to load: an error, and neither the file nor a spill.
+  WriteBytes(frames + "/frame_0009.obj", "v 1 2\n");
+  const std::string failed = out_dir + "/failed.amrg";
+  EXPECT_FALSE(EncodeToFile(frames, failed, options).ok());
+  EXPECT_EQ(test::ListNames(out_dir), std::vector<std::string>{"seq.amrg"});
+}
+
 TEST(SequenceFile, DecodeFramesWritesWhatAWholeDecodeWrites) {
   if (!test::ToolsBuilt()) GTEST_SKIP() << "tools not built";
   TempDir dir;

@@ -142,10 +142,9 @@ int main(int argc, char** argv) {
     };
     cli::Timer timer;
     EncodeReport rep;
-    AMRG_ASSIGN_OR_RETURN(std::string bytes, EncodeToBytes(input, options, &rep));
+    AMRG_RETURN_IF_ERROR(EncodeToFile(input, output, options, &rep));
     if (progress) progress->Finish();
     for (const std::string& w : rep.warnings) cli::Log(cli::LogLevel::kWarning, "%s", w.c_str());
-    AMRG_RETURN_IF_ERROR(WriteFileAtomic(output, bytes));
     const double seconds = timer.Seconds();
     const size_t geometry = rep.bytes_total - rep.bytes_texture;
     const std::string chunk = range.empty() ? std::string()
@@ -208,6 +207,7 @@ int main(int argc, char** argv) {
       gltf_options.texture_to_jpeg = [](const EncodedTexture& t) {
         return TranscodeTextureBytesToJpeg(t.bytes, t.file_name, 90);
       };
+      AMRG_ASSIGN_OR_RETURN(std::string bytes, ReadFileMaybeGzip(output));
       AMRG_ASSIGN_OR_RETURN(std::string glb, ExportGltfFromContainer(bytes, gltf_options, &gltf_report));
       AMRG_RETURN_IF_ERROR(cli::WriteGltfAndReport(gltf, glb, gltf_report, gltf_timer.Seconds()));
     }

@@ -125,6 +125,11 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
 // Convenience: EncodeFrames + WriteContainer (segment by segment, the same bytes).
 StatusOr<std::string> EncodeToBytes(const std::string& frames_dir, const EncoderOptions& options,
                                     EncodeReport* report = nullptr);
+// EncodeToBytes into the file `path` (written atomically, WriteFileAtomic's
+// rules), each segment spilled to disk when it is closed: what amrg-encode
+// uses; neither the segments nor the file are held in memory.
+Status EncodeToFile(const std::string& frames_dir, const std::string& path, const EncoderOptions& options,
+                    EncodeReport* report = nullptr);
 
 // Derives the skin binding of every segment that stores none (the encoder
 // stores none: see encoder.cpp), from the canonical base mesh and the node of

@@ -26,6 +26,8 @@
 #include <Eigen/Geometry>
 #include <array>
 #include <cstdint>
+#include <cstdio>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -286,6 +288,33 @@ StatusOr<std::string> WriteContainerWithSegmentChunks(const EncodedSequence& hea
 // WriteContainer checks a segment.
 StatusOr<std::string> WriteSegmentChunks(const EncodedSegment& segment, uint32_t index, uint64_t first_frame,
                                          bool has_materials);
+// Writes an .amrg file a segment at a time, for a writer whose memory must
+// not grow with the sequence: each segment's chunks (WriteSegmentChunks) go
+// to an unnamed spill file beside `path` when it is added (the system
+// deletes it however the process ends); Finish writes the header, the
+// segments, FIDX and END to `path` atomically (WriteFileAtomic's rules).
+// The bytes are WriteContainer's for the same sequence.
+class ContainerFileWriter {
+ public:
+  static StatusOr<std::unique_ptr<ContainerFileWriter>> Create(const std::string& path);
+  ~ContainerFileWriter();
+  ContainerFileWriter(const ContainerFileWriter&) = delete;
+  ContainerFileWriter& operator=(const ContainerFileWriter&) = delete;
+  // The next segment, in order; `has_materials`: the sequence has MATL.
+  // Returns its chunks' bytes as written (for a caller that counts them).
+  StatusOr<std::string> Add(const EncodedSegment& segment, bool has_materials);
+  // `header` is the sequence without its segments (`segments` ignored).
+  // Returns the file's size.
+  StatusOr<uint64_t> Finish(const EncodedSequence& header);
+
+ private:
+  ContainerFileWriter() = default;
+  std::string path_;
+  std::FILE* spill_ = nullptr;
+  std::vector<std::pair<uint32_t, uint64_t>> segments_;  // frame count, bytes
+  uint64_t next_frame_ = 0;
+};
+
 // Appends to `out` every chunk of every segment of `file` (a file
 // ReadContainer accepts), in order and verbatim, but for the SEGM chunks:
 // written anew with the segment index counted from `first_segment` and the

@@ -1,6 +1,8 @@
 // Stage 1: sequence input and frame output (OBJ, PLY; plain or gzipped).
 #pragma once
 
+#include <cstdio>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -115,5 +117,8 @@ StatusOr<std::string> ReadFileMaybeGzip(const std::string& path);
 // whole file or none. Atomic against crashes of this process (no fsync: not
 // against power loss).
 Status WriteFileAtomic(const std::string& path, const std::string& bytes);
+// The same with the bytes written by `write` into the temporary (a file too
+// large to assemble in memory); its error is returned, the temporary removed.
+Status WriteFileAtomicWith(const std::string& path, const std::function<Status(std::FILE* file)>& write);
 
 }  // namespace amrg
