@@ -116,7 +116,8 @@ int main(int argc, char** argv) {
   app.add_option("--frames", range,
                  "encode frames A:B of the directory only (inclusive, 0-based; a chunk for amrg-cat, docs/CHUNKS.md)");
   app.add_option("--segment-every", options.segment_every,
-                 "start a segment at every frame whose index is a multiple of N (0 = as the content asks)")
+                 "start a segment at every frame whose index is a multiple of N: a keyframe interval, which bounds "
+                 "memory and seeking (0 = only where the content asks)")
       ->capture_default_str();
   app.add_option("--report", report_path, "write a JSON report");
   app.add_option("--gltf", gltf, "also write the decoded sequence as one animated, skinned .glb (docs/GLTF.md)");

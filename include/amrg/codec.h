@@ -65,8 +65,11 @@ struct EncoderOptions {
   // multiple of it (a keyframe interval), with nothing carried over from
   // the frames before: a one-process encode gives the segments, byte for
   // byte, of chunks that start at multiples of it, joined. 0: segments start
-  // where the content asks only.
-  uint32_t segment_every = 0;
+  // where the content asks only. The default bounds what an encoder and a
+  // decoder hold (one segment) however long the sequence, and what a seek
+  // decodes, for one base mesh per 600 frames (24 s at 25 fps).
+  static constexpr uint32_t kDefaultSegmentEvery = 600;
+  uint32_t segment_every = kDefaultSegmentEvery;
 };
 
 // What the encoder measured of one decoded frame.
