@@ -532,6 +532,35 @@ uint64_t SegmentBytes(const EncodedSegment& g) {
   return b;
 }
 
+// What decoding a TRCK / CORR payload allocates, per item its counts
+// declare (track_codec.cpp: the quantised grids, then the tracks;
+// correction_codec.cpp: the values, and per vertex its context buffers).
+constexpr uint64_t kTrackDecodeBytesPerNodeFrame = 3 * 8 + 32 + 1 + sizeof(Vec3) + sizeof(Eigen::Quaterniond);
+constexpr uint64_t kCorrectionDecodeBytesPerVertexFrame = 3 * 4;
+constexpr uint64_t kCorrectionDecodeBytesPerVertex = 64;
+
+// A TRCK or CORR payload starts with two counts (nodes or vertices, then
+// frames) that size everything its decoder allocates: they must be the
+// segment's, and what they cost must fit in what the budget leaves, before
+// the payload is decoded. A payload too short to hold them is left to its
+// decoder's own error.
+Status CheckDeclaredCounts(const RawChunk& c, const char* what, uint64_t expected_items, uint32_t expected_frames,
+                           uint64_t bytes_per_item_frame, uint64_t bytes_per_item, uint64_t budget_left) {
+  ByteReader r(c.payload, c.offset + 8);
+  uint64_t items = 0, frames = 0;
+  if (!r.ReadVarint(&items).ok() || !r.ReadVarint(&frames).ok()) return Status::Ok();
+  if (items != expected_items || frames != expected_frames)
+    return ChunkError(c, std::string(what) + " of " + std::to_string(items) + " x " + std::to_string(frames) +
+                             " frames for a segment of " + std::to_string(expected_items) + " x " +
+                             std::to_string(expected_frames) + " frames");
+  const uint64_t bytes = items * frames * bytes_per_item_frame + items * bytes_per_item;
+  if (bytes > budget_left)
+    return ChunkError(c, ResourceExhausted(std::string(what) + ": " + std::to_string(bytes) +
+                                           " bytes (estimated decode memory) exceed what the decode budget's "
+                                           "max_memory_bytes leaves (" + std::to_string(budget_left) + ")"));
+  return Status::Ok();
+}
+
 }  // namespace
 
 namespace internal {
@@ -575,6 +604,13 @@ Status ContainerParser::CloseSegment() {
   }
   const uint32_t nodes = static_cast<uint32_t>(g.graph.nodes.size());
 
+  // The budget left once the base mesh, graph and binding so far are held.
+  auto budget_left = [&]() {
+    const uint64_t used = held_ + SegmentBytes(g);
+    return used < budget_.max_memory_bytes ? budget_.max_memory_bytes - used : 0;
+  };
+  AMRG_RETURN_IF_ERROR(CheckDeclaredCounts(*open->trck, "tracks", nodes, g.frame_count,
+                                           kTrackDecodeBytesPerNodeFrame, 0, budget_left()));
   auto tracks = DecodeTracks(open->trck->payload);
   if (!tracks.ok()) return ChunkError(*open->trck, tracks.status());
   g.tracks = std::move(tracks).value();
@@ -603,6 +639,9 @@ Status ContainerParser::CloseSegment() {
   if (g.binding.vertices.empty() && !AnyVertexHasANode(g.graph))
     return ChunkError(*open->grph, "no SKIN chunk and no vertex with a node: the segment cannot be decoded");
   if (open->corr) {
+    AMRG_RETURN_IF_ERROR(CheckDeclaredCounts(*open->corr, "corrections", vertices, g.frame_count,
+                                             kCorrectionDecodeBytesPerVertexFrame, kCorrectionDecodeBytesPerVertex,
+                                             budget_left()));
     auto corrections = DecodeVertexCorrections(open->corr->payload, g.base_mesh.mesh.triangles);
     if (!corrections.ok()) return ChunkError(*open->corr, corrections.status());
     if (corrections->vertex_count != vertices || corrections->frame_count != g.frame_count)

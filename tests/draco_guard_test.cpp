@@ -165,5 +165,61 @@ TEST(DecodeBudget, FramesAndMemoryOfASequenceAtAndPastTheLimit) {
   EXPECT_NE(small.status().message().find("chunk BMSH"), std::string::npos) << small.status().message();
 }
 
+// The smallest max_memory_bytes ReadContainer accepts `bytes` with.
+uint64_t SmallestBudget(const std::string& bytes) {
+  uint64_t lo = 0, hi = 1ull << 30;  // lo fails, hi passes
+  DecodeBudget b;
+  while (hi - lo > 1) {
+    b.max_memory_bytes = lo + (hi - lo) / 2;
+    (ReadContainer(bytes, b).ok() ? hi : lo) = b.max_memory_bytes;
+  }
+  return hi;
+}
+
+// A few kilobytes of TRCK or CORR can declare hundreds of megabytes of
+// decoded data (1024 items per stream byte): what they would take counts
+// against max_memory_bytes before they are decoded. Just under the smallest
+// budget that reads the file, the chunk refused is the one decoded last.
+TEST(DecodeBudget, TracksAndCorrectionsCountAgainstTheMemoryBudget) {
+  EncodedSequence s = testing::MakeTestSequence(false);
+  s.segments.resize(1);
+  s.frame_names.clear();
+  EncodedSegment& g = s.segments[0];
+  const uint32_t frames = 20000;  // 6 nodes: 120 000 node-frames
+  s.frame_count = g.frame_count = frames;
+  auto tracks = QuantizeTracks(testing::MakeSmoothTracks(6, frames, /*rotations=*/true, 3));
+  ASSERT_TRUE(tracks.ok()) << tracks.status().message();
+  g.tracks = std::move(tracks).value();
+  auto bytes = WriteContainer(s);
+  ASSERT_TRUE(bytes.ok()) << bytes.status().message();
+  uint64_t smallest = SmallestBudget(*bytes);
+  EXPECT_GT(smallest, 120000u * 100) << "the tracks' ~113 bytes per node-frame are not counted";
+  DecodeBudget b;
+  b.max_memory_bytes = smallest - 1;
+  auto over = ReadContainer(*bytes, b);
+  ASSERT_FALSE(over.ok());
+  EXPECT_EQ(over.status().code(), StatusCode::kResourceExhausted) << over.status().message();
+  EXPECT_NE(over.status().message().find("chunk TRCK"), std::string::npos) << over.status().message();
+
+  // Corrections: 12 bytes per vertex-frame, while the decoded tracks (57
+  // bytes per node-frame) are held.
+  VertexCorrections k;
+  k.vertex_count = static_cast<uint32_t>(g.base_mesh.mesh.positions.size());
+  k.frame_count = frames;
+  k.steps.assign(frames, CorrectionSteps{1e-4, 1e-4});
+  k.modes.assign(frames, 0);
+  k.values.assign(uint64_t{k.vertex_count} * frames, {0, 0, 0});
+  g.corrections = k;
+  bytes = WriteContainer(s);
+  ASSERT_TRUE(bytes.ok()) << bytes.status().message();
+  const uint64_t with_corrections = SmallestBudget(*bytes);
+  EXPECT_GE(with_corrections, k.values.size() * 12 + 120000u * 57);
+  b.max_memory_bytes = with_corrections - 1;
+  over = ReadContainer(*bytes, b);
+  ASSERT_FALSE(over.ok());
+  EXPECT_EQ(over.status().code(), StatusCode::kResourceExhausted) << over.status().message();
+  EXPECT_NE(over.status().message().find("chunk CORR"), std::string::npos) << over.status().message();
+}
+
 }  // namespace
 }  // namespace amrg
