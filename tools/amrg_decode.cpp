@@ -5,7 +5,9 @@
 // (one material per input material, usemtl groups in the OBJ) + every
 // texture, or PLY (with colour when the base mesh has it). --gltf
 // writes the whole sequence as one skinned, animated glTF 2.0 binary
-// (docs/GLTF.md), written atomically.
+// (docs/GLTF.md), written atomically. Frames alone are decoded one segment
+// at a time through the file's frame index (SequenceFile): --frames A:B reads
+// only the segments that hold them, and memory does not grow with the file.
 //
 // Nothing half-written: every output path is checked before any work, the
 // files are written into a staging directory OUT_DIR/.amrg-decode.<pid>/ and
@@ -14,6 +16,9 @@
 // (and OUT_DIR if this run created it), so OUT_DIR never holds part of a
 // decode.
 #include <unistd.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 #include <algorithm>
 #include <csignal>
@@ -182,6 +187,12 @@ int main(int argc, char** argv) {
       const uint32_t k = file->SegmentOfFrame(t);
       if (current.segments.empty() || current.segments[0].first_frame != file->segments()[k].first_frame) {
         current.segments.clear();  // before the next one is read: one segment in memory
+#ifdef __GLIBC__
+        // Segments of different base meshes leave the heap fragmented; glibc
+        // keeps what they freed (its mmap threshold rises after the first
+        // large free) and the peak grows with the number of segments.
+        malloc_trim(0);
+#endif
         AMRG_ASSIGN_OR_RETURN(EncodedSegment segment, file->ReadSegment(k));
         AMRG_RETURN_IF_ERROR(BindSegment(segment));
         current.segments.push_back(std::move(segment));
