@@ -468,6 +468,7 @@ TEST(AmrgInfo, ListsAValidFileAndRejectsATruncatedOne) {
   };
   ASSERT_EQ(run(good), 0) << slurp(err);
   EXPECT_NE(slurp(out).find("chunks: 17"), std::string::npos) << slurp(out);
+  EXPECT_NE(slurp(out).find("frame index: yes"), std::string::npos) << slurp(out);
   EXPECT_NE(slurp(out).find("segment 1: frames 3..4"), std::string::npos) << slurp(out);
   ASSERT_EQ(run(good + " --json"), 0);
   EXPECT_NE(slurp(out).find("\"crc_ok\": true"), std::string::npos);

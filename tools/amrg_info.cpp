@@ -4,6 +4,7 @@
 // offset, length, CRC), the sequence (frames, fps, names), each segment
 // (frames, base mesh, nodes, tracks) and the bytes per part. A damaged file
 // is listed as far as its framing allows, then reported as one error line.
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -127,6 +128,7 @@ int main(int argc, char** argv) {
       const amrg::EncodedSequence& s = *sequence;
       json seq = {{"frames", s.frame_count}, {"fps", s.fps},          {"segments", s.segments.size()},
                   {"encoder", s.encoder},    {"source_bytes", s.source_bytes},
+                  {"frame_index", parts.frame_index > 0},
                   {"frame_names", s.frame_names.empty() ? json(nullptr)
                                                         : json({s.frame_names.front(), s.frame_names.back()})}};
       if (s.source_bytes > 0 && parts.total_without_texture(bytes.size()) > 0) {
@@ -190,6 +192,12 @@ int main(int argc, char** argv) {
                     s.fps > 0 ? FormatNumber(s.fps).c_str() : "unknown", s.segments.size(), s.encoder.c_str());
         if (!s.frame_names.empty()) {
           std::printf("frame names: %s .. %s\n", s.frame_names.front().c_str(), s.frame_names.back().c_str());
+        }
+        if (!s.segments.empty()) {
+          const bool indexed = std::any_of(chunks.begin(), chunks.end(), [](const ChunkInfo& c) { return c.type == "FIDX"; });
+          std::printf(indexed ? "frame index: yes (FIDX): a decoder reads only the segments it needs\n"
+                              : "frame index: none (written before format 1.3): segments are found by walking the "
+                                "chunks\n");
         }
         const auto first = amrg::SequenceFirstFrame(s);
         if (!first.ok())
