@@ -813,7 +813,7 @@ Status ContainerParser::Feed(const RawChunk& c) {
     case kChunkFrameIndex: {
       AMRG_RETURN_IF_ERROR(EndSequenceScope(c));
       if (open_) AMRG_RETURN_IF_ERROR(CloseSegment());
-      if (starts_.empty()) return ChunkError(c, "a frame index (FIDX) in a file without segments");
+      if (starts_.empty()) return ChunkError(c, "a frame index (FIDX) before any segment");
       AMRG_ASSIGN_OR_RETURN(FrameIndex index, DecodeFrameIndex(c));
       AMRG_RETURN_IF_ERROR(CheckIndex(c, index));
       index_seen_ = true;

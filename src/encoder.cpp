@@ -889,8 +889,9 @@ StatusOr<std::string> EncodeToBytes(const std::string& frames_dir, const Encoder
   return bytes;
 }
 
-// The same bytes, with the segments spilled to disk as they are made: the
-// memory does not grow with the sequence's length at all.
+// The same bytes, with the segments spilled to disk as they are made: what
+// grows with the sequence's length is its frame names and the per-frame
+// report, not the segments or the file.
 Status EncodeToFile(const std::string& frames_dir, const std::string& path, const EncoderOptions& options,
                     EncodeReport* report) {
   AMRG_ASSIGN_OR_RETURN(std::unique_ptr<ContainerFileWriter> writer, ContainerFileWriter::Create(path));
