@@ -1004,7 +1004,10 @@ bool HasGzipMagic(const std::string& s) {
 
 constexpr size_t kMaxInflatedBytes = size_t(4) << 30;  // 4 GiB: refuse gzip bombs
 
-StatusOr<std::string> Gunzip(const std::string& in, const std::string& path) {
+// `max_bytes` below kMaxInflatedBytes is a caller's budget: exceeding it is
+// kResourceExhausted rather than a broken file.
+StatusOr<std::string> Gunzip(const std::string& in, const std::string& path, uint64_t max_bytes = kMaxInflatedBytes) {
+  const uint64_t limit = std::min<uint64_t>(max_bytes, kMaxInflatedBytes);
   std::string out;
   // The gzip trailer holds the size mod 2^32: a good first guess, but only
   // a guess (a corrupted or hostile trailer can say anything), so it is
@@ -1012,7 +1015,7 @@ StatusOr<std::string> Gunzip(const std::string& in, const std::string& path) {
   if (in.size() >= 18) {
     uint32_t isize;
     std::memcpy(&isize, in.data() + in.size() - 4, 4);
-    const size_t cap = std::min<size_t>(in.size() * 1032, size_t(1) << 30);
+    const size_t cap = std::min<size_t>({in.size() * 1032, size_t(1) << 30, size_t(limit)});
     out.reserve(std::min<size_t>(std::max<size_t>(isize, in.size()), cap));
   }
   z_stream zs;
@@ -1027,8 +1030,11 @@ StatusOr<std::string> Gunzip(const std::string& in, const std::string& path) {
     zs.avail_out = sizeof(buf);
     ret = inflate(&zs, Z_NO_FLUSH);
     out.append(buf, sizeof(buf) - zs.avail_out);
-    if (out.size() > kMaxInflatedBytes) {
+    if (out.size() > limit) {
       inflateEnd(&zs);
+      if (limit < kMaxInflatedBytes)
+        return ResourceExhausted(FileName(path) + ": decompresses to more than " + std::to_string(limit) +
+                                 " bytes, the decode budget's max_memory_bytes");
       return InvalidData(FileName(path) + ": decompresses to more than 4 GiB");
     }
     if (ret == Z_STREAM_END) {
@@ -1272,7 +1278,7 @@ StatusOr<MeshFormat> MeshFormatFromPath(const std::string& path) {
   return InvalidArgument(path + ": not a mesh file name (.obj, .ply, .obj.gz or .ply.gz)");
 }
 
-StatusOr<std::string> ReadFileMaybeGzip(const std::string& path) {
+StatusOr<std::string> ReadFileMaybeGzip(const std::string& path, uint64_t max_inflated_bytes) {
   std::error_code ec;
   const fs::file_status st = fs::status(path, ec);
   if (ec || !fs::exists(st)) return NotFound(path + ": no such file");
@@ -1288,7 +1294,7 @@ StatusOr<std::string> ReadFileMaybeGzip(const std::string& path) {
   const bool failed = std::ferror(f) != 0;
   std::fclose(f);
   if (failed) return IoError(path + ": read error");
-  if (HasGzipMagic(data)) return Gunzip(data, path);
+  if (HasGzipMagic(data)) return Gunzip(data, path, max_inflated_bytes);
   return data;
 }
 

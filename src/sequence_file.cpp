@@ -51,7 +51,7 @@ StatusOr<std::unique_ptr<SequenceFile>> SequenceFile::Open(const std::string& pa
   if (IsGzip(two)) {  // no random access into a gzip stream: decompressed whole
     std::fclose(f->file_);
     f->file_ = nullptr;
-    AMRG_ASSIGN_OR_RETURN(f->memory_, ReadFileMaybeGzip(path));
+    AMRG_ASSIGN_OR_RETURN(f->memory_, ReadFileMaybeGzip(path, budget.max_memory_bytes));
     f->size_ = f->memory_.size();
   }
   const Status located = f->Locate();

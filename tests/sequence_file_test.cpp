@@ -165,6 +165,33 @@ TEST(SequenceFile, AGzipFileIsReadFromMemory) {
   EXPECT_TRUE((*file)->ReadSegment(1).ok());
 }
 
+// 8 MB of zeros in 8 KB of gzip: refused by the budget while it inflates,
+// by the container once it fits.
+TEST(SequenceFile, AGzipFileBeyondTheBudgetIsRefusedWhileItInflates) {
+  TempDir dir;
+  const std::string path = dir.File("bomb.amrg.gz");
+  gzFile gz = gzopen(path.c_str(), "wb9");
+  ASSERT_NE(gz, nullptr);
+  const std::string zeros(1 << 20, '\0');
+  for (int i = 0; i < 8; ++i) ASSERT_EQ(gzwrite(gz, zeros.data(), static_cast<unsigned>(zeros.size())), 1 << 20);
+  ASSERT_EQ(gzclose(gz), Z_OK);
+  DecodeBudget budget;
+  budget.max_memory_bytes = 1 << 20;
+  auto small = SequenceFile::Open(path, budget);
+  ASSERT_FALSE(small.ok());
+  EXPECT_EQ(small.status().code(), StatusCode::kResourceExhausted) << small.status().ToString();
+  EXPECT_NE(small.status().message().find("max_memory_bytes"), std::string::npos) << small.status().ToString();
+  auto large = SequenceFile::Open(path);
+  ASSERT_FALSE(large.ok());
+  EXPECT_EQ(large.status().code(), StatusCode::kInvalidData) << large.status().ToString();
+  if (!test::ToolsBuilt()) return;
+  const test::RunResult r = RunCli("amrg-decode", "--max-memory-mb 1 -o " + Quote(dir.File("out")) + " " + Quote(path),
+                                   dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_TRUE(r.one_error_line()) << r;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("out")));
+}
+
 // Each forgery has a valid CRC: only the index's own checks can catch it.
 TEST(SequenceFile, AnIndexThatDisagreesWithTheFileIsRefusedByBothReaders) {
   TempDir dir;

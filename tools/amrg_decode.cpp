@@ -93,7 +93,7 @@ int main(int argc, char** argv) {
     std::optional<EncodedSequence> whole;
     std::unique_ptr<SequenceFile> file;
     if (!gltf.empty()) {
-      AMRG_ASSIGN_OR_RETURN(std::string bytes, ReadFileMaybeGzip(input));
+      AMRG_ASSIGN_OR_RETURN(std::string bytes, ReadFileMaybeGzip(input, budget.max_memory_bytes));
       auto sequence = ReadContainer(bytes, budget);
       if (!sequence.ok()) return Status(sequence.status().code(), input + ": " + sequence.status().message());
       AMRG_RETURN_IF_ERROR(BindSegments(*sequence));

@@ -1,6 +1,7 @@
 // Stage 1: sequence input and frame output (OBJ, PLY; plain or gzipped).
 #pragma once
 
+#include <cstdint>
 #include <cstdio>
 #include <functional>
 #include <string>
@@ -108,8 +109,11 @@ Status WriteMtl(const std::string& path, const std::string& material_name,
 // (omitted when empty), atomically. The names WriteFrame's usemtl lines use.
 Status WriteMtl(const std::string& path, const std::vector<Material>& materials);
 
-// Reads a whole file, transparently gunzipping when it starts with the gzip magic.
-StatusOr<std::string> ReadFileMaybeGzip(const std::string& path);
+// Reads a whole file, transparently gunzipping when it starts with the gzip
+// magic. Decompressed data over `max_inflated_bytes` (a decoder's budget:
+// DecodeBudget::max_memory_bytes) is kResourceExhausted; over 4 GiB it is
+// refused as a gzip bomb whatever the budget.
+StatusOr<std::string> ReadFileMaybeGzip(const std::string& path, uint64_t max_inflated_bytes = UINT64_MAX);
 
 // Atomic file write: writes `bytes` to path.tmp.<pid>.<n>, then renames onto
 // path; the temporary is removed on failure. SIGINT, SIGTERM and SIGHUP are
