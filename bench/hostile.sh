@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Worst decode time and peak RSS per KB of input over the container corpus
-# and ~1000 forged files (valid CRCs; counts at and past every limit), in a
+# and ~10 000 forged files (valid CRCs; int32 max in every payload chunk,
+# counts at and past every limit: bench/hostile_forge.cpp), in a
 # release build (docs/HOSTILE_INPUT.md "Bounded decoding").
 #
 #   bench/hostile.sh [BUILD_DIR] [OUT.json]     defaults: build, build/hostile.json

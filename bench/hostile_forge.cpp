@@ -4,11 +4,16 @@
 //   hostile_forge measure FILE...              decodes each file in a child process and prints
 //                                              one JSON object per file: bytes, seconds, peak RSS
 //
-// Forged copies, per BMSH chunk of a seed: the int32 0x7fffffff written at
-// evenly spread offsets of the Draco stream (the tex-coord orientation count
-// is one of them), and the BMSH prefix's vertex / triangle counts (and
-// Draco's face count with them) at and one past every limit: the format's,
-// the default budget's, and what the stream's size allows.
+// Forged copies of each seed:
+//  - per payload chunk (BMSH, CUVS, FMAT, GRPH, SKIN, TRCK, CORR, FIDX): the
+//    int32 0x7fffffff written at evenly spread offsets (for BMSH, of the
+//    Draco stream: the tex-coord orientation count is one of them);
+//  - per BMSH: the prefix's vertex / triangle counts (and Draco's face count
+//    with them) at and one past every limit: the format's, the default
+//    budget's, and what the stream's size allows;
+//  - per TRCK / CORR: the two counts their payload starts with (nodes or
+//    vertices, frames) at and one past the format's item limit, and the
+//    segment's own counts with one of them doubled.
 #include <sys/resource.h>
 #include <sys/time.h>
 #include <sys/wait.h>
@@ -119,18 +124,37 @@ int Forge(const std::string& dir, const std::vector<std::string>& seeds) {
     const std::string file = ReadAll(seeds[s]);
     auto chunks = amrg::ListChunks(file);
     if (!chunks.ok()) continue;
-    int bmsh = 0;
+    int index = 0;
     for (const amrg::ChunkInfo& c : *chunks) {
-      if (c.type != "BMSH") continue;
+      static const char* const kForged[] = {"BMSH", "CUVS", "FMAT", "GRPH", "SKIN", "TRCK", "CORR", "FIDX"};
+      if (std::find(std::begin(kForged), std::end(kForged), c.type) == std::end(kForged)) continue;
       const std::string payload = file.substr(c.offset + 8, GetU32(file, c.offset + 4));
-      const std::string tag = "s" + std::to_string(s) + "_b" + std::to_string(bmsh++);
+      const std::string tag = "s" + std::to_string(s) + "_" + c.type + std::to_string(index++);
       // int32 max at spread offsets of the payload (at most 120 per chunk).
       const size_t step = payload.size() / 120 + 1;
-      for (size_t at = 3; at + 4 <= payload.size(); at += step) {
+      for (size_t at = c.type == "BMSH" ? 3 : 0; at + 4 <= payload.size(); at += step) {
         std::string forged = payload;
         PutU32(&forged, at, 0x7fffffffu);
         emit(WithPayload(file, c.offset, forged), tag + "_int32max_" + std::to_string(at));
       }
+      if (c.type == "TRCK" || c.type == "CORR") {
+        size_t pos = 0;
+        const uint64_t items = GetVarint(payload, &pos), frames = GetVarint(payload, &pos);
+        const std::string rest = payload.substr(pos);
+        const uint64_t limit = c.type == "TRCK" ? amrg::ContainerLimits::kMaxNodeFrames
+                                                : amrg::ContainerLimits::kMaxCorrectionVertexFrames;
+        const std::pair<uint64_t, uint64_t> counts[] = {
+            {items, limit / std::max<uint64_t>(items, 1)}, {items, limit / std::max<uint64_t>(items, 1) + 1},
+            {limit / std::max<uint64_t>(frames, 1), frames}, {2 * items, frames}, {items, 2 * frames}};
+        for (const auto& [a, b] : counts) {
+          std::string forged;
+          PutVarint(&forged, a);
+          PutVarint(&forged, b);
+          emit(WithPayload(file, c.offset, forged + rest),
+               tag + "_counts_" + std::to_string(a) + "x" + std::to_string(b));
+        }
+      }
+      if (c.type != "BMSH") continue;
       const uint64_t by_size = 64 * payload.size() + 4096;
       const std::pair<const char*, uint64_t> limits[] = {
           {"format", amrg::ContainerLimits::kMaxTriangles}, {"budget", budget.max_triangles}, {"size", by_size}};
