@@ -54,10 +54,11 @@ class ContainerParser {
   Status Feed(const RawChunk& c);
   bool ended() const { return ended_; }
 
-  // Random access. After the sequence scope has been fed (every chunk
-  // before the first SEGM): EndSequenceScope at the chunk that ends it, then
-  // for each segment wanted BeginSegment(k, its first frame), Feed its
-  // chunks, FinishSegment, which leaves it as the only entry of
+  // Random access. The sequence scope: Feed every chunk before the first
+  // SEGM, then EndSequenceScope at the chunk that ends it. One segment alone:
+  // a parser over a sequence that holds the scope's frame count and
+  // materials, BeginSegment(k, its first frame, HEAD's segment count), Feed
+  // its chunks, FinishSegment, which leaves it as the only entry of
   // sequence->segments.
   Status EndSequenceScope(const RawChunk& at);
   uint32_t head_segment_count() const { return head_segment_count_; }
