@@ -20,7 +20,6 @@ usage() {
   echo "usage: scripts/encode-parallel.sh FRAMES_DIR OUT.amrg --chunk N [--jobs J] [--build DIR] [--force] [-- AMRG_ENCODE_ARGS...]" >&2
   exit 2
 }
-die() { echo "error: $1" >&2; exit "${2:-2}"; }
 
 BUILD="${AMRG_BUILD:-$ROOT/build}"
 CHUNK=""
@@ -43,19 +42,12 @@ done
 [ "${#POSITIONAL[@]}" = 2 ] && [ -n "$CHUNK" ] || usage
 FRAMES="${POSITIONAL[0]}"
 OUT="${POSITIONAL[1]}"
-[[ "$CHUNK" =~ ^[1-9][0-9]*$ ]] || die "--chunk $CHUNK: expected a positive number of frames"
 [[ "$JOBS" =~ ^[1-9][0-9]*$ ]] || die "--jobs $JOBS: expected a positive number"
-check_encode_args "${EXTRA[@]}"
-for tool in amrg-encode amrg-cat; do
-  [ -x "$BUILD/$tool" ] || die "$BUILD/$tool not built (--build DIR or AMRG_BUILD)"
-done
+check_chunk_job "$CHUNK" "$BUILD" "$OUT" "${FORCE[*]}" "${EXTRA[@]}"
 # Debian's moreutils has another `parallel`, with other options.
 parallel --version 2>/dev/null | grep -q '^GNU parallel' ||
   die "GNU parallel not found (apt-get install parallel, or scripts/install-slurm-deps.sh)"
-# amrg-cat would refuse too, but only after the whole encode.
-[ ! -e "$OUT" ] || [ "${#FORCE[@]}" = 1 ] || die "$OUT exists (--force to overwrite)"
 OUT_DIR="$(dirname "$OUT")"
-[ -d "$OUT_DIR" ] || die "$OUT_DIR: no such directory"
 
 FRAME_COUNT="$(count_frames "$FRAMES")"
 CHUNKS=$(((FRAME_COUNT + CHUNK - 1) / CHUNK))

@@ -53,3 +53,22 @@ check_encode_args() {
     esac
   done
 }
+
+die() { echo "error: $1" >&2; exit "${2:-2}"; }
+
+# check_chunk_job CHUNK BUILD OUT FORCE [AMRG_ENCODE_ARGS...]: what both
+# drivers check before any work: CHUNK a positive number of frames, the
+# encoder options allowed, amrg-encode and amrg-cat built in BUILD, OUT free
+# (unless FORCE is --force; amrg-cat would refuse too, but only after the
+# whole encode) in an existing directory.
+check_chunk_job() {
+  local chunk="$1" build="$2" out="$3" force="$4" tool
+  shift 4
+  [[ "$chunk" =~ ^[1-9][0-9]*$ ]] || die "--chunk $chunk: expected a positive number of frames"
+  check_encode_args "$@"
+  for tool in amrg-encode amrg-cat; do
+    [ -x "$build/$tool" ] || die "$build/$tool not built (--build DIR or AMRG_BUILD)"
+  done
+  [ ! -e "$out" ] || [ "$force" = --force ] || die "$out exists (--force to overwrite)"
+  [ -d "$(dirname "$out")" ] || die "$(dirname "$out"): no such directory"
+}

@@ -25,7 +25,6 @@ usage() {
   echo "usage: scripts/slurm/submit.sh FRAMES_DIR OUT.amrg --chunk N [--work DIR] [--build DIR] [--force] [--sbatch OPT]... [-- AMRG_ENCODE_ARGS...]" >&2
   exit 2
 }
-die() { echo "error: $1" >&2; exit "${2:-2}"; }
 
 BUILD="${AMRG_BUILD:-$ROOT/build}"
 CHUNK=""
@@ -50,15 +49,8 @@ done
 [ "${#POSITIONAL[@]}" = 2 ] && [ -n "$CHUNK" ] || usage
 FRAMES="${POSITIONAL[0]}"
 OUT="${POSITIONAL[1]}"
-[[ "$CHUNK" =~ ^[1-9][0-9]*$ ]] || die "--chunk $CHUNK: expected a positive number of frames"
-check_encode_args "${EXTRA[@]}"
+check_chunk_job "$CHUNK" "$BUILD" "$OUT" "${FORCE[*]}" "${EXTRA[@]}"
 command -v sbatch >/dev/null || die "sbatch not found: not a Slurm submit host?"
-for tool in amrg-encode amrg-cat; do
-  [ -x "$BUILD/$tool" ] || die "$BUILD/$tool not built (--build DIR or AMRG_BUILD)"
-done
-# The join would refuse too, but only after the whole array has run.
-[ ! -e "$OUT" ] || [ "${#FORCE[@]}" = 1 ] || die "$OUT exists (--force to overwrite)"
-[ -d "$(dirname "$OUT")" ] || die "$(dirname "$OUT"): no such directory"
 
 FRAME_COUNT="$(count_frames "$FRAMES")"
 CHUNKS=$(((FRAME_COUNT + CHUNK - 1) / CHUNK))

@@ -208,7 +208,7 @@ ok "one process: --segment-every $CHUNK, $(stat -c %s "$T/one.amrg") bytes, $ONE
 
 # 3. The Slurm array and its join.
 t0=$EPOCHREALTIME
-if "$ROOT/scripts/slurm/submit.sh" "$T/frames" "$T/slurm.amrg" --chunk "$CHUNK" --build "$BUILD" --work "$T/work" \
+if "$ROOT/scripts/slurm/submit.sh" "$T/frames" "$T/slurm.amrg" --chunk "$CHUNK" --build "$BUILD" --work "$T/jobs" \
   >"$T/submit.out" 2>&1; then
   read -r ARRAY JOIN <<<"$(job_ids "$T/submit.out")"
   if ! wait_job "$JOIN" 150; then
@@ -218,12 +218,12 @@ if "$ROOT/scripts/slurm/submit.sh" "$T/frames" "$T/slurm.amrg" --chunk "$CHUNK" 
     states="$(job_states "$ARRAY" | sort | uniq -c | xargs)"
     if [ "$states" != "$CHUNKS COMPLETED" ] || [ "$(job_states "$JOIN")" != COMPLETED ]; then
       bad "slurm: array $ARRAY: $states; join $JOIN: $(job_states "$JOIN")"
-      show "$T/submit.out" "$T"/work/logs/*
+      show "$T/submit.out" "$T"/jobs/logs/*
     elif ! cmp "$T/slurm.amrg" "$T/one.amrg"; then
       bad "slurm: the joined file is not the one-process file"
-      show "$T"/work/logs/*
-    elif [ "$(cd "$T/work" && echo *)" != logs ]; then
-      bad "slurm: left in the work directory: $(cd "$T/work" && echo *)"
+      show "$T"/jobs/logs/*
+    elif [ "$(cd "$T/jobs" && echo *)" != logs ]; then
+      bad "slurm: left in the work directory: $(cd "$T/jobs" && echo *)"
     else
       ok "slurm: array $ARRAY ($CHUNKS chunks of $CHUNK) + join $JOIN = the one-process file, submit to join done $ARRAY_S s"
     fi
@@ -250,7 +250,7 @@ fi
 
 # 5. Failures write nothing: an option every chunk's encoder refuses.
 if "$ROOT/scripts/slurm/submit.sh" "$T/frames" "$T/slurm_bad.amrg" --chunk "$CHUNK" --build "$BUILD" \
-  --work "$T/work_bad" -- --max-error 1000 >"$T/submit_bad.out" 2>&1; then
+  --work "$T/jobs_bad" -- --max-error 1000 >"$T/submit_bad.out" 2>&1; then
   read -r ARRAY JOIN <<<"$(job_ids "$T/submit_bad.out")"
   if wait_job "$JOIN" 60 && [ "$(job_states "$ARRAY" | sort -u)" = FAILED ] &&
      [ "$(job_states "$JOIN")" = CANCELLED ] && [ ! -e "$T/slurm_bad.amrg" ]; then
