@@ -1084,22 +1084,21 @@ std::string FrameIndexAndEnd(uint64_t first_segment, const std::vector<std::pair
 }
 
 // Appends FrameIndexAndEnd for the segments that start at `first_segment` of
-// `out` and run to its end: this writer's own chunks, or chunks copied with
-// their CRCs checked.
+// `out` and run to its end: chunks copied with their CRCs checked, so only
+// the framing is read (type and length; no CRC recomputed).
 void AppendFrameIndexAndEnd(size_t first_segment, std::string* out) {
   std::vector<std::pair<uint32_t, uint64_t>> segments;  // frame count, bytes
-  for (size_t pos = first_segment; pos < out->size();) {
-    RawChunk c;
-    const Status framing = NextChunk(*out, pos, 0, internal::kUnknownChunkIndex, &c);
-    assert(framing.ok());
-    (void)framing;
-    if (TypeOf(c.type) == kChunkSegment) {
+  for (size_t pos = first_segment; pos + kChunkOverhead <= out->size();) {
+    uint32_t length = 0;
+    for (int i = 0; i < 4; ++i) length |= uint32_t{static_cast<uint8_t>((*out)[pos + 4 + i])} << (8 * i);
+    if (TypeOf(std::string_view(*out).substr(pos, 4)) == kChunkSegment) {
       uint32_t index = 0, first = 0, count = 0;
-      (void)DecodeSegmentHeader(c.payload, c.offset + 8, &index, &first, &count);
+      (void)DecodeSegmentHeader(std::string_view(*out).substr(pos + 8, length), pos + 8, &index, &first, &count);
       segments.push_back({count, 0});
     }
-    segments.back().second += kChunkOverhead + c.payload.size();
-    pos += kChunkOverhead + c.payload.size();
+    assert(!segments.empty());  // the first chunk is a SEGM
+    segments.back().second += kChunkOverhead + length;
+    pos += kChunkOverhead + length;
   }
   *out += FrameIndexAndEnd(first_segment, segments);
 }
@@ -1114,9 +1113,13 @@ StatusOr<std::string> WriteContainer(const EncodedSequence& sequence, const Cont
   AMRG_RETURN_IF_ERROR(ValidateSequence(sequence));
   std::string out = HeadBytes(sequence, sequence.segments.size());
   const size_t first_segment = out.size();
-  for (size_t i = 0; i < sequence.segments.size(); ++i)
+  std::vector<std::pair<uint32_t, uint64_t>> segments;  // frame count, bytes: the index
+  for (size_t i = 0; i < sequence.segments.size(); ++i) {
+    const size_t before = out.size();
     AMRG_RETURN_IF_ERROR(AppendSegmentChunks(sequence.segments[i], static_cast<uint32_t>(i), &out));
-  AppendFrameIndexAndEnd(first_segment, &out);
+    segments.push_back({sequence.segments[i].frame_count, out.size() - before});
+  }
+  out += FrameIndexAndEnd(first_segment, segments);
   if (options.verify) {
     auto back = ReadContainer(out);
     if (!back.ok()) return Internal("verify: the written file does not read back: " + back.status().message());
