@@ -2,7 +2,9 @@
 //
 // The bytes are parsed twice: from memory (ParseFrame) and from a file in a
 // private temporary directory (ReadFrame), which must give the same result;
-// a frame that was read is then cleaned. The directory holds nothing else,
+// where the reader skipped OpenMesh's importer (an oriented manifold, no
+// vertex duplicated), the importer must agree that it splits nothing; a
+// frame that was read is then cleaned. The directory holds nothing else,
 // so mtllib / TextureFile names resolve to nothing unless they are absolute.
 #pragma once
 
@@ -16,6 +18,7 @@
 
 #include "amrg/clean.h"
 #include "amrg/io.h"
+#include "frame_topology.h"
 #include "fuzz_util.h"
 
 namespace amrg::fuzz {
@@ -56,6 +59,11 @@ inline void FuzzMeshReader(const uint8_t* data, size_t size, const char* name) {
   AMRG_FUZZ_CHECK(parsed->triangles == read->triangles);
   AMRG_FUZZ_CHECK(parsed->triangle_materials == read->triangle_materials);
   AMRG_FUZZ_CHECK(memory_report.duplicated_vertices == file_report.duplicated_vertices);
+  if (memory_report.duplicated_vertices == 0 && IsOrientedManifold(parsed->positions.size(), parsed->triangles)) {
+    std::vector<Triangle> triangles = parsed->triangles;
+    StatusOr<std::vector<uint32_t>> split = SplitFacesThroughOpenMesh(parsed->positions.size(), triangles, path);
+    AMRG_FUZZ_CHECK(split.ok() && split->empty());
+  }
 
   StatusOr<CleanMesh> clean = CleanFrame(*parsed);
   if (!clean.ok()) return;

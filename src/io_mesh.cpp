@@ -22,22 +22,13 @@
 //         "successfully" with garbage faces. Neither gives a usable error.
 //     So the parsers are ours: exact doubles, exact UV indices, errors with
 //     file and line (or element and item).
-//  3. Topology: the parsed triangles go through OpenMesh's importer
-//     (IO::ImporterT<TriMesh>, the same code read_mesh uses), in file order,
-//     so a frame is exactly what an OpenMesh-based reader would build: faces
-//     OpenMesh cannot add to a halfedge mesh (non-manifold, orientation
-//     conflict) get duplicated vertices, which we detect and count. omerr()
-//     is silenced while that runs, so nothing reaches stderr.
+//  3. Topology (src/frame_topology.h): faces an OpenMesh halfedge mesh
+//     cannot take (non-manifold, orientation conflict) get duplicated
+//     vertices, exactly as OpenMesh's importer gives them, counted in the
+//     report. The importer runs only where the frame is not an oriented
+//     manifold.
 #include "amrg/io.h"
 
-// OpenMesh's VectorT default constructor leaves its data uninitialised by
-// design; gcc 12 then flags the property containers' push_back(T()) when
-// they are inlined here. Not our code, not a bug: silenced for this file.
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#include <OpenMesh/Core/IO/MeshIO.hh>  // must come first of the OpenMesh headers
-#include <OpenMesh/Core/IO/importer/ImporterT.hh>
-#include <OpenMesh/Core/Mesh/DefaultTriMesh.hh>
-#include <OpenMesh/Core/System/omstream.hh>
 #include <pthread.h>
 #include <unistd.h>
 #include <zlib.h>
@@ -54,6 +45,8 @@
 #include <filesystem>
 #include <mutex>
 #include <sstream>
+
+#include "frame_topology.h"
 
 namespace amrg {
 
@@ -905,32 +898,7 @@ StatusOr<ParsedMesh> ParsePly(const std::string& data, const std::string& path) 
 }
 
 // ---------------------------------------------------------------------------
-// Topology through OpenMesh's importer
-
-std::mutex& OpenMeshMutex() {
-  static std::mutex mu;
-  return mu;
-}
-
-// Silences omerr() while alive, so OpenMesh's messages ("complex edge", ...)
-// do not reach stderr; what they say is counted in ReadReport instead. Uses
-// disable()/enable(): mostream::disconnect() does not free its target (a leak
-// per call). Holds the lock that serialises our use of OpenMesh's global
-// streams.
-class OmerrSilencer {
- public:
-  OmerrSilencer() : lock_(OpenMeshMutex()), was_enabled_(::omerr().is_enabled()) { ::omerr().disable(); }
-  ~OmerrSilencer() {
-    ::omerr().flush();
-    if (was_enabled_) ::omerr().enable();
-  }
-  OmerrSilencer(const OmerrSilencer&) = delete;
-  OmerrSilencer& operator=(const OmerrSilencer&) = delete;
-
- private:
-  std::lock_guard<std::mutex> lock_;
-  bool was_enabled_;
-};
+// Topology (src/frame_topology.h)
 
 StatusOr<Frame> BuildFrame(ParsedMesh&& pm, const std::string& path, ReadReport* report) {
   Frame frame;
@@ -945,39 +913,10 @@ StatusOr<Frame> BuildFrame(ParsedMesh&& pm, const std::string& path, ReadReport*
   report->dropped_faces = pm.dropped;
   report->warnings.insert(report->warnings.end(), pm.warnings.begin(), pm.warnings.end());
 
-  frame.triangles.resize(nt);
-  std::vector<uint32_t> duplicate_of;  // source vertex of each appended duplicate
-  {
-    OpenMesh::TriMesh mesh;
-    mesh.request_vertex_status();
-    mesh.request_face_status();
-    mesh.reserve(static_cast<unsigned>(nv), static_cast<unsigned>(nt * 3 / 2 + 3), static_cast<unsigned>(nt));
-    OpenMesh::IO::ImporterT<OpenMesh::TriMesh> importer(mesh);
-    OmerrSilencer silence;
-    for (const Vec3& p : pm.positions) importer.add_vertex(OpenMesh::Vec3d(p.x(), p.y(), p.z()));
-    OpenMesh::IO::BaseImporter::VHandles vh(3);
-    for (size_t f = 0; f < nt; ++f) {
-      const Triangle& t = pm.triangles[f];
-      for (int c = 0; c < 3; ++c) vh[c] = OpenMesh::VertexHandle(static_cast<int>(t[c]));
-      const size_t before = mesh.n_vertices();
-      const OpenMesh::FaceHandle fh = importer.add_face(vh);
-      if (!fh.is_valid()) return Internal(FileName(path) + ": OpenMesh refused triangle " + std::to_string(f));
-      if (mesh.n_vertices() == before) {
-        frame.triangles[f] = t;
-        continue;
-      }
-      // The importer appended one copy per corner, in corner order, and
-      // marked them fixed_nonmanifold.
-      if (mesh.n_vertices() != before + 3 || !mesh.status(OpenMesh::VertexHandle(int(before))).fixed_nonmanifold()) {
-        return Internal(FileName(path) + ": unexpected OpenMesh importer behaviour at triangle " + std::to_string(f));
-      }
-      ++report->nonmanifold_faces;
-      for (int c = 0; c < 3; ++c) {
-        frame.triangles[f][c] = static_cast<uint32_t>(before + size_t(c));
-        duplicate_of.push_back(t[c]);
-      }
-    }
-  }
+  frame.triangles = std::move(pm.triangles);
+  AMRG_ASSIGN_OR_RETURN(const std::vector<uint32_t> duplicate_of,
+                        SplitNonManifoldFaces(nv, frame.triangles, FileName(path)));
+  report->nonmanifold_faces = duplicate_of.size() / 3;
   report->duplicated_vertices = duplicate_of.size();
 
   frame.positions = std::move(pm.positions);
