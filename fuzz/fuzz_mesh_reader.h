@@ -1,7 +1,10 @@
 // The body of the OBJ and PLY reader fuzz targets.
 //
-// The bytes are parsed twice: from memory (ParseFrame) and from a file in a
-// private temporary directory (ReadFrame), which must give the same result;
+// The bytes are parsed from memory (ParseFrame) and, for one input in eight
+// (by a hash of the bytes, so the choice is the same on every replay) and
+// every input of the replay driver, from a file in a private temporary
+// directory (ReadFrame), which must give the same result: the file's write,
+// read and removal were a third of an execution, all of it in the kernel;
 // where the reader skipped OpenMesh's importer (an oriented manifold, no
 // vertex duplicated), the importer must agree that it splits nothing; a
 // frame that was read is then cleaned. The directory holds nothing else,
@@ -33,6 +36,16 @@ inline const std::string& ScratchDir() {
   return dir;
 }
 
+// Whether this input also goes through a file: always in the replay driver,
+// else one in eight by the bytes' FNV-1a hash.
+inline bool ReadsFromAFile(const uint8_t* data, size_t size) {
+  static const bool replaying = std::getenv("AMRG_FUZZ_REPLAY") != nullptr;  // set by replay_main.cpp
+  if (replaying) return true;
+  uint32_t h = 2166136261u;
+  for (size_t i = 0; i < size; ++i) h = (h ^ data[i]) * 16777619u;
+  return (h & 7) == 0;
+}
+
 inline void FuzzMeshReader(const uint8_t* data, size_t size, const char* name) {
   const std::string bytes(reinterpret_cast<const char*>(data), size);
   const std::string path = ScratchDir() + "/" + name;
@@ -40,25 +53,29 @@ inline void FuzzMeshReader(const uint8_t* data, size_t size, const char* name) {
   ReadReport memory_report;
   StatusOr<Frame> parsed = ParseFrame(bytes, path, &memory_report);
 
-  std::FILE* f = std::fopen(path.c_str(), "wb");
-  AMRG_FUZZ_CHECK(f != nullptr);
-  AMRG_FUZZ_CHECK(std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size());
-  AMRG_FUZZ_CHECK(std::fclose(f) == 0);
-  ReadReport file_report;
-  StatusOr<Frame> read = ReadFrame(path, &file_report);
-  std::remove(path.c_str());
-
-  AMRG_FUZZ_CHECK(parsed.ok() == read.ok());
+  if (ReadsFromAFile(data, size)) {
+    std::FILE* f = std::fopen(path.c_str(), "wb");
+    AMRG_FUZZ_CHECK(f != nullptr);
+    AMRG_FUZZ_CHECK(std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size());
+    AMRG_FUZZ_CHECK(std::fclose(f) == 0);
+    ReadReport file_report;
+    StatusOr<Frame> read = ReadFrame(path, &file_report);
+    std::remove(path.c_str());
+    AMRG_FUZZ_CHECK(parsed.ok() == read.ok());
+    if (parsed.ok()) {
+      AMRG_FUZZ_CHECK(parsed->positions.size() == read->positions.size());
+      AMRG_FUZZ_CHECK(parsed->triangles == read->triangles);
+      AMRG_FUZZ_CHECK(parsed->triangle_materials == read->triangle_materials);
+      AMRG_FUZZ_CHECK(memory_report.duplicated_vertices == file_report.duplicated_vertices);
+    } else {
+      AMRG_FUZZ_CHECK(parsed.status().code() == read.status().code());
+    }
+  }
   if (!parsed.ok()) {
     AMRG_FUZZ_CHECK(!parsed.status().message().empty());
-    AMRG_FUZZ_CHECK(parsed.status().code() == read.status().code());
     return;
   }
   CheckFrameInvariants(*parsed);
-  AMRG_FUZZ_CHECK(parsed->positions.size() == read->positions.size());
-  AMRG_FUZZ_CHECK(parsed->triangles == read->triangles);
-  AMRG_FUZZ_CHECK(parsed->triangle_materials == read->triangle_materials);
-  AMRG_FUZZ_CHECK(memory_report.duplicated_vertices == file_report.duplicated_vertices);
   if (memory_report.duplicated_vertices == 0 && IsOrientedManifold(parsed->positions.size(), parsed->triangles)) {
     std::vector<Triangle> triangles = parsed->triangles;
     StatusOr<std::vector<uint32_t>> split = SplitFacesThroughOpenMesh(parsed->positions.size(), triangles, path);

@@ -3,8 +3,12 @@
 // any compiler and registered as a ctest test over fuzz/corpus/<target>/, so
 // the corpus (seeds and crash regressions) runs in the normal and the
 // sanitizer test pass. A crash aborts the run, naming the input on stderr.
+// It sets AMRG_FUZZ_REPLAY=1, so a target runs every check it samples when
+// fuzzing (fuzz_mesh_reader.h).
 //
 //   replay_container fuzz/corpus/container [more dirs or files ...]
+#include <stdlib.h>
+
 #include <algorithm>
 #include <cstdint>
 #include <cstdio>
@@ -18,6 +22,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size);
 
 int main(int argc, char** argv) {
   namespace fs = std::filesystem;
+  setenv("AMRG_FUZZ_REPLAY", "1", 1);
   if (argc < 2) {
     std::fprintf(stderr, "usage: %s CORPUS_DIR_OR_FILE...\n", argv[0]);
     return 100;

@@ -223,6 +223,7 @@ struct SurfaceDistance::Impl {
 
   std::vector<Tri> triangles;
   std::vector<uint32_t> index;  // triangles[i] is the mesh's triangle index[i]
+  std::vector<uint32_t> primitive_of;  // inverse of index; kInvalidIndex for a skipped triangle
   Tree tree;
 };
 
@@ -249,6 +250,8 @@ StatusOr<SurfaceDistance> SurfaceDistance::Build(const std::vector<Vec3>& positi
     impl->index.push_back(static_cast<uint32_t>(f));
   }
   if (impl->triangles.empty()) return InvalidData("mesh has no triangle with non-zero area");
+  impl->primitive_of.assign(triangles.size(), kInvalidIndex);
+  for (size_t i = 0; i < impl->index.size(); ++i) impl->primitive_of[impl->index[i]] = static_cast<uint32_t>(i);
   impl->tree.insert(impl->triangles.cbegin(), impl->triangles.cend());
   impl->tree.build();
   impl->tree.accelerate_distance_queries();
@@ -257,6 +260,23 @@ StatusOr<SurfaceDistance> SurfaceDistance::Build(const std::vector<Vec3>& positi
 
 SurfaceDistance::Closest SurfaceDistance::Query(const Vec3& p) const {
   const auto hit = impl_->tree.closest_point_and_primitive(Impl::K::Point_3(p.x(), p.y(), p.z()));
+  Closest out;
+  out.point = Vec3(hit.first.x(), hit.first.y(), hit.first.z());
+  out.squared_distance = (out.point - p).squaredNorm();
+  out.triangle = impl_->index[static_cast<size_t>(hit.second - impl_->triangles.cbegin())];
+  return out;
+}
+
+SurfaceDistance::Closest SurfaceDistance::Query(const Vec3& p, const Closest& near) const {
+  if (near.triangle == kInvalidIndex) return Query(p);
+  // The hint is a point on the surface and its primitive: index[] maps the
+  // primitive back to the mesh, primitive_of_ the other way.
+  const uint32_t primitive = impl_->primitive_of[near.triangle];
+  if (primitive == kInvalidIndex) return Query(p);
+  using P3 = Impl::K::Point_3;
+  const auto hint = std::make_pair(P3(near.point.x(), near.point.y(), near.point.z()),
+                                   impl_->triangles.cbegin() + primitive);
+  const auto hit = impl_->tree.closest_point_and_primitive(P3(p.x(), p.y(), p.z()), hint);
   Closest out;
   out.point = Vec3(hit.first.x(), hit.first.y(), hit.first.z());
   out.squared_distance = (out.point - p).squaredNorm();

@@ -19,19 +19,24 @@ std::vector<double> NormalOffsetsToSurface(const std::vector<Vec3>& posed, const
       const Vec3& p = posed[v];
       const Vec3& n = normals[v];
       if (!p.allFinite() || !n.allFinite()) continue;
-      double best_offset = 0, best = surface.Query(p).squared_distance;
+      // Each query starts from the one before it: the next point is close by.
+      SurfaceDistance::Closest c = surface.Query(p);
+      double best_offset = 0, best = c.squared_distance;
       double s = 0;
       for (int step = 0; step < options.newton_steps && best > 0; ++step) {
         const Vec3 x = p + s * n;
-        const SurfaceDistance::Closest c = surface.Query(x);
-        if (step > 0 && c.squared_distance < best && std::fabs(s) <= options.max_offset) {
-          best = c.squared_distance;
-          best_offset = s;
+        if (step > 0) {
+          c = surface.Query(x, c);
+          if (c.squared_distance < best && std::fabs(s) <= options.max_offset) {
+            best = c.squared_distance;
+            best_offset = s;
+          }
         }
         s += (c.point - x).dot(n);  // the signed distance along n, linearised at the closest point
       }
       const Vec3 x = p + s * n;
-      if (std::fabs(s) <= options.max_offset && surface.Query(x).squared_distance < best) best_offset = s;
+      if (std::fabs(s) <= options.max_offset && best > 0 && surface.Query(x, c).squared_distance < best)
+        best_offset = s;
       offset[v] = best_offset;
     }
   });

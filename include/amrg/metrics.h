@@ -81,6 +81,11 @@ class SurfaceDistance {
     uint32_t triangle = kInvalidIndex;
   };
   Closest Query(const Vec3& p) const;
+  // The same closest point, found faster when `near` (an earlier answer of
+  // this surface, for a query point close to p) bounds the search: the tree
+  // then skips every box farther than it. Ties between equidistant
+  // triangles may resolve to another of them.
+  Closest Query(const Vec3& p, const Closest& near) const;
   double Distance(const Vec3& p) const;
 
  private:
