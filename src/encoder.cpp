@@ -193,17 +193,6 @@ StatusOr<SkinBinding> BindAcrossPieces(const Frame& canonical, const std::vector
   return ComputeSkinBinding(canonical, vertex_node, node_count, skin);
 }
 
-// A tracked segment (remeshed frames): canonical base mesh in Draco's order.
-StatusOr<EncodedSegment> PackTrackedSegment(const TrackSegment& track, const BaseFrame& base,
-                                            const EncoderOptions& options) {
-  AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeBaseMeshCanonical(base.frame, options.base_mesh));
-  AMRG_RETURN_IF_ERROR(AttachFaceMaterials(base.frame, /*exact_layout=*/false,
-                                           static_cast<uint32_t>(base.frame.materials.size()), &base_mesh));
-  std::vector<uint32_t> vertex_node = CanonicalVertexNodes(base_mesh.mesh, base, NodeToTrack(track));
-  return PackSegment(track, std::move(base_mesh), std::move(vertex_node), BoundingBoxDiagonal(base.frame.positions),
-                     options.store_rotations, options);
-}
-
 // The corrections' quantisation grid for a bound (absolute): λ times finer
 // than the bound alone needs, the quantiser's slack λ/2 steps
 // (AppendQuantizedFrame), λ = --stickiness.
@@ -213,15 +202,6 @@ CorrectionSteps QuantisationSteps(double bound, const EncoderOptions& options) {
   steps.tangent /= options.correction_stickiness;
   return steps;
 }
-
-constexpr uint32_t kConsistentSkinSpreadMilli = 1000;
-
-// A scene cut between remeshed frames: the surface area changes by more than
-// this share of the segment's base frame's. A moving body keeps its area
-// within a few per cent (over samba_tvm, cesiumman_walk_tvm and samba every
-// third frame: 0.964 .. 1.006 of the first); a different object does not
-// (a cube, then a dancer: the tracker would deform the cube into her).
-constexpr double kShapeCutAreaShare = 0.25;
 
 // Base mesh position bits when corrections follow: a step no finer than the
 // corrections' normal step (frame 0's corrections absorb the rest, and every
@@ -235,6 +215,34 @@ int BasePositionBitsFor(const Frame& frame, double normal_step, int max_bits) {
   const int bits = static_cast<int>(std::ceil(std::log2(side / normal_step + 1.0)));
   return std::clamp(bits, std::min(8, max_bits), max_bits);
 }
+
+// A tracked segment (remeshed frames): canonical base mesh in Draco's order.
+StatusOr<EncodedSegment> PackTrackedSegment(const TrackSegment& track, const BaseFrame& base,
+                                            const EncoderOptions& options) {
+  BaseMeshOptions quantisation = options.base_mesh;
+  if (!options.pose_only) {
+    // As for a consistent segment: corrections follow, and frame 0's put the
+    // base vertices back on the base frame's surface.
+    const double bound = options.max_error_pct / 100.0 * BoundingBoxDiagonal(base.frame.positions);
+    quantisation.position_bits = BasePositionBitsFor(
+        base.frame, QuantisationSteps(bound, options).normal * options.correction_stickiness, quantisation.position_bits);
+  }
+  AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeBaseMeshCanonical(base.frame, quantisation));
+  AMRG_RETURN_IF_ERROR(AttachFaceMaterials(base.frame, /*exact_layout=*/false,
+                                           static_cast<uint32_t>(base.frame.materials.size()), &base_mesh));
+  std::vector<uint32_t> vertex_node = CanonicalVertexNodes(base_mesh.mesh, base, NodeToTrack(track));
+  return PackSegment(track, std::move(base_mesh), std::move(vertex_node), BoundingBoxDiagonal(base.frame.positions),
+                     options.store_rotations, options);
+}
+
+constexpr uint32_t kConsistentSkinSpreadMilli = 1000;
+
+// A scene cut between remeshed frames: the surface area changes by more than
+// this share of the segment's base frame's. A moving body keeps its area
+// within a few per cent (over samba_tvm, cesiumman_walk_tvm and samba every
+// third frame: 0.964 .. 1.006 of the first); a different object does not
+// (a cube, then a dancer: the tracker would deform the cube into her).
+constexpr double kShapeCutAreaShare = 0.25;
 
 // Order-sensitive hash of positions' bits: the encoder's record of what it
 // decoded, checked against a second decode when the segment is packed.
@@ -597,6 +605,35 @@ Status StoreMaterials(const Frame& frame, const EncoderOptions& options, EncodeR
   return Status::Ok();
 }
 
+// How deep segments restart where frames miss the bound (EncodeFramesToSink):
+// the third level makes every frame from the first miss on a segment alone.
+constexpr int kMaxRestartDepth = 3;
+
+// The frames after a tracked segment's base whose measured Hausdorff distance
+// exceeds the bound, when the encoder keeps it (corrections on, frames
+// measured, restarts not turned off). The measure samples both surfaces
+// (tracked_error_samples), so it can only underestimate the true maximum:
+// a frame counts as a miss above kMeasuredShareOfBound of the bound.
+constexpr double kMeasuredShareOfBound = 0.8;
+
+std::vector<int> FramesMissingTheBound(const TrackSegment& track, const EncodeReport& rep,
+                                       const EncoderOptions& options) {
+  std::vector<int> misses;
+  if (options.pose_only || !options.restart_where_bound_missed || options.tracked_error_samples == 0) return misses;
+  const double limit = kMeasuredShareOfBound * options.max_error_pct;
+  for (int t = track.first_frame + 1; t <= track.last_frame; ++t) {
+    const FrameQuality& q = rep.frame_quality[static_cast<size_t>(t)];
+    if (q.sampled && q.max_error_pct > limit) misses.push_back(t);
+  }
+  return misses;
+}
+
+// The segment's first frames only, up to `last_frame`.
+void TruncateTrack(int last_frame, TrackSegment* track) {
+  track->last_frame = last_frame;
+  for (NodeTrack& node : track->nodes) node.poses.resize(static_cast<size_t>(track->frame_count()));
+}
+
 }  // namespace
 
 // Segmentation: a frame with the same connectivity as the frame before it
@@ -648,24 +685,86 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
   std::optional<std::pair<int, Frame>> pending;
   std::vector<Material> sequence_materials;  // the first frame's, when it has several
 
+  // A tracked segment leaves packed, corrected and measured. Where frames
+  // after its base miss the bound (FramesMissingTheBound), it ends before the
+  // first of them, and each of them starts a segment tracked afresh from it
+  // up to the next one (track_afresh), checked in turn; kMaxRestartDepth
+  // levels down, every frame from the first miss on is a segment alone
+  // (its base mesh is the frame itself). A frame is re-analysed at most once
+  // per level.
+  std::function<Status(int, int, int)> track_afresh;
+  double restart_analysis_seconds = 0;  // of track_afresh's time, what is counted as read, clean, mu, graph, track
+  auto pack_tracked = [&](TrackSegment& track, const BaseFrame& base, int depth) -> Status {
+    AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackTrackedSegment(track, base, options));
+    const size_t correction_bytes_before = rep.bytes_corrections;
+    auto t1 = std::chrono::steady_clock::now();
+    AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, options, rep));
+    rep.t_measure += Seconds(t1);
+    const std::vector<int> misses = FramesMissingTheBound(track, rep, options);
+    const int tracked_last = track.last_frame;
+    if (!misses.empty()) {
+      // The frames before the first miss keep this segment, measured again
+      // as what it now is (the same values: the corrections look back only).
+      TruncateTrack(misses.front() - 1, &track);
+      rep.bytes_corrections = correction_bytes_before;
+      AMRG_ASSIGN_OR_RETURN(seg, PackTrackedSegment(track, base, options));
+      t1 = std::chrono::steady_clock::now();
+      AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, options, rep));
+      rep.t_measure += Seconds(t1);
+    }
+    rep.predicted_node_frames += track.predicted_node_frames();
+    AMRG_RETURN_IF_ERROR(emit(std::move(seg)));
+    rep.bound_restarts += misses.size();
+    if (misses.empty()) return Status::Ok();
+    if (depth + 1 >= kMaxRestartDepth) {
+      for (int f = misses.front(); f <= tracked_last; ++f) AMRG_RETURN_IF_ERROR(track_afresh(f, f, depth + 1));
+      return Status::Ok();
+    }
+    for (size_t k = 0; k < misses.size(); ++k)
+      AMRG_RETURN_IF_ERROR(
+          track_afresh(misses[k], k + 1 < misses.size() ? misses[k + 1] - 1 : tracked_last, depth + 1));
+    return Status::Ok();
+  };
+  track_afresh = [&](int from, int to, int depth) -> Status {
+    Tracker afresh(options.tracker);
+    std::vector<BaseFrame> bases;
+    EncodeReport scratch;  // the frames' repairs and warnings were counted when they were first read
+    const auto analysis_start = std::chrono::steady_clock::now();
+    for (int i = from; i <= to; ++i) {
+      auto t0 = std::chrono::steady_clock::now();
+      AMRG_ASSIGN_OR_RETURN(Frame frame, ReadFrame(files[i]));
+      rep.t_read += Seconds(t0);
+      MapFrameMaterials(sequence_materials, &frame, &scratch.warnings);
+      AMRG_ASSIGN_OR_RETURN(Analysis a, Analyse(frame, files[i], options, scratch));
+      t0 = std::chrono::steady_clock::now();
+      AMRG_RETURN_IF_ERROR(afresh.Push(i, a.mesh, a.mu, a.graph));
+      rep.t_track += Seconds(t0);
+      if (afresh.current().first_frame == i)
+        bases.push_back({std::move(frame), a.mesh.frame_to_welded, VertexNodesWithHosts(a.mesh, a.graph)});
+    }
+    rep.t_clean += scratch.t_clean;
+    rep.t_mu += scratch.t_mu;
+    rep.t_graph += scratch.t_graph;
+    restart_analysis_seconds += Seconds(analysis_start);
+    std::vector<TrackSegment> tracks = afresh.Finish();
+    if (tracks.size() != bases.size())
+      return Internal("encoder: " + std::to_string(tracks.size()) + " segments tracked again but " +
+                      std::to_string(bases.size()) + " base frames kept");
+    for (size_t s = 0; s < tracks.size(); ++s) AMRG_RETURN_IF_ERROR(pack_tracked(tracks[s], bases[s], depth));
+    return Status::Ok();
+  };
   auto close_tracker = [&]() -> Status {
     if (!tracker) return Status::Ok();
     auto t0 = std::chrono::steady_clock::now();
+    const double analysed_before = restart_analysis_seconds;
     std::vector<TrackSegment> tracks = tracker->Finish();
     if (tracks.size() != tracked_bases.size())
       return Internal("encoder: " + std::to_string(tracks.size()) + " segments tracked but " +
                       std::to_string(tracked_bases.size()) + " base frames kept");
-    for (size_t s = 0; s < tracks.size(); ++s) {
-      AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackTrackedSegment(tracks[s], tracked_bases[s], options));
-      const auto t1 = std::chrono::steady_clock::now();
-      AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, options, rep));
-      rep.t_measure += Seconds(t1);
-      rep.predicted_node_frames += tracks[s].predicted_node_frames();
-      AMRG_RETURN_IF_ERROR(emit(std::move(seg)));
-    }
+    for (size_t s = 0; s < tracks.size(); ++s) AMRG_RETURN_IF_ERROR(pack_tracked(tracks[s], tracked_bases[s], 0));
     tracker.reset();
     tracked_bases.clear();
-    rep.t_pack += Seconds(t0);
+    rep.t_pack += Seconds(t0) - (restart_analysis_seconds - analysed_before);
     return Status::Ok();
   };
   auto close_consistent = [&]() -> Status {

@@ -43,7 +43,6 @@ enum Mode : uint32_t {
   kReferenceLinear = 2,
   kTemporalConstant = 3,
 };
-constexpr int kNumModes = 4;
 
 constexpr int kMinRotationBits = 8;
 constexpr int kMaxRotationBits = 24;
@@ -280,11 +279,54 @@ std::vector<uint32_t> ReferenceCandidates(const Grid& g, uint32_t n) {
   return out;
 }
 
-double EstimateNodeCost(const Grid& g, uint32_t mode, uint32_t n, uint32_t r) {
+// The first and second differences in time of every node's quantised
+// positions, node-major like Grid (entries at t = 0, and the second at
+// t = 1, are 0). From t = 2 on, every mode's residual is one of them or the
+// node's minus the reference's: the linear predictor leaves the second
+// difference, the constant one the first, reference velocity the
+// difference of first differences, reference linear that of second ones.
+// (|q| <= 2^30, ContainerLimits, so none of this can overflow.)
+struct Differences {
+  std::vector<int64_t> first, second;
+};
+
+Differences TimeDifferences(const Grid& g, uint32_t nodes) {
+  Differences d;
+  d.first.assign(g.q.size(), 0);
+  d.second.assign(g.q.size(), 0);
+  for (uint32_t n = 0; n < nodes; ++n)
+    for (uint32_t t = 1; t < g.frames; ++t)
+      for (int a = 0; a < 3; ++a) {
+        const size_t i = (static_cast<size_t>(n) * g.frames + t) * 3 + a;
+        d.first[i] = g.q[i] - g.q[i - 3];
+        if (t >= 2) d.second[i] = d.first[i] - d.first[i - 3];
+      }
+  return d;
+}
+
+// The estimated bits of node n's residuals under `mode` (reference r):
+// PredictPosition's residuals, frames 0 and 1 through it, the rest from the
+// differences (the same integers; the encoder checks nothing else).
+double EstimateNodeCost(const Grid& g, const Differences& d, uint32_t mode, uint32_t n, uint32_t r) {
   double bits = 0;
-  for (uint32_t t = 0; t < g.frames; ++t) {
-    for (int a = 0; a < 3; ++a) {
-      bits += internal::EstimateSignedBits(g.at(n, t, a) - PredictPosition(g, mode, n, r, t, a));
+  const uint32_t head = std::min<uint32_t>(g.frames, 2);
+  for (uint32_t t = 0; t < head; ++t)
+    for (int a = 0; a < 3; ++a) bits += internal::EstimateSignedBits(g.at(n, t, a) - PredictPosition(g, mode, n, r, t, a));
+  if (g.frames > 2) {
+    const size_t begin = (static_cast<size_t>(n) * g.frames + 2) * 3, end = (static_cast<size_t>(n) + 1) * g.frames * 3;
+    const size_t ref = (static_cast<size_t>(r) * g.frames + 2) * 3;
+    switch (mode) {
+      case kTemporalLinear:
+        for (size_t i = begin; i < end; ++i) bits += internal::EstimateSignedBits(d.second[i]);
+        break;
+      case kReferenceVelocity:
+        for (size_t i = begin, j = ref; i < end; ++i, ++j) bits += internal::EstimateSignedBits(d.first[i] - d.first[j]);
+        break;
+      case kReferenceLinear:
+        for (size_t i = begin, j = ref; i < end; ++i, ++j) bits += internal::EstimateSignedBits(d.second[i] - d.second[j]);
+        break;
+      default:
+        for (size_t i = begin; i < end; ++i) bits += internal::EstimateSignedBits(d.first[i]);
     }
   }
   if (IsReferenceMode(mode)) bits += internal::EstimateSignedBits(static_cast<int64_t>(n - 1 - r));
@@ -341,17 +383,18 @@ StatusOr<std::string> EncodeTracks(const NodeTracks& tracks) {
 
   auto models = std::make_unique<TrackModels>();
   RangeEncoder enc;
+  const Differences differences = TimeDifferences(g, N);
   for (uint32_t n = 0; n < N; ++n) {
     // Choose the predictor: lowest estimated cost, ties to the lower mode
     // and then to the nearer candidate.
     uint32_t best_mode = kTemporalLinear, best_ref = 0;
-    double best = EstimateNodeCost(g, kTemporalLinear, n, 0);
-    const double constant = EstimateNodeCost(g, kTemporalConstant, n, 0);
+    double best = EstimateNodeCost(g, differences, kTemporalLinear, n, 0);
+    const double constant = EstimateNodeCost(g, differences, kTemporalConstant, n, 0);
     if (constant < best) best = constant, best_mode = kTemporalConstant;
     if (T > 0) {
       for (uint32_t r : ReferenceCandidates(g, n)) {
         for (uint32_t mode : {kReferenceVelocity, kReferenceLinear}) {
-          const double c = EstimateNodeCost(g, mode, n, r);
+          const double c = EstimateNodeCost(g, differences, mode, n, r);
           if (c < best) best = c, best_mode = mode, best_ref = r;
         }
       }

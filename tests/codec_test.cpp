@@ -96,7 +96,9 @@ TEST(Codec, RemeshedSequenceEncodesWithOneBaseMesh) {
   TempDir dir;
   const std::string frames = WriteFigure(dir, 5, true);
   EncodeReport report;
-  auto seq = EncodeFrames(frames, {}, &report);
+  EncoderOptions options;
+  options.restart_where_bound_missed = false;  // as tracked (restarts: surface_corrections_test.cpp)
+  auto seq = EncodeFrames(frames, options, &report);
   ASSERT_TRUE(seq.ok()) << seq.status().ToString();
   EXPECT_EQ(seq->segments.size(), 1u);
   ASSERT_TRUE(BindSegments(*seq).ok());

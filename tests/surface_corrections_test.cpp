@@ -18,12 +18,32 @@ namespace amrg {
 namespace {
 using test::TempDir;
 
+// Chosen so that the pose layer plus corrections misses it on some frames of
+// the generated figure, not on all.
+constexpr double kRestartTestBound = 0.3;
+
 // The plane z = 0 as two big triangles.
 Frame Plane() {
   Frame f;
   f.positions = {Vec3(-10, -10, 0), Vec3(10, -10, 0), Vec3(10, 10, 0), Vec3(-10, 10, 0)};
   f.triangles = {{0, 1, 2}, {0, 2, 3}};
   return f;
+}
+
+// A remeshed figure of `frames` frames (4000 triangles) written to `dir`.
+StatusOr<std::vector<Frame>> WriteRemeshedFigure(int frames, const std::string& dir) {
+  SynthOptions options;
+  options.frames = frames;
+  options.triangles = 4000;
+  options.remesh = true;
+  AMRG_ASSIGN_OR_RETURN(std::vector<Frame> seq, MakeFigureSequence(options));
+  std::filesystem::create_directories(dir);
+  for (size_t t = 0; t < seq.size(); ++t) {
+    char name[64];
+    std::snprintf(name, sizeof name, "/frame_%04zu.obj", t);
+    AMRG_RETURN_IF_ERROR(WriteFrame(seq[t], dir + name, WriteOptions{}));
+  }
+  return seq;
 }
 
 TEST(NormalOffsets, LandOnThePlaneAlongTheNormalAndRespectTheLimit) {
@@ -54,20 +74,11 @@ TEST(NormalOffsets, LandOnThePlaneAlongTheNormalAndRespectTheLimit) {
 // loop); --pose-only has no CORR.
 TEST(SurfaceCorrections, RemeshedFramesComeMuchCloserToTheirSurface) {
   TempDir dir;
-  SynthOptions options;
-  options.frames = 8;
-  options.triangles = 4000;
-  options.remesh = true;
-  auto seq = MakeFigureSequence(options);
-  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
   const std::string frames_dir = dir.File("frames");
-  std::filesystem::create_directories(frames_dir);
-  for (size_t t = 0; t < seq->size(); ++t) {
-    char name[64];
-    std::snprintf(name, sizeof name, "/frame_%04zu.obj", t);
-    ASSERT_TRUE(WriteFrame((*seq)[t], frames_dir + name, WriteOptions{}).ok());
-  }
+  auto seq = WriteRemeshedFigure(8, frames_dir);
+  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
   EncoderOptions corrected, pose;
+  corrected.restart_where_bound_missed = false;  // one segment: the corrections alone are under test
   pose.pose_only = true;
   EncodeReport report;
   auto with = EncodeToBytes(frames_dir, corrected, &report);
@@ -113,6 +124,52 @@ TEST(SurfaceCorrections, RemeshedFramesComeMuchCloserToTheirSurface) {
               vertex_with, vertex_without, rms_with / 7, rms_without / 7, report.bytes_corrections);
   EXPECT_LT(vertex_with, 0.3 * vertex_without) << "the base vertices land on the surface";
   EXPECT_LT(rms_with, 0.85 * rms_without) << "and the surface, as far as the base mesh's triangles can follow";
+}
+
+// Where a remeshed frame, corrected, misses the bound in the segment it was
+// tracked in, it starts a segment of its own: every decoded frame is then
+// within the bound, measured with ten times the encoder's samples (the
+// encoder restarts above 0.8 of the bound to cover what its 2000 samples
+// miss). Without restarts some frames miss it, so the test has something to
+// prove.
+TEST(BoundRestarts, EveryRemeshedFrameMeetsTheBound) {
+  TempDir dir;
+  const std::string frames_dir = dir.File("frames");
+  auto seq = WriteRemeshedFigure(10, frames_dir);
+  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+  EncoderOptions strict, lenient;
+  strict.max_error_pct = lenient.max_error_pct = kRestartTestBound;
+  lenient.restart_where_bound_missed = false;
+  EncodeReport strict_report, lenient_report;
+  auto a = EncodeToBytes(frames_dir, strict, &strict_report);
+  auto b = EncodeToBytes(frames_dir, lenient, &lenient_report);
+  ASSERT_TRUE(a.ok()) << a.status().ToString();
+  ASSERT_TRUE(b.ok()) << b.status().ToString();
+  auto decoded_a = ReadContainer(*a);
+  auto decoded_b = ReadContainer(*b);
+  ASSERT_TRUE(decoded_a.ok() && decoded_b.ok());
+  ASSERT_TRUE(BindSegments(*decoded_a).ok() && BindSegments(*decoded_b).ok());
+  EXPECT_EQ(lenient_report.bound_restarts, 0u);
+  EXPECT_GT(strict_report.bound_restarts, 0u);
+  EXPECT_EQ(decoded_a->segments.size(), strict_report.segments);
+  EXPECT_GT(decoded_a->segments.size(), decoded_b->segments.size());
+  EvalOptions eval;
+  eval.samples = 20000;
+  size_t lenient_misses = 0;
+  for (uint32_t t = 0; t < decoded_a->frame_count; ++t) {
+    auto fa = DecodeFrame(*decoded_a, t, ReconstructMethod::kSkin);
+    auto fb = DecodeFrame(*decoded_b, t, ReconstructMethod::kSkin);
+    ASSERT_TRUE(fa.ok() && fb.ok());
+    auto ea = CompareFrames((*seq)[t], *fa, eval);
+    auto eb = CompareFrames((*seq)[t], *fb, eval);
+    ASSERT_TRUE(ea.ok() && eb.ok());
+    EXPECT_LE(ea->hausdorff_pct, kRestartTestBound) << "frame " << t;
+    lenient_misses += eb->hausdorff_pct > kRestartTestBound;
+  }
+  EXPECT_GT(lenient_misses, 0u) << "every frame met the bound without restarts: nothing was tested";
+  std::printf("[ restarts ] bound %.2f %%: %zu restarts, %zu segments, %zu bytes; without: %zu frames over, %zu bytes\n",
+              kRestartTestBound, strict_report.bound_restarts, strict_report.segments, a->size(), lenient_misses,
+              b->size());
 }
 
 }  // namespace

@@ -187,7 +187,9 @@ TEST(ConsistentCodec, ARemeshedRunAfterAConsistentOneIsASegmentOfItsOwn) {
   WriteFrames(consistent, dir.File("frames"));
   WriteFrames(remeshed, dir.File("frames"), consistent.size());
   EncodeReport report;
-  auto seq = EncodeFrames(dir.File("frames"), {}, &report);
+  EncoderOptions options;
+  options.restart_where_bound_missed = false;  // the remeshed run as tracked: one segment
+  auto seq = EncodeFrames(dir.File("frames"), options, &report);
   ASSERT_TRUE(seq.ok()) << seq.status().ToString();
   ASSERT_GE(seq->segments.size(), 2u);
   EXPECT_EQ(seq->segments[0].first_frame, 0u);

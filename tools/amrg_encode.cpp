@@ -84,7 +84,8 @@ int main(int argc, char** argv) {
   app.add_option("-o,--output", output, "output .amrg file")->required();
   app.add_option("--max-error,-e", options.max_error_pct,
                  "error bound in % of each frame's bbox diagonal: every decoded frame of a consistent-connectivity "
-                 "sequence is within it of its input (per vertex, so Hausdorff too); corrections are stored to meet it")
+                 "sequence is within it of its input (per vertex, so Hausdorff too); corrections are stored to meet it; "
+                 "a remeshed frame that misses it (measured) starts a new segment")
       ->check(CLI::Range(1e-4, 100.0))->capture_default_str();
   app.add_flag("--pose-only", options.pose_only, "no corrections: the pose layer alone (the paper's mode, smallest files)");
   app.add_option("--tangent-step-ratio", options.tangent_step_ratio,
@@ -94,6 +95,10 @@ int main(int argc, char** argv) {
                  "corrections: quantisation grid this many times finer than the bound needs; a value keeps its "
                  "prediction while within the bound (1 = plain rounding)")
       ->check(CLI::Range(1.0, 16.0))->capture_default_str();
+  bool allow_misses = false;
+  app.add_flag("--allow-misses", allow_misses,
+               "remeshed frames: keep the segments as tracked where frames miss the bound (smaller files; the misses "
+               "are reported)");
   app.add_option("--measure-samples", options.tracked_error_samples,
                  "remeshed frames: samples per surface for the encoder's own Hausdorff measurement (0 = none)")
       ->capture_default_str();
@@ -136,6 +141,7 @@ int main(int argc, char** argv) {
                "but not be the bytes of a one-process encode (docs/CHUNKS.md)",
                options.first_frame, options.segment_every);
     options.mu.threads = common.threads;
+    options.restart_where_bound_missed = !allow_misses;
     std::unique_ptr<cli::Progress> progress;
     options.progress = [&](size_t done, size_t total) {
       if (!progress) progress = std::make_unique<cli::Progress>("encode", total);
@@ -160,6 +166,9 @@ int main(int argc, char** argv) {
                   rep.consistent_frames, rep.frames, rep.consistent_segments);
     else
       std::printf("connectivity: remeshed (no two consecutive frames share vertices and faces): nodes tracked\n");
+    if (rep.bound_restarts)
+      std::printf("restarts: %zu remeshed frame(s) started a segment: with corrections they missed the bound in the "
+                  "segment they were tracked in (--allow-misses keeps those segments)\n", rep.bound_restarts);
     if (rep.shape_cuts)
       std::printf("scene cuts: %zu remeshed frame(s) started a segment: their surface area differs by more than 25 %% "
                   "from their segment's base frame\n", rep.shape_cuts);
@@ -188,7 +197,7 @@ int main(int argc, char** argv) {
           {"frames", rep.frames}, {"first_frame", options.first_frame}, {"segments", rep.segments}, {"nodes", rep.nodes},
           {"predicted_node_frames", rep.predicted_node_frames}, {"node_frames", rep.node_frames},
           {"consistent_segments", rep.consistent_segments}, {"consistent_frames", rep.consistent_frames},
-          {"shape_cuts", rep.shape_cuts},
+          {"shape_cuts", rep.shape_cuts}, {"bound_restarts", rep.bound_restarts},
           {"input_bytes", rep.input_bytes}, {"canonical_bytes", rep.canonical_bytes}, {"warnings", rep.warnings},
           {"bytes", {{"total", rep.bytes_total}, {"base_mesh", rep.bytes_base_mesh}, {"texture", rep.bytes_texture},
                      {"binding", rep.bytes_binding}, {"tracks", rep.bytes_tracks}, {"graph", rep.bytes_graph},

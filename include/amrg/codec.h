@@ -45,6 +45,11 @@ struct EncoderOptions {
   // measures each decoded frame's Hausdorff distance to its input (the
   // frames are read a second time); 0 = not measured.
   size_t tracked_error_samples = 2000;  // samba_tvm: +44 ms per frame (re-read, two AABB trees)
+  // Tracked frames whose measured error misses the bound start a new
+  // segment, tracked afresh from them (a frame alone in a segment is its own
+  // base mesh), so that the bound holds on remeshed input too. false: the
+  // segments stay as tracked and the misses are reported (smaller files).
+  bool restart_where_bound_missed = true;
   double fps = 0;                  // 0 = unknown
   // 0: store the texture file as given; 1..100: transcode to JPEG at that quality.
   int texture_quality = 0;
@@ -97,6 +102,10 @@ struct EncodeReport {
   // Remeshed frames that started a new segment because their surface area
   // differs by more than 25 % from the segment's base frame (another shape).
   size_t shape_cuts = 0;
+  // Remeshed frames that started a new segment because, decoded with
+  // corrections, they missed the bound in the segment they were tracked in
+  // (EncoderOptions::restart_where_bound_missed).
+  size_t bound_restarts = 0;
   // Bytes per part (payloads, summed over segments).
   size_t bytes_total = 0, bytes_base_mesh = 0, bytes_texture = 0, bytes_binding = 0,
          bytes_tracks = 0, bytes_graph = 0, bytes_colors = 0, bytes_corrections = 0;
