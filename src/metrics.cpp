@@ -258,30 +258,37 @@ StatusOr<SurfaceDistance> SurfaceDistance::Build(const std::vector<Vec3>& positi
   return SurfaceDistance(std::move(impl));
 }
 
-SurfaceDistance::Closest SurfaceDistance::Query(const Vec3& p) const {
-  const auto hit = impl_->tree.closest_point_and_primitive(Impl::K::Point_3(p.x(), p.y(), p.z()));
-  Closest out;
+namespace {
+
+// A tree's answer (closest point and primitive) for query point p.
+template <typename Hit, typename Iterator>
+SurfaceDistance::Closest ClosestFromHit(const Hit& hit, const Vec3& p, const std::vector<uint32_t>& index,
+                                        Iterator first) {
+  SurfaceDistance::Closest out;
   out.point = Vec3(hit.first.x(), hit.first.y(), hit.first.z());
   out.squared_distance = (out.point - p).squaredNorm();
-  out.triangle = impl_->index[static_cast<size_t>(hit.second - impl_->triangles.cbegin())];
+  out.triangle = index[static_cast<size_t>(hit.second - first)];
   return out;
 }
 
+}  // namespace
+
+SurfaceDistance::Closest SurfaceDistance::Query(const Vec3& p) const {
+  const auto hit = impl_->tree.closest_point_and_primitive(Impl::K::Point_3(p.x(), p.y(), p.z()));
+  return ClosestFromHit(hit, p, impl_->index, impl_->triangles.cbegin());
+}
+
 SurfaceDistance::Closest SurfaceDistance::Query(const Vec3& p, const Closest& near) const {
-  if (near.triangle == kInvalidIndex) return Query(p);
-  // The hint is a point on the surface and its primitive: index[] maps the
-  // primitive back to the mesh, primitive_of_ the other way.
+  // The hint is a point on the surface and its primitive: index maps the
+  // primitive to the mesh's triangle, primitive_of the other way.
+  if (near.triangle >= impl_->primitive_of.size()) return Query(p);
   const uint32_t primitive = impl_->primitive_of[near.triangle];
   if (primitive == kInvalidIndex) return Query(p);
   using P3 = Impl::K::Point_3;
   const auto hint = std::make_pair(P3(near.point.x(), near.point.y(), near.point.z()),
                                    impl_->triangles.cbegin() + primitive);
   const auto hit = impl_->tree.closest_point_and_primitive(P3(p.x(), p.y(), p.z()), hint);
-  Closest out;
-  out.point = Vec3(hit.first.x(), hit.first.y(), hit.first.z());
-  out.squared_distance = (out.point - p).squaredNorm();
-  out.triangle = impl_->index[static_cast<size_t>(hit.second - impl_->triangles.cbegin())];
-  return out;
+  return ClosestFromHit(hit, p, impl_->index, impl_->triangles.cbegin());
 }
 
 double SurfaceDistance::Distance(const Vec3& p) const { return std::sqrt(Query(p).squared_distance); }
