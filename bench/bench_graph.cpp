@@ -12,6 +12,7 @@
 #include "amrg/io.h"
 #include "amrg/reeb_graph.h"
 #include "amrg/shapes.h"
+#include "bench_inputs.h"
 
 namespace {
 
@@ -22,17 +23,9 @@ const CleanMesh* Input(const std::string& name) {
   static std::map<std::string, CleanMesh> cache;
   auto it = cache.find(name);
   if (it != cache.end()) return &it->second;
-  Frame frame;
-  if (name == "star_20k") {
-    frame = MakeStarFigure(5);
-  } else {
-    const std::string path = std::string(AMRG_SHARED_DATA_DIR) + "/" + name + "/frame_0000.obj.gz";
-    if (!std::filesystem::exists(path)) return nullptr;
-    auto read = ReadFrame(path);
-    if (!read.ok()) return nullptr;
-    frame = std::move(read).value();
-  }
-  auto clean = CleanFrame(frame);
+  const std::optional<Frame> frame = bench::LoadBenchFrame(name);
+  if (!frame) return nullptr;
+  auto clean = CleanFrame(*frame);
   if (!clean.ok()) return nullptr;
   return &cache.emplace(name, std::move(clean).value()).first->second;
 }

@@ -13,6 +13,7 @@
 #include "amrg/clean.h"
 #include "amrg/io.h"
 #include "amrg/shapes.h"
+#include "bench_inputs.h"
 #include "frame_topology.h"
 
 namespace {
@@ -29,16 +30,9 @@ const Input* Load(const std::string& name) {
   static std::map<std::string, Input> cache;
   auto it = cache.find(name);
   if (it != cache.end()) return &it->second;
-  Frame frame;
-  if (name == "star_20k") {
-    frame = MakeStarFigure(5);
-  } else {
-    const std::string path = std::string(AMRG_SHARED_DATA_DIR) + "/" + name + "/frame_0000.obj.gz";
-    if (!std::filesystem::exists(path)) return nullptr;
-    auto read = ReadFrame(path);
-    if (!read.ok()) return nullptr;
-    frame = std::move(read).value();
-  }
+  std::optional<Frame> loaded = bench::LoadBenchFrame(name);
+  if (!loaded) return nullptr;
+  Frame& frame = *loaded;
   const std::string dir = (std::filesystem::temp_directory_path() / "amrg_bench_io").string();
   std::filesystem::create_directories(dir);
   const std::string file = dir + "/" + name + ".obj";
