@@ -217,21 +217,51 @@ int BasePositionBitsFor(const Frame& frame, double normal_step, int max_bits) {
 }
 
 // A tracked segment (remeshed frames): canonical base mesh in Draco's order.
-StatusOr<EncodedSegment> PackTrackedSegment(const TrackSegment& track, const BaseFrame& base,
-                                            const EncoderOptions& options) {
+// A remeshed segment's base mesh: the frame, canonical.
+StatusOr<EncodedBaseMesh> EncodeTrackedBaseMesh(const Frame& frame, const EncoderOptions& options) {
   BaseMeshOptions quantisation = options.base_mesh;
   if (!options.pose_only) {
     // As for a consistent segment: corrections follow, and frame 0's put the
     // base vertices back on the base frame's surface.
-    const double bound = options.max_error_pct / 100.0 * BoundingBoxDiagonal(base.frame.positions);
+    const double bound = options.max_error_pct / 100.0 * BoundingBoxDiagonal(frame.positions);
     quantisation.position_bits = BasePositionBitsFor(
-        base.frame, QuantisationSteps(bound, options).normal * options.correction_stickiness, quantisation.position_bits);
+        frame, QuantisationSteps(bound, options).normal * options.correction_stickiness, quantisation.position_bits);
   }
-  AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeBaseMeshCanonical(base.frame, quantisation));
-  AMRG_RETURN_IF_ERROR(AttachFaceMaterials(base.frame, /*exact_layout=*/false,
-                                           static_cast<uint32_t>(base.frame.materials.size()), &base_mesh));
+  AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeBaseMeshCanonical(frame, quantisation));
+  AMRG_RETURN_IF_ERROR(AttachFaceMaterials(frame, /*exact_layout=*/false,
+                                           static_cast<uint32_t>(frame.materials.size()), &base_mesh));
+  return base_mesh;
+}
+
+StatusOr<EncodedSegment> PackTrackedSegment(const TrackSegment& track, const BaseFrame& base,
+                                            const EncoderOptions& options) {
+  AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeTrackedBaseMesh(base.frame, options));
   std::vector<uint32_t> vertex_node = CanonicalVertexNodes(base_mesh.mesh, base, NodeToTrack(track));
   return PackSegment(track, std::move(base_mesh), std::move(vertex_node), BoundingBoxDiagonal(base.frame.positions),
+                     options.store_rotations, options);
+}
+
+// A remeshed segment of one frame (a keyframe): nothing in it moves, so one
+// node holds every vertex, at rest. Its graph and tracks take a few bytes
+// instead of the tracked graph's (about 1.3 KB on samba_tvm), and the frame
+// needs no μ or Reeb graph. Frame 0 decodes as for any tracked segment:
+// the base mesh, skinned by identity, plus frame 0's corrections.
+StatusOr<EncodedSegment> PackStillSegment(int frame_index, const Frame& frame, const EncoderOptions& options) {
+  AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeTrackedBaseMesh(frame, options));
+  TrackSegment track;
+  track.first_frame = track.last_frame = track.base_frame = frame_index;
+  track.levels = 0;
+  NodeTrack node;
+  Vec3 sum = Vec3::Zero();
+  for (const Vec3& p : base_mesh.mesh.positions) sum += p;
+  if (!base_mesh.mesh.positions.empty()) node.base_position = sum / static_cast<double>(base_mesh.mesh.positions.size());
+  NodePose rest;
+  rest.position = node.base_position;
+  rest.rotation_confidence = 1.0f;
+  node.poses = {rest};
+  track.nodes = {std::move(node)};
+  std::vector<uint32_t> vertex_node(base_mesh.mesh.positions.size(), 0);
+  return PackSegment(track, std::move(base_mesh), std::move(vertex_node), BoundingBoxDiagonal(frame.positions),
                      options.store_rotations, options);
 }
 
@@ -439,11 +469,21 @@ class ConsistentSegment {
   std::vector<double> max_error_pct_;
 };
 
+// The encoder's measure of a remeshed frame samples both surfaces
+// (tracked_error_samples), so it can only underestimate the true maximum:
+// a frame counts as a miss above this share of the bound.
+constexpr double kMeasuredShareOfBound = 0.8;
+
 // How far (share of the diagonal) a remeshed frame's surface correction may
 // move a base vertex: the pose layer of a tracked segment is off by 0.3–0.8 %
 // RMS, a few per cent at worst; a surface farther than this along the normal
 // belongs to another part (the other leg).
 constexpr double kSurfaceMaxOffsetShare = 0.03;
+// A vertex whose normal line ends farther than this share of the frame's
+// bound from the surface goes to its closest point (SurfaceFitOptions). On
+// `amrg-synth --remesh --frames 30` at E = 1: 11 segments, 102 867 B with
+// normal moves only; 1 segment, 24 369 B with them.
+constexpr double kOffNormalShareOfBound = 0.25;
 
 // A tracked segment's second pass over its input frames, read again from
 // `files`: unless pose-only, the surface corrections (stage 6c) that move
@@ -468,14 +508,17 @@ Status FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::strin
                                                           seg.tracks.node_count, SegmentSkinOptions(seg)));
   }
   CorrectionFrames frames;
+  CoincidentVertices coincident;
   VertexCorrections corrections;
   if (correct) {
     frames = ComputeCorrectionFrames(seg.base_mesh.mesh, seg.binding);
+    coincident = FindCoincidentVertices(seg.base_mesh.mesh);
     corrections.vertex_count = static_cast<uint32_t>(V);
   }
   EvalOptions eval;
   eval.samples = options.tracked_error_samples;
   eval.threads = options.mu.threads;
+  eval.vertices_in_hausdorff = true;
   Frame decoded = seg.base_mesh.mesh;
   std::vector<uint64_t> decoded_hash;
   // What the corrections cannot remove (input the base mesh does not cover,
@@ -491,8 +534,9 @@ Status FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::strin
       const CorrectionSteps steps = QuantisationSteps(bound, options);
       SurfaceFitOptions fit;
       fit.max_offset = kSurfaceMaxOffsetShare * diagonal;
+      fit.off_normal_distance = kOffNormalShareOfBound * bound;
       AMRG_ASSIGN_OR_RETURN(decoded.positions,
-                            AppendSurfaceCorrectionFrame(seg, frames, t, original, steps,
+                            AppendSurfaceCorrectionFrame(seg, frames, coincident, t, original, steps,
                                                          0.5 * options.correction_stickiness, fit, &corrections));
       decoded_hash.push_back(HashPositions(decoded.positions));
     } else {
@@ -610,12 +654,8 @@ Status StoreMaterials(const Frame& frame, const EncoderOptions& options, EncodeR
 constexpr int kMaxRestartDepth = 3;
 
 // The frames after a tracked segment's base whose measured Hausdorff distance
-// exceeds the bound, when the encoder keeps it (corrections on, frames
-// measured, restarts not turned off). The measure samples both surfaces
-// (tracked_error_samples), so it can only underestimate the true maximum:
-// a frame counts as a miss above kMeasuredShareOfBound of the bound.
-constexpr double kMeasuredShareOfBound = 0.8;
-
+// exceeds the bound (kMeasuredShareOfBound of it), when the encoder keeps it
+// (corrections on, frames measured, restarts not turned off).
 std::vector<int> FramesMissingTheBound(const TrackSegment& track, const EncodeReport& rep,
                                        const EncoderOptions& options) {
   std::vector<int> misses;
@@ -694,7 +734,19 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
   // per level.
   std::function<Status(int, int, int)> track_afresh;
   double restart_analysis_seconds = 0;  // of track_afresh's time, what is counted as read, clean, mu, graph, track
+  // A segment of one frame: still (PackStillSegment), packed and finished.
+  auto finish_still = [&](int frame_index, const Frame& frame) -> StatusOr<EncodedSegment> {
+    AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackStillSegment(frame_index, frame, options));
+    const auto t0 = std::chrono::steady_clock::now();
+    AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, options, rep));
+    rep.t_measure += Seconds(t0);
+    return seg;
+  };
   auto pack_tracked = [&](TrackSegment& track, const BaseFrame& base, int depth) -> Status {
+    if (track.frame_count() == 1) {
+      AMRG_ASSIGN_OR_RETURN(EncodedSegment still, finish_still(track.first_frame, base.frame));
+      return emit(std::move(still));
+    }
     AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackTrackedSegment(track, base, options));
     const size_t correction_bytes_before = rep.bytes_corrections;
     auto t1 = std::chrono::steady_clock::now();
@@ -707,10 +759,14 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
       // as what it now is (the same values: the corrections look back only).
       TruncateTrack(misses.front() - 1, &track);
       rep.bytes_corrections = correction_bytes_before;
-      AMRG_ASSIGN_OR_RETURN(seg, PackTrackedSegment(track, base, options));
-      t1 = std::chrono::steady_clock::now();
-      AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, options, rep));
-      rep.t_measure += Seconds(t1);
+      if (track.frame_count() == 1) {
+        AMRG_ASSIGN_OR_RETURN(seg, finish_still(track.first_frame, base.frame));
+      } else {
+        AMRG_ASSIGN_OR_RETURN(seg, PackTrackedSegment(track, base, options));
+        t1 = std::chrono::steady_clock::now();
+        AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, options, rep));
+        rep.t_measure += Seconds(t1);
+      }
     }
     rep.predicted_node_frames += track.predicted_node_frames();
     AMRG_RETURN_IF_ERROR(emit(std::move(seg)));
@@ -725,7 +781,18 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
           track_afresh(misses[k], k + 1 < misses.size() ? misses[k + 1] - 1 : tracked_last, depth + 1));
     return Status::Ok();
   };
+  // A frame alone needs no analysis: it is a still segment.
+  auto pack_still = [&](int frame_index) -> Status {
+    auto t0 = std::chrono::steady_clock::now();
+    AMRG_ASSIGN_OR_RETURN(Frame frame, ReadFrame(files[frame_index]));
+    rep.t_read += Seconds(t0);
+    std::vector<std::string> warnings;  // given when the frame was first read
+    MapFrameMaterials(sequence_materials, &frame, &warnings);
+    AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, finish_still(frame_index, frame));
+    return emit(std::move(seg));
+  };
   track_afresh = [&](int from, int to, int depth) -> Status {
+    if (from == to) return pack_still(from);
     Tracker afresh(options.tracker);
     std::vector<BaseFrame> bases;
     EncodeReport scratch;  // the frames' repairs and warnings were counted when they were first read

@@ -9,6 +9,7 @@
 #include <CGAL/Simple_cartesian.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
@@ -377,6 +378,34 @@ VertexError VertexToVertex(const std::vector<Vec3>& original, const std::vector<
 
 }  // namespace
 
+namespace {
+std::vector<Vec3> TriangleCentroids(const Frame& f) {
+  std::vector<Vec3> c;
+  c.reserve(f.triangles.size());
+  for (const Triangle& t : f.triangles)
+    c.push_back((f.positions[t[0]] + f.positions[t[1]] + f.positions[t[2]]) / 3.0);
+  return c;
+}
+
+// The largest distance of `points` to `surface` (parallel).
+double LargestDistance(const std::vector<Vec3>& points, const SurfaceDistance& surface) {
+  return tbb::parallel_reduce(
+      tbb::blocked_range<size_t>(0, points.size(), 512), 0.0,
+      [&](const tbb::blocked_range<size_t>& r, double worst) {
+        // Consecutive vertices (and centroids) are close: each answer bounds
+        // the next search.
+        SurfaceDistance::Closest c = surface.Query(points[r.begin()]);
+        double worst2 = c.squared_distance;
+        for (size_t i = r.begin() + 1; i < r.end(); ++i) {
+          c = surface.Query(points[i], c);
+          worst2 = std::max(worst2, c.squared_distance);
+        }
+        return std::max(worst, std::sqrt(worst2));
+      },
+      [](double a, double b) { return std::max(a, b); });
+}
+}  // namespace
+
 StatusOr<FrameError> CompareFrames(const Frame& original, const Frame& decoded,
                                    const EvalOptions& options) {
   if (!(options.tau >= 0) || !std::isfinite(options.tau))
@@ -410,6 +439,11 @@ StatusOr<FrameError> CompareFrames(const Frame& original, const Frame& decoded,
   const OneSidedError& ba = fe.decoded_to_original;
   const double pct = 100.0 / fe.diagonal;
   fe.hausdorff_pct = std::max(ab.hausdorff, ba.hausdorff) * pct;
+  if (options.vertices_in_hausdorff) {
+    const double worst = std::max({LargestDistance(original.positions, *sb), LargestDistance(decoded.positions, *sa),
+                                   LargestDistance(TriangleCentroids(decoded), *sa)});
+    fe.hausdorff_pct = std::max(fe.hausdorff_pct, worst * pct);
+  }
   fe.rms_pct = std::max(ab.rms, ba.rms) * pct;
   fe.mean_pct = std::max(ab.mean, ba.mean) * pct;
   fe.overlap = static_cast<double>(ab.beyond_tau + ba.beyond_tau) /

@@ -4,12 +4,21 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <map>
 
 #include "amrg/corrections.h"
 #include "amrg/reconstruct.h"
 
 namespace amrg {
+
+namespace {
+// Below this cosine between the line and the surface's normal, a Newton
+// step along the line is too long to trust.
+constexpr double kGrazingCosine = 0.3;
+}  // namespace
 
 std::vector<double> NormalOffsetsToSurface(const std::vector<Vec3>& posed, const std::vector<Vec3>& normals,
                                            const SurfaceDistance& surface, const SurfaceFitOptions& options) {
@@ -32,7 +41,14 @@ std::vector<double> NormalOffsetsToSurface(const std::vector<Vec3>& posed, const
             best_offset = s;
           }
         }
-        s += (c.point - x).dot(n);  // the signed distance along n, linearised at the closest point
+        // Newton on the distance along the line: the surface's normal at the
+        // closest point is u = (x - c)/|x - c|, so the line meets it after
+        // |x - c| / (n·u) more. Near grazing (|n·u| small) that step is
+        // unreliable: the projection of x - c on n instead.
+        const Vec3 to_surface = c.point - x;
+        const double along = to_surface.dot(n);
+        const double d2 = to_surface.squaredNorm();
+        s += std::fabs(along) >= kGrazingCosine * std::sqrt(d2) ? d2 / along : along;
       }
       const Vec3 x = p + s * n;
       if (std::fabs(s) <= options.max_offset && best > 0 && surface.Query(x, c).squared_distance < best)
@@ -43,15 +59,91 @@ std::vector<double> NormalOffsetsToSurface(const std::vector<Vec3>& posed, const
   return offset;
 }
 
+CoincidentVertices FindCoincidentVertices(const Frame& base) {
+  const size_t V = base.positions.size();
+  CoincidentVertices c;
+  c.representative.resize(V);
+  std::map<std::array<double, 3>, uint32_t> first;  // exact position -> first vertex there
+  for (size_t v = 0; v < V; ++v) {
+    const Vec3& p = base.positions[v];
+    if (!p.allFinite()) {  // NaN has no order: no map key
+      c.representative[v] = static_cast<uint32_t>(v);
+      continue;
+    }
+    c.representative[v] = first.emplace(std::array<double, 3>{p.x(), p.y(), p.z()}, static_cast<uint32_t>(v))
+                              .first->second;
+  }
+  // The shared normal: the area-weighted face normals of every copy, summed
+  // at the representative.
+  std::vector<Vec3> sum(V, Vec3::Zero());
+  for (const Triangle& t : base.triangles) {
+    if (t[0] >= V || t[1] >= V || t[2] >= V) continue;
+    const Vec3 area2 = (base.positions[t[1]] - base.positions[t[0]]).cross(base.positions[t[2]] - base.positions[t[0]]);
+    if (!area2.allFinite()) continue;
+    for (int k = 0; k < 3; ++k) sum[c.representative[t[k]]] += area2;
+  }
+  c.rest_normal.assign(V, Vec3::Zero());
+  for (size_t v = 0; v < V; ++v) {
+    const uint32_t r = c.representative[v];
+    if (r == v) continue;
+    c.shared.push_back(static_cast<uint32_t>(v));
+    if (c.rest_normal[r] == Vec3::Zero()) {
+      const double len = sum[r].norm();
+      c.rest_normal[r] = len > 0 && std::isfinite(len) ? Vec3(sum[r] / len) : Vec3::UnitZ();
+      c.shared.push_back(r);
+    }
+  }
+  std::sort(c.shared.begin(), c.shared.end());
+  return c;
+}
+
+StatusOr<SurfaceGoals> FitGoalsToSurface(const std::vector<Vec3>& posed, const std::vector<Vec3>& normals,
+                                         const CoincidentVertices& coincident, const SurfaceDistance& surface,
+                                         const SurfaceFitOptions& options) {
+  const size_t V = posed.size();
+  if (normals.size() != V || coincident.representative.size() != V)
+    return Internal("surface goals: " + std::to_string(V) + " posed vertices, " + std::to_string(normals.size()) +
+                    " normals, " + std::to_string(coincident.representative.size()) + " representatives");
+  SurfaceGoals g;
+  g.goal = posed;
+  g.off_normal.assign(V, 0);
+  const std::vector<double> offset = NormalOffsetsToSurface(posed, normals, surface, options);
+  const double max2 = options.max_offset * options.max_offset;
+  const double off2 = options.off_normal_distance * options.off_normal_distance;
+  std::vector<uint8_t> closest(V, 0);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, V, 256), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t v = r.begin(); v < r.end(); ++v) {
+      if (coincident.representative[v] != v || !posed[v].allFinite() || !normals[v].allFinite()) continue;
+      g.goal[v] = posed[v] + offset[v] * normals[v];
+      if (!(off2 > 0)) continue;
+      const SurfaceDistance::Closest landed = surface.Query(g.goal[v]);
+      if (landed.squared_distance <= off2) continue;
+      const SurfaceDistance::Closest c = surface.Query(posed[v], landed);
+      if ((c.point - posed[v]).squaredNorm() > max2) continue;
+      g.goal[v] = c.point;
+      closest[v] = 1;
+    }
+  });
+  for (size_t v = 0; v < V; ++v) g.closest_moves += closest[v], g.off_normal[v] = closest[v];
+  for (uint32_t v : coincident.shared) {
+    // Every copy, the representative too: the shared normal is none's own.
+    g.goal[v] = g.goal[coincident.representative[v]];
+    g.off_normal[v] = 1;
+  }
+  return g;
+}
+
 StatusOr<std::vector<Vec3>> AppendSurfaceCorrectionFrame(const EncodedSegment& segment,
-                                                         const CorrectionFrames& frames, uint32_t t,
+                                                         const CorrectionFrames& frames,
+                                                         const CoincidentVertices& coincident, uint32_t t,
                                                          const Frame& input, const CorrectionSteps& steps,
                                                          double slack, const SurfaceFitOptions& fit,
                                                          VertexCorrections* corrections) {
   const Frame& base = segment.base_mesh.mesh;
   const size_t V = base.positions.size();
   if (segment.binding.vertices.size() != V || frames.basis.size() != V || corrections->vertex_count != V ||
-      corrections->frame_count != t || t >= segment.tracks.frame_count)
+      coincident.representative.size() != V || corrections->frame_count != t ||
+      t >= segment.tracks.frame_count)
     return Internal("surface corrections: frame " + std::to_string(t) + " does not fit the segment");
   // The decoder's pose layer (ReconstructCorrected: the same transforms for both).
   const std::vector<RigidTransform> transforms = NodeTransforms(segment.tracks, segment.graph, t);
@@ -59,10 +151,28 @@ StatusOr<std::vector<Vec3>> AppendSurfaceCorrectionFrame(const EncodedSegment& s
   SkinPositions(base.positions, segment.binding, transforms, decoded);
   std::vector<Vec3> normals(V);
   for (size_t v = 0; v < V; ++v) normals[v] = LocalFrame(frames, transforms, v).col(2);
+  // Copies of one position (a crack or a split vertex of the input) search
+  // along their shared normal from the representative, so that they land on
+  // one point: each copy's own normal would take them apart (a tear).
+  for (uint32_t v : coincident.shared) {
+    if (coincident.representative[v] != v) continue;
+    const uint32_t j = frames.node[v];
+    normals[v] = j < transforms.size() ? Vec3(transforms[j].rotation * coincident.rest_normal[v])
+                                       : coincident.rest_normal[v];
+  }
   AMRG_ASSIGN_OR_RETURN(SurfaceDistance surface, SurfaceDistance::Build(input.positions, input.triangles));
-  const std::vector<double> offset = NormalOffsetsToSurface(decoded, normals, surface, fit);
+  AMRG_ASSIGN_OR_RETURN(SurfaceGoals goals, FitGoalsToSurface(decoded, normals, coincident, surface, fit));
+  // Normal-line goals keep their exact normal form (zero tangents); the
+  // others are expressed in the vertex's own local frame.
   std::vector<std::array<double, 3>> target(V);
-  for (size_t v = 0; v < V; ++v) target[v] = {0.0, 0.0, offset[v] / steps.normal};
+  for (size_t v = 0; v < V; ++v) {
+    if (!goals.off_normal[v]) {
+      target[v] = {0.0, 0.0, normals[v].dot(goals.goal[v] - decoded[v]) / steps.normal};
+      continue;
+    }
+    const Vec3 local = LocalFrame(frames, transforms, v).transpose() * (goals.goal[v] - decoded[v]);
+    target[v] = {local.x() / steps.tangent, local.y() / steps.tangent, local.z() / steps.normal};
+  }
   AMRG_RETURN_IF_ERROR(AppendQuantizedFrame(corrections, base.triangles, steps, target, slack));
   ApplyCorrections(&corrections->values[size_t{t} * V], frames, transforms, steps, decoded);
   return decoded;

@@ -34,6 +34,14 @@ Frame MakeSquare(int n, double z0 = 0.0) {
   return f;
 }
 
+// `f` with one more triangle, on three new vertices.
+Frame WithTriangle(Frame f, const Vec3& a, const Vec3& b, const Vec3& c) {
+  const uint32_t n = static_cast<uint32_t>(f.positions.size());
+  f.positions.insert(f.positions.end(), {a, b, c});
+  f.triangles.push_back({n, n + 1, n + 2});
+  return f;
+}
+
 Frame Translated(Frame f, const Vec3& d) {
   for (Vec3& p : f.positions) p += d;
   return f;
@@ -221,12 +229,7 @@ TEST(CompareFrames, OneSidedDefectIsSymmetrisedByTheLargerSide) {
   // Decoded = original plus a far-away extra triangle: only the decoded →
   // original direction sees it, and the symmetric Hausdorff is that side's.
   Frame a = MakeSquare(4);
-  Frame b = a;
-  const uint32_t n = static_cast<uint32_t>(b.positions.size());
-  b.positions.push_back(Vec3(0.5, 0.5, 0.3));
-  b.positions.push_back(Vec3(0.6, 0.5, 0.3));
-  b.positions.push_back(Vec3(0.5, 0.6, 0.3));
-  b.triangles.push_back({n, n + 1, n + 2});
+  Frame b = WithTriangle(a, Vec3(0.5, 0.5, 0.3), Vec3(0.6, 0.5, 0.3), Vec3(0.5, 0.6, 0.3));
   auto fe = CompareFrames(a, b, Options());
   ASSERT_TRUE(fe.ok());
   EXPECT_EQ(fe->original_to_decoded.hausdorff, 0.0);  // below the rounding floor
@@ -234,6 +237,44 @@ TEST(CompareFrames, OneSidedDefectIsSymmetrisedByTheLargerSide) {
   EXPECT_NEAR(fe->hausdorff_pct, 100.0 * 0.3 / std::sqrt(2.0), 1e-9);
   EXPECT_GT(fe->overlap, 0.0);
   EXPECT_LT(fe->overlap, 0.01);
+}
+
+// A spike one vertex wide, a sliver, a triangle bridging a step: too small for 50
+// samples, found by the encoder's measure (vertices_in_hausdorff).
+TEST(CompareFrames, VerticesAndCentroidsCatchWhatFewSamplesMiss) {
+  const Frame a = MakeSquare(40);  // the unit square, 40 x 40 cells
+  Frame spike = a;
+  spike.positions[20 * 41 + 20].z() = 0.2;
+  // One thin triangle standing 0.3 up from the square.
+  const Frame sliver = WithTriangle(a, Vec3(0.30, 0.30, 0.0), Vec3(0.31, 0.30, 0.0), Vec3(0.305, 0.30, 0.3));
+  const double diagonal = std::sqrt(2.0);
+  EvalOptions few = Options(50);
+  EvalOptions with_vertices = few;
+  with_vertices.vertices_in_hausdorff = true;
+  for (const auto& [decoded, worst] : {std::pair<const Frame&, double>{spike, 0.2},
+                                       std::pair<const Frame&, double>{sliver, 0.3}}) {
+    auto sampled = CompareFrames(a, decoded, few);
+    auto checked = CompareFrames(a, decoded, with_vertices);
+    ASSERT_TRUE(sampled.ok() && checked.ok());
+    EXPECT_LT(sampled->hausdorff_pct, 0.5 * 100.0 * worst / diagonal) << "50 samples see little of it";
+    EXPECT_NEAR(checked->hausdorff_pct, 100.0 * worst / diagonal, 1e-9) << "its vertex";
+    EXPECT_EQ(checked->rms_pct, sampled->rms_pct) << "the samples' alone";
+  }
+  // A sliver from the square up to a ledge 0.1 above it, every vertex on the
+  // original: its centroid is a third of the way up, 0.1/3 from both.
+  Frame ledge = a;
+  const uint32_t m = static_cast<uint32_t>(ledge.positions.size());
+  for (double y : {0.29, 0.31})
+    for (double x : {0.295, 0.315}) ledge.positions.push_back(Vec3(x, y, 0.1));
+  ledge.triangles.push_back({m, m + 1, m + 3});
+  ledge.triangles.push_back({m, m + 3, m + 2});
+  const Frame bridged = WithTriangle(ledge, Vec3(0.300, 0.30, 0.0), Vec3(0.302, 0.30, 0.0), Vec3(0.301, 0.30, 0.1));
+  auto sampled = CompareFrames(ledge, bridged, few);
+  auto checked = CompareFrames(ledge, bridged, with_vertices);
+  ASSERT_TRUE(sampled.ok() && checked.ok());
+  const double ledge_diagonal = BoundingBoxDiagonal(ledge.positions);
+  EXPECT_LT(sampled->hausdorff_pct, 0.5 * 100.0 * (0.1 / 3) / ledge_diagonal);
+  EXPECT_NEAR(checked->hausdorff_pct, 100.0 * (0.1 / 3) / ledge_diagonal, 1e-9) << "the centroid";
 }
 
 TEST(CompareFrames, DeterministicAcrossRuns) {

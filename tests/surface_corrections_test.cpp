@@ -68,6 +68,39 @@ TEST(NormalOffsets, LandOnThePlaneAlongTheNormalAndRespectTheLimit) {
   EXPECT_EQ(s[4], 0.0) << "already on the surface";
 }
 
+// Two copies of one position with their own (different) normals, a vertex
+// whose normal line runs parallel to the plane, one already on it.
+TEST(SurfaceGoals, CopiesShareOneGoalAndAMissedNormalLineTakesTheClosestPoint) {
+  const Frame plane = Plane();
+  auto surface = SurfaceDistance::Build(plane.positions, plane.triangles);
+  ASSERT_TRUE(surface.ok());
+  Frame base;
+  base.positions = {Vec3(0, 0, 0.5), Vec3(0, 0, 0.5), Vec3(2, 0, 0.5), Vec3(4, 0, 0)};
+  base.triangles = {{0, 2, 3}, {1, 3, 2}};
+  const CoincidentVertices coincident = FindCoincidentVertices(base);
+  ASSERT_EQ(coincident.representative, (std::vector<uint32_t>{0, 0, 2, 3}));
+  EXPECT_EQ(coincident.shared, (std::vector<uint32_t>{0, 1}));
+  const std::vector<Vec3> normals = {Vec3(0.6, 0, 0.8), Vec3(-0.6, 0, 0.8), Vec3(1, 0, 0), Vec3(0, 0, 1)};
+  SurfaceFitOptions fit;
+  fit.max_offset = 2.0;
+  fit.off_normal_distance = 0.05;
+  auto goals = FitGoalsToSurface(base.positions, normals, coincident, *surface, fit);
+  ASSERT_TRUE(goals.ok()) << goals.status().ToString();
+  EXPECT_EQ(goals->goal[0], goals->goal[1]) << "copies land on one point: no tear";
+  EXPECT_NEAR(goals->goal[0].z(), 0.0, 1e-9) << "a plane: one Newton step along the line";
+  EXPECT_TRUE(goals->off_normal[0] && goals->off_normal[1]);
+  EXPECT_TRUE(goals->off_normal[2]) << "its normal line never meets the plane";
+  EXPECT_NEAR((goals->goal[2] - Vec3(2, 0, 0)).norm(), 0.0, 1e-9) << "its closest point";
+  EXPECT_EQ(goals->closest_moves, 1u);
+  EXPECT_FALSE(goals->off_normal[3]);
+  EXPECT_EQ(goals->goal[3], base.positions[3]);
+  fit.off_normal_distance = 0;  // normal moves only: the parallel line leaves it where it is
+  auto normal_only = FitGoalsToSurface(base.positions, normals, coincident, *surface, fit);
+  ASSERT_TRUE(normal_only.ok());
+  EXPECT_EQ(normal_only->goal[2], base.positions[2]);
+  EXPECT_EQ(normal_only->closest_moves, 0u);
+}
+
 // A remeshed figure: with corrections (the default) the base vertices end
 // on each frame's surface, the surface RMS drops well below the pose
 // layer's, and the file decodes to what the encoder measured (its closed
@@ -93,7 +126,11 @@ TEST(SurfaceCorrections, RemeshedFramesComeMuchCloserToTheirSurface) {
   ASSERT_TRUE(a->segments[0].corrections.has_value());
   EXPECT_FALSE(b->segments[0].corrections.has_value());
   EXPECT_GT(report.bytes_corrections, 0u);
-  for (const auto& q : a->segments[0].corrections->values) EXPECT_TRUE(q[0] == 0 && q[1] == 0) << "normal only";
+  // Mostly normal moves; tangent components only where a vertex went to its
+  // closest point (FitGoalsToSurface).
+  size_t tangential = 0;
+  for (const auto& q : a->segments[0].corrections->values) tangential += q[0] != 0 || q[1] != 0;
+  EXPECT_LT(tangential, a->segments[0].corrections->values.size() / 5);
   ASSERT_TRUE(BindSegments(*a).ok());
   ASSERT_TRUE(BindSegments(*b).ok());
 
@@ -167,6 +204,14 @@ TEST(BoundRestarts, EveryRemeshedFrameMeetsTheBound) {
     lenient_misses += eb->hausdorff_pct > kRestartTestBound;
   }
   EXPECT_GT(lenient_misses, 0u) << "every frame met the bound without restarts: nothing was tested";
+  size_t still = 0;
+  for (const EncodedSegment& seg : decoded_a->segments) {
+    if (seg.frame_count != 1) continue;
+    ++still;
+    EXPECT_EQ(seg.tracks.node_count, 1u) << "a segment of one frame is still: one node";
+    for (uint32_t node : seg.graph.vertex_node) ASSERT_EQ(node, 0u);
+  }
+  EXPECT_GT(still, 0u) << "no segment of one frame: the still path was not tested";
   std::printf("[ restarts ] bound %.2f %%: %zu restarts, %zu segments, %zu bytes; without: %zu frames over, %zu bytes\n",
               kRestartTestBound, strict_report.bound_restarts, strict_report.segments, a->size(), lenient_misses,
               b->size());

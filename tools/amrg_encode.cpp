@@ -100,7 +100,8 @@ int main(int argc, char** argv) {
                "remeshed frames: keep the segments as tracked where frames miss the bound (smaller files; the misses "
                "are reported)");
   app.add_option("--measure-samples", options.tracked_error_samples,
-                 "remeshed frames: samples per surface for the encoder's own Hausdorff measurement (0 = none)")
+                 "remeshed frames: samples per surface for the encoder's own Hausdorff measurement, on top of every "
+                 "vertex and decoded triangle centroid (0 = none)")
       ->capture_default_str();
   app.add_option("--levels,-r", options.reeb.levels, "finest Reeb graph level R")->check(CLI::Range(1, 8))->capture_default_str();
   app.add_option("--base-points,-k", options.mu.base_points, "base points K for mu")->check(CLI::Range(4, 4096))->capture_default_str();

@@ -82,8 +82,9 @@ struct FrameQuality {
   // Consistent-connectivity frames: the largest distance of a decoded vertex
   // to its input vertex, % of the frame's bbox diagonal (an upper bound of
   // the Hausdorff distance: the faces are the same). Tracked frames (sampled
-  // = true): the Hausdorff distance itself, by area-uniform sampling (a
-  // lower estimate). < 0: not measured.
+  // = true): the Hausdorff distance itself, by area-uniform sampling plus
+  // every vertex and decoded triangle centroid (a lower estimate). < 0: not
+  // measured.
   double max_error_pct = -1;
   bool sampled = false;
   size_t correction_bytes = 0;  // the frame's share of the CORR chunk

@@ -6,13 +6,15 @@
 // layer, is moved along its local normal n_v(t) = R_j(t) B_v e_3 (the third
 // axis of its correction frame, corrections.h) onto the input surface: the
 // signed offset s with posed + s·n on the surface, found by a few Newton
-// steps on the distance (closest point, its offset along n, again). Only the
-// normal component is coded (the two tangent components are zero: a few
-// bits per frame), in the CORR chunk of stage 6b: the decoder is the same.
+// steps on the distance along the line. Where the line misses the surface
+// the vertex goes to its closest surface point instead, and copies of one
+// position share one goal. Mostly the normal component alone is coded (zero
+// tangents cost a few bits per frame), in the CORR chunk of stage 6b: the
+// decoder is the same.
 //
 // What is and is not bounded. Every corrected vertex lies within the
-// quantisation error (half a normal step) of where the offset put it, and
-// that point is on the surface where the Newton steps converged. The surface
+// quantisation error of its goal, and the goal is on the surface where the
+// Newton steps converged or the closest point was taken. The surface
 // between the base vertices is not bounded (a fold narrower than the base
 // mesh's triangles stays), nor is a part of the input the base mesh does not
 // cover; the encoder measures and reports what is left (FrameQuality).
@@ -32,6 +34,11 @@ struct SurfaceFitOptions {
   // |offset| at most this (absolute units); a vertex that would move
   // farther keeps offset 0 (its nearest surface is another part).
   double max_offset = 0;
+  // A vertex whose normal line ends farther than this from the surface
+  // (a tip, a crease the line misses) moves to its closest surface point
+  // instead: two tangent components more to code, for that vertex only.
+  // 0: normal moves only.
+  double off_normal_distance = 0;
 };
 
 // Per vertex: the signed offset along `normals[v]` (unit) that brings
@@ -41,14 +48,43 @@ struct SurfaceFitOptions {
 std::vector<double> NormalOffsetsToSurface(const std::vector<Vec3>& posed, const std::vector<Vec3>& normals,
                                            const SurfaceDistance& surface, const SurfaceFitOptions& options);
 
-// The encoder's half of one frame: quantises (AppendQuantizedFrame, normal
-// component only) the offsets that put the segment's posed base vertices
-// onto `input`'s surface, and returns the decoded positions (the pose layer
-// plus the quantised corrections, bit for bit the decoder's).
+// Base vertices at one position (a crack of the input, a vertex split where
+// the surface is not a manifold): moved apart, they tear the surface. Every
+// copy gets the landing point of its representative (the first vertex at
+// that position), searched along the normal of all the copies' faces.
+// Non-finite positions are left alone (each its own representative).
+struct CoincidentVertices {
+  std::vector<uint32_t> representative;  // per vertex; itself where alone
+  std::vector<Vec3> rest_normal;         // at representatives of shared positions (unit, rest pose)
+  std::vector<uint32_t> shared;          // every vertex whose position another shares, ascending
+};
+CoincidentVertices FindCoincidentVertices(const Frame& base);
+
+// Where each posed base vertex goes in one frame (the corrections' targets):
+// along its normal onto `surface` (NormalOffsetsToSurface); to its closest
+// surface point where the normal line misses it (off_normal_distance),
+// within max_offset of the posed vertex. Copies of one position share their
+// representative's goal. `off_normal[v]`: the goal is not on v's normal line
+// (its tangent components are coded).
+struct SurfaceGoals {
+  std::vector<Vec3> goal;
+  std::vector<uint8_t> off_normal;
+  size_t closest_moves = 0;  // vertices sent to their closest point
+};
+StatusOr<SurfaceGoals> FitGoalsToSurface(const std::vector<Vec3>& posed, const std::vector<Vec3>& normals,
+                                         const CoincidentVertices& coincident, const SurfaceDistance& surface,
+                                         const SurfaceFitOptions& options);
+
+// The encoder's half of one frame: quantises (AppendQuantizedFrame; the
+// normal component alone where the goal is on the normal line) the moves
+// that put the segment's posed base vertices at their goals on `input`'s
+// surface (FitGoalsToSurface), and returns the decoded positions (the pose
+// layer plus the quantised corrections, bit for bit the decoder's).
 // `segment` is bound (binding as the decoder derives it), `frames` its
 // correction frames, `t` the next frame of `corrections`.
 StatusOr<std::vector<Vec3>> AppendSurfaceCorrectionFrame(const EncodedSegment& segment,
-                                                         const CorrectionFrames& frames, uint32_t t,
+                                                         const CorrectionFrames& frames,
+                                                         const CoincidentVertices& coincident, uint32_t t,
                                                          const Frame& input, const CorrectionSteps& steps,
                                                          double slack, const SurfaceFitOptions& fit,
                                                          VertexCorrections* corrections);
