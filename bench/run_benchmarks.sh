@@ -159,7 +159,15 @@ machine = dict(l.rstrip("\n").split("\t", 1) for l in open(machine_path) if "\t"
 rows = OrderedDict()
 for line in open(manifest):
     seq, codec, setting, enc, dec, plain, path, *own = line.rstrip("\n").split("\t")
-    j = json.load(open(path))["sequence"]
+    report = json.load(open(path))
+    j = report["sequence"]
+    # Consistent input: every original frame has frame 0's vertex count. Only
+    # there does vertex v of the decode stand for vertex v of the input; on
+    # remeshed input a decode of keyframes matches the counts by construction
+    # and its vertex metrics measure a reordering, not an error.
+    counts = {fr.get("vertices") for fr in report.get("frames", [])}
+    if len(counts) > 1:
+        j = dict(j, vertex_kg_error=None)
     rows.setdefault(seq, []).append(dict(codec=codec, setting=setting, enc=float(enc), dec=float(dec),
                                          plain=int(plain), j=j, own=own[0] if own else None))
 
