@@ -32,7 +32,10 @@ using internal::ByteWriter;
 // BMSH flag bits. On-disk values: must not change.
 constexpr uint8_t kBaseMeshHasUvs = 1u << 0;
 constexpr uint8_t kBaseMeshHasColors = 1u << 1;
-constexpr uint8_t kBaseMeshKnownFlags = kBaseMeshHasUvs | kBaseMeshHasColors;
+// Since 1.4: the payload after the prefix is amrg's own-layout stream
+// (layout_mesh_codec.cpp), not Draco's; never with kBaseMeshHasUvs.
+constexpr uint8_t kBaseMeshOwnLayout = 1u << 2;
+constexpr uint8_t kBaseMeshKnownFlags = kBaseMeshHasUvs | kBaseMeshHasColors | kBaseMeshOwnLayout;
 
 bool FiniteFloat(double v) {
   return std::isfinite(v) && std::fabs(v) <= static_cast<double>(std::numeric_limits<float>::max());
@@ -202,32 +205,6 @@ StatusOr<std::string> EncodeDraco(const Frame& mesh, const BaseMeshOptions& opti
   return std::string(buffer.data(), buffer.size());
 }
 
-// Draco stream of `mesh` (validated) in the mesh's own layout: one point per
-// vertex in vertex order, every face in face order (degenerate ones too),
-// sequential coding, which keeps both orders. UVs travel in the CUVS stream.
-StatusOr<std::string> EncodeDracoExact(const Frame& mesh, const BaseMeshOptions& options, bool with_colors) {
-  if (mesh.triangles.empty()) return InvalidArgument("base mesh: no triangle");
-  draco::Mesh dm;
-  dm.set_num_points(static_cast<uint32_t>(mesh.positions.size()));
-  for (const Triangle& t : mesh.triangles)
-    dm.AddFace({draco::PointIndex(t[0]), draco::PointIndex(t[1]), draco::PointIndex(t[2])});
-  auto position = PositionValues(mesh);
-  const int position_id = dm.AddAttribute(std::move(position));
-  if (with_colors) {
-    auto color = ColorValues(mesh);
-    dm.AddAttribute(std::move(color));
-  }
-  draco::ExpertEncoder encoder(dm);
-  encoder.SetEncodingMethod(draco::MESH_SEQUENTIAL_ENCODING);
-  encoder.options().SetGlobalBool("compress_connectivity", true);  // else raw indices
-  encoder.SetSpeedOptions(options.encoding_speed, options.encoding_speed);
-  encoder.SetAttributeQuantization(position_id, options.position_bits);
-  draco::EncoderBuffer buffer;
-  const draco::Status status = encoder.EncodeToBuffer(&buffer);
-  if (!status.ok()) return Internal(std::string("base mesh: Draco encoder failed: ") + status.error_msg());
-  return std::string(buffer.data(), buffer.size());
-}
-
 struct Prefix {
   uint8_t flags = 0;
   uint8_t position_bits = 0;
@@ -366,15 +343,15 @@ StatusOr<EncodedBaseMesh> EncodeAndDecode(const Frame& mesh, const BaseMeshOptio
   EncodedBaseMesh out;
   if (options.exact_layout) {
     // BMSH holds positions (and colours) in the mesh's order, CUVS the UVs.
-    AMRG_ASSIGN_OR_RETURN(std::string draco_bytes, EncodeDracoExact(mesh, options, with_colors));
     Prefix p;
-    p.flags = with_colors ? kBaseMeshHasColors : 0;
+    p.flags = static_cast<uint8_t>((with_colors ? kBaseMeshHasColors : 0) | kBaseMeshOwnLayout);
     p.position_bits = static_cast<uint8_t>(options.position_bits);
     p.vertex_count = static_cast<uint32_t>(mesh.positions.size());
     p.triangle_count = static_cast<uint32_t>(mesh.triangles.size());
     WritePrefix(p, &out.bytes);
-    AMRG_ASSIGN_OR_RETURN(out.mesh, DecodeDraco(draco_bytes, out.bytes.size(), p));
-    out.bytes += draco_bytes;
+    AMRG_ASSIGN_OR_RETURN(std::string stream, internal::EncodeLayoutMesh(mesh, options.position_bits, with_colors));
+    AMRG_ASSIGN_OR_RETURN(out.mesh, internal::DecodeLayoutMesh(stream, p.vertex_count, p.triangle_count, with_colors));
+    out.bytes += stream;
     if (with_uvs) {
       AMRG_ASSIGN_OR_RETURN(out.corner_uvs, EncodeCornerUvs(mesh.uvs, mesh.uv_triangles, mesh.triangles, options.uv_bits));
       AMRG_RETURN_IF_ERROR(DecodeCornerUvs(out.corner_uvs, out.mesh.triangles, &out.mesh.uvs, &out.mesh.uv_triangles));
@@ -456,7 +433,16 @@ StatusOr<Frame> DecodeBaseMesh(std::string_view bytes, const DecodeBudget& budge
   AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxUvs, "UV count", &p.uv_count));
   if (!(p.flags & kBaseMeshHasUvs) && p.uv_count != 0) return InvalidData("base mesh: UV count without UVs");
   if (p.triangle_count == 0) return InvalidData("base mesh: no triangles");
-  AMRG_RETURN_IF_ERROR(internal::CheckBaseMeshBudget(p.vertex_count, p.triangle_count, p.uv_count, budget));
+  if (p.flags & kBaseMeshOwnLayout) {
+    if (p.flags & kBaseMeshHasUvs) return InvalidData("base mesh: an own-layout mesh keeps its UVs in CUVS, not BMSH");
+    AMRG_RETURN_IF_ERROR(internal::CheckBaseMeshBudget(
+        p.vertex_count, p.triangle_count, internal::EstimateLayoutMeshDecodeBytes(p.vertex_count, p.triangle_count),
+        budget));
+    return internal::DecodeLayoutMesh(r.rest(), p.vertex_count, p.triangle_count, (p.flags & kBaseMeshHasColors) != 0);
+  }
+  AMRG_RETURN_IF_ERROR(internal::CheckBaseMeshBudget(p.vertex_count, p.triangle_count,
+                                                     EstimateBaseMeshDecodeBytes(p.vertex_count, p.triangle_count, p.uv_count),
+                                                     budget));
   return DecodeDraco(r.rest(), r.position(), p);
 }
 

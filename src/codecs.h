@@ -2,8 +2,10 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <string_view>
 
+#include "amrg/mesh.h"
 #include "amrg/status.h"
 
 namespace amrg::internal {
@@ -11,5 +13,15 @@ namespace amrg::internal {
 // The canonical vertex count declared in a BMSH payload's prefix (no Draco
 // decode).
 StatusOr<uint32_t> BaseMeshVertexCount(std::string_view bmsh_payload);
+
+// The own-layout stream of an exact-layout base mesh (src/layout_mesh_codec.cpp,
+// docs/FORMAT.md §"Own layout"): positions quantised to `position_bits` over
+// the bounding box, the faces in their order, per-vertex colours if asked.
+StatusOr<std::string> EncodeLayoutMesh(const Frame& mesh, int position_bits, bool with_colors);
+// Decodes it into vertex_count vertices and triangle_count faces (no UVs).
+StatusOr<Frame> DecodeLayoutMesh(std::string_view stream, uint32_t vertex_count, uint32_t triangle_count,
+                                 bool with_colors);
+// Peak memory of DecodeLayoutMesh, bytes (every half-edge open at once).
+uint64_t EstimateLayoutMeshDecodeBytes(uint64_t vertices, uint64_t triangles);
 
 }  // namespace amrg::internal

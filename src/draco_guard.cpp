@@ -330,16 +330,15 @@ class GuardedDecoder : public Base {
 
 uint64_t MaxDracoTriangles(uint64_t bytes) { return kMaxTrianglesPerDracoByte * bytes + kMinTriangleAllowance; }
 
-Status CheckBaseMeshBudget(uint64_t vertices, uint64_t triangles, uint64_t uvs, const DecodeBudget& budget) {
+Status CheckBaseMeshBudget(uint64_t vertices, uint64_t triangles, uint64_t estimated_bytes, const DecodeBudget& budget) {
   auto over = [](const char* what, uint64_t value, const char* field, uint64_t limit) {
     return ResourceExhausted("base mesh: " + std::to_string(value) + " " + what + " exceed the decode budget's " +
                              field + " " + std::to_string(limit));
   };
   if (vertices > budget.max_vertices) return over("vertices", vertices, "max_vertices", budget.max_vertices);
   if (triangles > budget.max_triangles) return over("triangles", triangles, "max_triangles", budget.max_triangles);
-  const uint64_t bytes = EstimateBaseMeshDecodeBytes(vertices, triangles, uvs);
-  if (bytes > budget.max_memory_bytes) {
-    return over("bytes (estimated decode memory)", bytes, "max_memory_bytes", budget.max_memory_bytes);
+  if (estimated_bytes > budget.max_memory_bytes) {
+    return over("bytes (estimated decode memory)", estimated_bytes, "max_memory_bytes", budget.max_memory_bytes);
   }
   return Status::Ok();
 }

@@ -50,8 +50,9 @@ constexpr uint64_t kMinTriangleAllowance = 4096;
 uint64_t MaxDracoTriangles(uint64_t bytes);
 
 // The counts of a BMSH prefix against `budget` (vertices, triangles, and the
-// estimated decode memory): ResourceExhausted naming the budget field.
-Status CheckBaseMeshBudget(uint64_t vertices, uint64_t triangles, uint64_t uvs, const DecodeBudget& budget);
+// decode memory estimated for them, EstimateBaseMeshDecodeBytes or
+// EstimateLayoutMeshDecodeBytes): ResourceExhausted naming the budget field.
+Status CheckBaseMeshBudget(uint64_t vertices, uint64_t triangles, uint64_t estimated_bytes, const DecodeBudget& budget);
 
 // Parses and checks the header of `draco` (the BMSH bytes after the prefix,
 // which start at payload offset `offset`). Errors name the field, its

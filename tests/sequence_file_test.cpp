@@ -132,7 +132,8 @@ TEST(SequenceFile, ReadingTheLastSegmentReadsOnlyItsBytesAndTheFilesEnds) {
 }
 
 TEST(SequenceFile, FilesWithoutAnIndexAreLocatedByWalkingTheirChunks) {
-  for (int minor = 0; minor < kFormatMinor; ++minor) {
+  constexpr int kFirstMinorWithFrameIndex = 3;  // FIDX came with 1.3
+  for (int minor = 0; minor < kFirstMinorWithFrameIndex; ++minor) {
     const std::string path = std::string(AMRG_SOURCE_DIR) + "/tests/golden/v1." + std::to_string(minor) +
                              "/figure_4f.amrg";
     const std::string bytes = ReadBytes(path);

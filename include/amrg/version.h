@@ -5,9 +5,11 @@
 //   new file (a field changes meaning, a required chunk changes layout). A
 //   reader rejects any major other than its own with StatusCode::kUnsupported.
 // - kFormatMinor changes when something is added that an older reader may
-//   ignore safely (a new optional chunk type, skipped by older readers). A
-//   reader accepts every minor of its major.
-// Each bump is recorded in CHANGELOG.md and in docs/FORMAT.md, and gets its
+//   ignore safely (a new optional chunk type, skipped by older readers), or
+//   an alternative coding of a required chunk behind a flag bit that older
+//   readers check and refuse with a clear error, never misread (1.4: the
+//   own-layout BMSH). A reader accepts every minor of its major.
+// Each bump is recorded in docs/FORMAT.md §Versions, and gets its
 // own golden files under tests/golden/v<major>.<minor>/.
 #pragma once
 
@@ -23,6 +25,6 @@ constexpr const char* kVersionString = "0.1.0";
 
 // .amrg bitstream version: the newest this library writes (and reads).
 constexpr uint8_t kFormatMajor = 1;
-constexpr uint8_t kFormatMinor = 3;
+constexpr uint8_t kFormatMinor = 4;
 
 }  // namespace amrg
