@@ -1,6 +1,7 @@
-// Container-layer benchmarks: base mesh (Draco) encode/decode on samba frame
-// 0 (or a generated sphere when the shared data is absent), track coder
-// throughput, whole-container write/read.
+// Container-layer benchmarks: base mesh encode/decode on samba frame 0 (or a
+// generated sphere when the shared data is absent), Draco edgebreaker (arg 0)
+// and the own exact layout (arg 1, consistent segments' base mesh), track
+// coder throughput, whole-container write/read.
 //
 //   ./bench_codec --benchmark_out=codec.json --benchmark_out_format=json
 #include <benchmark/benchmark.h>
@@ -47,11 +48,19 @@ NodeTracks SmoothTracks(uint32_t nodes, uint32_t frames) {
   return t;
 }
 
+BaseMeshOptions BaseMeshBenchOptions(int64_t exact_layout) {
+  BaseMeshOptions o;
+  o.exact_layout = exact_layout != 0;
+  o.keep_uvs = !o.exact_layout;  // an exact layout's UVs go to CUVS
+  return o;
+}
+
 void BM_BaseMeshEncode(benchmark::State& state) {
   const Frame& frame = BaseFrame();
+  const BaseMeshOptions options = BaseMeshBenchOptions(state.range(0));
   size_t bytes = 0;
   for (auto _ : state) {
-    auto e = EncodeBaseMesh(frame);
+    auto e = EncodeBaseMesh(frame, options);
     if (!e.ok()) state.SkipWithError(e.status().message().c_str());
     bytes = e->size();
     benchmark::DoNotOptimize(bytes);
@@ -60,11 +69,11 @@ void BM_BaseMeshEncode(benchmark::State& state) {
   state.counters["bytes"] = static_cast<double>(bytes);
   state.counters["tri/s"] = benchmark::Counter(static_cast<double>(frame.triangles.size()), benchmark::Counter::kIsIterationInvariantRate);
 }
-BENCHMARK(BM_BaseMeshEncode)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BaseMeshEncode)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 void BM_BaseMeshDecode(benchmark::State& state) {
   const Frame& frame = BaseFrame();
-  auto bytes = EncodeBaseMesh(frame);
+  auto bytes = EncodeBaseMesh(frame, BaseMeshBenchOptions(state.range(0)));
   if (!bytes.ok()) {
     state.SkipWithError(bytes.status().message().c_str());
     return;
@@ -75,7 +84,7 @@ void BM_BaseMeshDecode(benchmark::State& state) {
   }
   state.counters["tri/s"] = benchmark::Counter(static_cast<double>(frame.triangles.size()), benchmark::Counter::kIsIterationInvariantRate);
 }
-BENCHMARK(BM_BaseMeshDecode)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BaseMeshDecode)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 void BM_TrackEncode(benchmark::State& state) {
   NodeTracks t = SmoothTracks(static_cast<uint32_t>(state.range(0)), 60);
