@@ -98,10 +98,10 @@ struct BaseMeshOptions {
   // then stores one position per UV-seam corner, which would tear the mesh.
   int encoding_speed = 0;
   // Keep the mesh's own layout: its vertices and faces in its order (degenerate
-  // faces included), UVs per corner as given (in the CUVS stream). Draco's
-  // sequential coding, larger than edgebreaker; for consistent-connectivity
-  // segments, whose decoded frames must replace the input frames vertex for
-  // vertex.
+  // faces included), UVs per corner as given (in the CUVS stream). amrg's
+  // own-layout stream (format 1.4; Draco's sequential coding before),
+  // larger than edgebreaker; for consistent-connectivity segments, whose
+  // decoded frames must replace the input frames vertex for vertex.
   bool exact_layout = false;
 };
 
