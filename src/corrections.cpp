@@ -26,15 +26,21 @@ Mat3 BasisAround(const Vec3& n) {
 
 }  // namespace
 
-CorrectionFrames ComputeCorrectionFrames(const Frame& base, const SkinBinding& binding) {
-  const size_t n = base.positions.size();
+std::vector<Vec3> AreaWeightedNormalSums(const Frame& mesh) {
+  const size_t n = mesh.positions.size();
   std::vector<Vec3> normals(n, Vec3::Zero());
-  for (const Triangle& t : base.triangles) {
+  for (const Triangle& t : mesh.triangles) {
     if (t[0] >= n || t[1] >= n || t[2] >= n) continue;
-    const Vec3 area2 = (base.positions[t[1]] - base.positions[t[0]]).cross(base.positions[t[2]] - base.positions[t[0]]);
+    const Vec3 area2 = (mesh.positions[t[1]] - mesh.positions[t[0]]).cross(mesh.positions[t[2]] - mesh.positions[t[0]]);
     if (!area2.allFinite()) continue;
     for (int c = 0; c < 3; ++c) normals[t[c]] += area2;
   }
+  return normals;
+}
+
+CorrectionFrames ComputeCorrectionFrames(const Frame& base, const SkinBinding& binding) {
+  const size_t n = base.positions.size();
+  const std::vector<Vec3> normals = AreaWeightedNormalSums(base);
   CorrectionFrames frames;
   frames.basis.resize(n);
   frames.node.assign(n, kInvalidIndex);

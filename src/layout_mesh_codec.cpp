@@ -199,6 +199,16 @@ class VertexCache {
 
 using Quantized = std::array<int64_t, 3>;
 
+// The predictions of a new vertex: the parallelogram over the shared edge
+// (v, u) of the face that opened it (opposite vertex d), or the previous new
+// vertex (the origin before the first).
+Quantized Parallelogram(const std::vector<Quantized>& q, uint32_t v, uint32_t u, uint32_t d) {
+  return {q[v][0] + q[u][0] - q[d][0], q[v][1] + q[u][1] - q[d][1], q[v][2] + q[u][2] - q[d][2]};
+}
+Quantized PreviousNew(const std::vector<Quantized>& q, uint32_t last_new) {
+  return last_new == kNone ? Quantized{0, 0, 0} : q[last_new];
+}
+
 }  // namespace
 
 StatusOr<std::string> EncodeLayoutMesh(const Frame& mesh, int position_bits, bool with_colors) {
@@ -262,14 +272,13 @@ StatusOr<std::string> EncodeLayoutMesh(const Frame& mesh, int position_bits, boo
       if (hit != candidates.end()) EncodeUnsigned(&enc, &m.candidate_index, static_cast<uint64_t>(hit - candidates.begin()));
       else code_vertex(third, v, 0);
       if (!coded[third]) {
-        const uint32_t d = state.opposite(shared);
-        code_position(third, {q[v][0] + q[u][0] - q[d][0], q[v][1] + q[u][1] - q[d][1], q[v][2] + q[u][2] - q[d][2]}, 0);
+        code_position(third, Parallelogram(q, v, u, state.opposite(shared)), 0);
       }
     } else {
       for (int c = 0; c < 3; ++c) {
         code_vertex(f[c], ref, 1);
         ref = f[c];
-        if (!coded[f[c]]) code_position(f[c], last_new == kNone ? Quantized{0, 0, 0} : q[last_new], 1);
+        if (!coded[f[c]]) code_position(f[c], PreviousNew(q, last_new), 1);
       }
     }
     previous_attached = shared != kNone;
@@ -279,7 +288,7 @@ StatusOr<std::string> EncodeLayoutMesh(const Frame& mesh, int position_bits, boo
     state.AddFace(f);
   }
   for (uint32_t x = 0; x < V; ++x)  // vertices no face uses, in index order
-    if (!coded[x]) code_position(x, last_new == kNone ? Quantized{0, 0, 0} : q[last_new], 1);
+    if (!coded[x]) code_position(x, PreviousNew(q, last_new), 1);
   if (with_colors) {
     std::array<int64_t, 3> previous{0, 0, 0};
     for (const Rgb8& c : mesh.colors) {
@@ -353,7 +362,6 @@ StatusOr<Frame> DecodeLayoutMesh(std::string_view bytes, uint32_t vertex_count, 
     last_new = x;
     return Status::Ok();
   };
-  const Quantized zero{0, 0, 0};
   for (size_t f = 0; f < F; ++f) {
     Triangle& t = frame.triangles[f];
     const bool attached = dec.DecodeBit(&m.attached[previous_attached]);
@@ -378,15 +386,13 @@ StatusOr<Frame> DecodeLayoutMesh(std::string_view bytes, uint32_t vertex_count, 
       }
       t[rotation] = v, t[(rotation + 1) % 3] = u, t[(rotation + 2) % 3] = third;
       if (!decoded[third]) {
-        const uint32_t d = state.opposite(shared);
-        AMRG_RETURN_IF_ERROR(read_position(
-            third, {q[v][0] + q[u][0] - q[d][0], q[v][1] + q[u][1] - q[d][1], q[v][2] + q[u][2] - q[d][2]}, 0, f));
+        AMRG_RETURN_IF_ERROR(read_position(third, Parallelogram(q, v, u, state.opposite(shared)), 0, f));
       }
     } else {
       for (int c = 0; c < 3; ++c) {
         AMRG_RETURN_IF_ERROR(read_vertex(ref, 1, f, &t[c]));
         ref = t[c];
-        if (!decoded[t[c]]) AMRG_RETURN_IF_ERROR(read_position(t[c], last_new == kNone ? zero : q[last_new], 1, f));
+        if (!decoded[t[c]]) AMRG_RETURN_IF_ERROR(read_position(t[c], PreviousNew(q, last_new), 1, f));
       }
     }
     previous_attached = attached;
@@ -397,7 +403,7 @@ StatusOr<Frame> DecodeLayoutMesh(std::string_view bytes, uint32_t vertex_count, 
     if (dec.overrun()) return InvalidData("own-layout mesh: the stream ends early (triangle " + std::to_string(f) + ")");
   }
   for (uint32_t x = 0; x < V; ++x)
-    if (!decoded[x]) AMRG_RETURN_IF_ERROR(read_position(x, last_new == kNone ? zero : q[last_new], 1, F));
+    if (!decoded[x]) AMRG_RETURN_IF_ERROR(read_position(x, PreviousNew(q, last_new), 1, F));
   frame.positions.resize(V);
   for (size_t x = 0; x < V; ++x) {
     for (int a = 0; a < 3; ++a) frame.positions[x][a] = origin[a] + static_cast<double>(q[x][a]) * step;

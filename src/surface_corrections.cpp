@@ -7,7 +7,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <map>
 
 #include "amrg/corrections.h"
 #include "amrg/reconstruct.h"
@@ -20,9 +19,20 @@ namespace {
 constexpr double kGrazingCosine = 0.3;
 }  // namespace
 
-std::vector<double> NormalOffsetsToSurface(const std::vector<Vec3>& posed, const std::vector<Vec3>& normals,
-                                           const SurfaceDistance& surface, const SurfaceFitOptions& options) {
-  std::vector<double> offset(posed.size(), 0.0);
+namespace {
+
+// Where a vertex's normal line comes closest to the surface: the offset
+// along it, and the surface point closest to posed + offset · normal.
+struct LineLanding {
+  double offset = 0;
+  SurfaceDistance::Closest closest;
+};
+
+// Per vertex, the best of the Newton iterates (NormalOffsetsToSurface);
+// non-finite vertices or normals keep offset 0 and an unset closest point.
+std::vector<LineLanding> LandAlongNormals(const std::vector<Vec3>& posed, const std::vector<Vec3>& normals,
+                                          const SurfaceDistance& surface, const SurfaceFitOptions& options) {
+  std::vector<LineLanding> landing(posed.size());
   tbb::parallel_for(tbb::blocked_range<size_t>(0, posed.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t v = r.begin(); v < r.end(); ++v) {
       const Vec3& p = posed[v];
@@ -30,16 +40,14 @@ std::vector<double> NormalOffsetsToSurface(const std::vector<Vec3>& posed, const
       if (!p.allFinite() || !n.allFinite()) continue;
       // Each query starts from the one before it: the next point is close by.
       SurfaceDistance::Closest c = surface.Query(p);
-      double best_offset = 0, best = c.squared_distance;
+      LineLanding best{0.0, c};
       double s = 0;
-      for (int step = 0; step < options.newton_steps && best > 0; ++step) {
+      for (int step = 0; step < options.newton_steps && best.closest.squared_distance > 0; ++step) {
         const Vec3 x = p + s * n;
         if (step > 0) {
           c = surface.Query(x, c);
-          if (c.squared_distance < best && std::fabs(s) <= options.max_offset) {
-            best = c.squared_distance;
-            best_offset = s;
-          }
+          if (c.squared_distance < best.closest.squared_distance && std::fabs(s) <= options.max_offset)
+            best = {s, c};
         }
         // Newton on the distance along the line: the surface's normal at the
         // closest point is u = (x - c)/|x - c|, so the line meets it after
@@ -50,12 +58,23 @@ std::vector<double> NormalOffsetsToSurface(const std::vector<Vec3>& posed, const
         const double d2 = to_surface.squaredNorm();
         s += std::fabs(along) >= kGrazingCosine * std::sqrt(d2) ? d2 / along : along;
       }
-      const Vec3 x = p + s * n;
-      if (std::fabs(s) <= options.max_offset && best > 0 && surface.Query(x, c).squared_distance < best)
-        best_offset = s;
-      offset[v] = best_offset;
+      if (std::fabs(s) <= options.max_offset && best.closest.squared_distance > 0) {
+        const SurfaceDistance::Closest last = surface.Query(p + s * n, c);
+        if (last.squared_distance < best.closest.squared_distance) best = {s, last};
+      }
+      landing[v] = best;
     }
   });
+  return landing;
+}
+
+}  // namespace
+
+std::vector<double> NormalOffsetsToSurface(const std::vector<Vec3>& posed, const std::vector<Vec3>& normals,
+                                           const SurfaceDistance& surface, const SurfaceFitOptions& options) {
+  const std::vector<LineLanding> landing = LandAlongNormals(posed, normals, surface, options);
+  std::vector<double> offset(landing.size());
+  for (size_t v = 0; v < landing.size(); ++v) offset[v] = landing[v].offset;
   return offset;
 }
 
@@ -63,35 +82,19 @@ CoincidentVertices FindCoincidentVertices(const Frame& base) {
   const size_t V = base.positions.size();
   CoincidentVertices c;
   c.representative.resize(V);
-  std::map<std::array<double, 3>, uint32_t> first;  // exact position -> first vertex there
-  for (size_t v = 0; v < V; ++v) {
-    const Vec3& p = base.positions[v];
-    if (!p.allFinite()) {  // NaN has no order: no map key
-      c.representative[v] = static_cast<uint32_t>(v);
-      continue;
-    }
-    c.representative[v] = first.emplace(std::array<double, 3>{p.x(), p.y(), p.z()}, static_cast<uint32_t>(v))
-                              .first->second;
-  }
-  // The shared normal: the area-weighted face normals of every copy, summed
-  // at the representative.
-  std::vector<Vec3> sum(V, Vec3::Zero());
-  for (const Triangle& t : base.triangles) {
-    if (t[0] >= V || t[1] >= V || t[2] >= V) continue;
-    const Vec3 area2 = (base.positions[t[1]] - base.positions[t[0]]).cross(base.positions[t[2]] - base.positions[t[0]]);
-    if (!area2.allFinite()) continue;
-    for (int k = 0; k < 3; ++k) sum[c.representative[t[k]]] += area2;
-  }
+  for (size_t v = 0; v < V; ++v) c.representative[v] = static_cast<uint32_t>(v);
   c.rest_normal.assign(V, Vec3::Zero());
-  for (size_t v = 0; v < V; ++v) {
-    const uint32_t r = c.representative[v];
-    if (r == v) continue;
-    c.shared.push_back(static_cast<uint32_t>(v));
-    if (c.rest_normal[r] == Vec3::Zero()) {
-      const double len = sum[r].norm();
-      c.rest_normal[r] = len > 0 && std::isfinite(len) ? Vec3(sum[r] / len) : Vec3::UnitZ();
-      c.shared.push_back(r);
-    }
+  for (const Vec3& p : base.positions)
+    if (!p.allFinite()) return c;  // NaN has no order to group by: every vertex alone
+  const std::vector<Vec3> sums = AreaWeightedNormalSums(base);
+  for (const std::vector<uint32_t>& group : CoincidentVertexGroups(base.positions)) {
+    // The shared normal: the area-weighted face normals of every copy.
+    const uint32_t r = group[0];
+    Vec3 sum = Vec3::Zero();
+    for (uint32_t v : group) c.representative[v] = r, sum += sums[v];
+    const double len = sum.norm();
+    c.rest_normal[r] = len > 0 && std::isfinite(len) ? Vec3(sum / len) : Vec3::UnitZ();
+    c.shared.insert(c.shared.end(), group.begin(), group.end());
   }
   std::sort(c.shared.begin(), c.shared.end());
   return c;
@@ -107,18 +110,16 @@ StatusOr<SurfaceGoals> FitGoalsToSurface(const std::vector<Vec3>& posed, const s
   SurfaceGoals g;
   g.goal = posed;
   g.off_normal.assign(V, 0);
-  const std::vector<double> offset = NormalOffsetsToSurface(posed, normals, surface, options);
+  const std::vector<LineLanding> landing = LandAlongNormals(posed, normals, surface, options);
   const double max2 = options.max_offset * options.max_offset;
   const double off2 = options.off_normal_distance * options.off_normal_distance;
   std::vector<uint8_t> closest(V, 0);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, V, 256), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t v = r.begin(); v < r.end(); ++v) {
       if (coincident.representative[v] != v || !posed[v].allFinite() || !normals[v].allFinite()) continue;
-      g.goal[v] = posed[v] + offset[v] * normals[v];
-      if (!(off2 > 0)) continue;
-      const SurfaceDistance::Closest landed = surface.Query(g.goal[v]);
-      if (landed.squared_distance <= off2) continue;
-      const SurfaceDistance::Closest c = surface.Query(posed[v], landed);
+      g.goal[v] = posed[v] + landing[v].offset * normals[v];
+      if (!(off2 > 0) || landing[v].closest.squared_distance <= off2) continue;
+      const SurfaceDistance::Closest c = surface.Query(posed[v], landing[v].closest);
       if ((c.point - posed[v]).squaredNorm() > max2) continue;
       g.goal[v] = c.point;
       closest[v] = 1;

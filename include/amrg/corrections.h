@@ -36,6 +36,11 @@
 
 namespace amrg {
 
+// Per vertex, the sum of its faces' cross products (twice their area times
+// their unit normal): the area-weighted normal, not normalised. Faces with an
+// index out of range or a non-finite cross product are skipped.
+std::vector<Vec3> AreaWeightedNormalSums(const Frame& mesh);
+
 // The CorrectionFrames (container.h) of a base mesh and its binding.
 // Deterministic from the two, on both sides.
 CorrectionFrames ComputeCorrectionFrames(const Frame& base, const SkinBinding& binding);

@@ -52,7 +52,7 @@ std::vector<double> NormalOffsetsToSurface(const std::vector<Vec3>& posed, const
 // the surface is not a manifold): moved apart, they tear the surface. Every
 // copy gets the landing point of its representative (the first vertex at
 // that position), searched along the normal of all the copies' faces.
-// Non-finite positions are left alone (each its own representative).
+// A base with a non-finite position has no groups (every vertex alone).
 struct CoincidentVertices {
   std::vector<uint32_t> representative;  // per vertex; itself where alone
   std::vector<Vec3> rest_normal;         // at representatives of shared positions (unit, rest pose)
