@@ -64,9 +64,12 @@ struct FrameModels {
   IntModel value[2][4][5];  // [normal?][temporal class][spatial class]
 };
 
-// The frame loop shared by encoder and decoder. `code(model, prediction)`
-// returns the frame's value (the encoder codes value − prediction; the
-// decoder decodes it and adds the prediction) or an error.
+// The frame loop shared by encoder and decoder. `code(v, models,
+// predictions, values)` fills the three values of vertex v (the encoder
+// chooses them and codes value − prediction, component by component; the
+// decoder decodes them and adds the predictions) or returns an error. A
+// vertex's predictions depend only on earlier vertices, so the encoder sees
+// all three before it chooses any.
 template <typename Code>
 Status CodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::array<int32_t, 3>* previous,
                  std::array<int32_t, 3>* current, std::vector<std::array<int32_t, 3>>& last_change, int mode,
@@ -75,6 +78,8 @@ Status CodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::arr
   const bool first = previous == nullptr;
   const uint32_t n = static_cast<uint32_t>(lower.size());
   for (uint32_t v = 0; v < n; ++v) {
+    std::array<IntModel*, 3> model{};
+    std::array<int64_t, 3> prediction{};
     for (int c = 0; c < 3; ++c) {
       int64_t sum_abs = 0, sum_change = 0;
       for (uint32_t u : lower[v]) {
@@ -82,28 +87,29 @@ Status CodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::arr
         sum_change += change;
         sum_abs += change < 0 ? -change : change;
       }
-      int64_t prediction = first ? 0 : previous[v][c];
+      prediction[c] = first ? 0 : previous[v][c];
       if (mode == kTemporalPlusNeighbours && !lower[v].empty()) {
         const int64_t count = static_cast<int64_t>(lower[v].size());
         // round(sum / count), halves away from zero, in integers
         const int64_t mean = sum_change >= 0 ? (2 * sum_change + count) / (2 * count)
                                              : -((-2 * sum_change + count) / (2 * count));
-        prediction += mean;
+        prediction[c] += mean;
       }
-      IntModel* model = &models.value[c == 2][TemporalClass(last_change[v][c], first)]
-                                     [SpatialClass(sum_abs, lower[v].size())];
-      int64_t value = 0;
-      AMRG_RETURN_IF_ERROR(code(model, prediction, &value));
-      current[v][c] = static_cast<int32_t>(value);
-      last_change[v][c] = static_cast<int32_t>(value - (first ? 0 : previous[v][c]));
+      model[c] = &models.value[c == 2][TemporalClass(last_change[v][c], first)][SpatialClass(sum_abs, lower[v].size())];
+    }
+    std::array<int64_t, 3> value{};
+    AMRG_RETURN_IF_ERROR(code(v, model, prediction, &value));
+    for (int c = 0; c < 3; ++c) {
+      current[v][c] = static_cast<int32_t>(value[c]);
+      last_change[v][c] = static_cast<int32_t>(value[c] - (first ? 0 : previous[v][c]));
     }
   }
   return Status::Ok();
 }
 
 // One frame's stream: the mode bit, then every value coded against its
-// prediction. `choose(v, c, prediction)` gives the value (the stored one, or
-// the quantiser's choice), written to current[v][c].
+// prediction. `choose(v, predictions, values)` gives vertex v's values (the
+// stored ones, or the quantiser's choice), written to current[v].
 template <typename Choose>
 Status EncodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::array<int32_t, 3>* previous, int mode,
                    std::vector<std::array<int32_t, 3>>& last_change, std::array<int32_t, 3>* current, Choose&& choose,
@@ -111,11 +117,10 @@ Status EncodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::a
   RangeEncoder enc;
   BitModel mode_bit;
   enc.EncodeBit(&mode_bit, mode);
-  size_t next = 0;
-  auto code = [&](IntModel* model, int64_t prediction, int64_t* value) {
-    *value = choose(next / 3, static_cast<int>(next % 3), prediction);
-    ++next;
-    internal::EncodeSigned(&enc, model, *value - prediction);
+  auto code = [&](uint32_t v, const std::array<IntModel*, 3>& model, const std::array<int64_t, 3>& prediction,
+                  std::array<int64_t, 3>* value) {
+    choose(v, prediction, value);
+    for (int c = 0; c < 3; ++c) internal::EncodeSigned(&enc, model[c], (*value)[c] - prediction[c]);
     return Status::Ok();
   };
   AMRG_RETURN_IF_ERROR(CodeFrame(lower, previous, current, last_change, mode, code));
@@ -181,7 +186,10 @@ StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& correctio
     const std::array<int32_t, 3>* values = &k.values[size_t{t} * k.vertex_count];
     std::string stream;
     AMRG_RETURN_IF_ERROR(EncodeFrame(lower, previous, k.modes[t], last_change, scratch.data(),
-                                     [&](size_t v, int c, int64_t) { return int64_t{values[v][c]}; }, &stream));
+                                     [&](uint32_t v, const std::array<int64_t, 3>&, std::array<int64_t, 3>* chosen) {
+                                       for (int c = 0; c < 3; ++c) (*chosen)[c] = values[v][c];
+                                     },
+                                     &stream));
     const size_t before = out.size();
     w.PutF64(k.steps[t].normal);
     w.PutF64(k.steps[t].tangent);
@@ -230,10 +238,13 @@ StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, cons
       RescalePrevious(&k.values[size_t{t - 1} * k.vertex_count], k.steps[t - 1], k.steps[t], rescaled);
       previous = rescaled.data();
     }
-    auto code = [&](IntModel* model, int64_t prediction, int64_t* value) -> Status {
-      *value = prediction + internal::DecodeSigned(&dec, model);
-      if (*value > VertexCorrections::kMaxValue || *value < -VertexCorrections::kMaxValue || dec.overrun())
-        return InvalidData("corrections: frame " + std::to_string(t) + ": a value out of range or the stream ends early");
+    auto code = [&](uint32_t, const std::array<IntModel*, 3>& model, const std::array<int64_t, 3>& prediction,
+                    std::array<int64_t, 3>* value) -> Status {
+      for (int c = 0; c < 3; ++c) {
+        (*value)[c] = prediction[c] + internal::DecodeSigned(&dec, model[c]);
+        if ((*value)[c] > VertexCorrections::kMaxValue || (*value)[c] < -VertexCorrections::kMaxValue || dec.overrun())
+          return InvalidData("corrections: frame " + std::to_string(t) + ": a value out of range or the stream ends early");
+      }
       return Status::Ok();
     };
     AMRG_RETURN_IF_ERROR(CodeFrame(lower, previous, &k.values[size_t{t} * k.vertex_count], last_change, mode, code));
@@ -246,7 +257,7 @@ StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, cons
 
 Status AppendQuantizedFrame(VertexCorrections* corrections, const std::vector<Triangle>& triangles,
                             const CorrectionSteps& steps, const std::vector<std::array<double, 3>>& target,
-                            double slack) {
+                            double slack, QuantiserSlack shape) {
   VertexCorrections& k = *corrections;
   if (target.size() != k.vertex_count || k.steps.size() != k.frame_count || k.modes.size() != k.frame_count ||
       k.values.size() != size_t{k.vertex_count} * k.frame_count || !ValidSteps(steps))
@@ -267,12 +278,50 @@ Status AppendQuantizedFrame(VertexCorrections* corrections, const std::vector<Tr
       for (int c = 0; c < 3; ++c) last_change[v][c] = t >= 2 ? p1[v][c] - older[v][c] : p1[v][c];
   }
   constexpr double kMax = VertexCorrections::kMaxValue;
-  auto choose = [&](size_t v, int c, int64_t prediction) -> int64_t {
-    const double x = target[v][c];
+  const double weight[3] = {steps.tangent, steps.tangent, steps.normal};
+  auto keeps = [&](int64_t prediction, double x) {
     const bool representable = prediction >= -VertexCorrections::kMaxValue && prediction <= VertexCorrections::kMaxValue;
-    if (representable && (!std::isfinite(x) || std::fabs(x - static_cast<double>(prediction)) <= slack)) return prediction;
-    if (!std::isfinite(x)) return 0;
-    return static_cast<int64_t>(std::clamp(std::round(x), -kMax, kMax));
+    return representable && (!std::isfinite(x) || std::fabs(x - static_cast<double>(prediction)) <= slack);
+  };
+  auto rounded = [&](double x) -> int64_t {
+    return std::isfinite(x) ? static_cast<int64_t>(std::clamp(std::round(x), -kMax, kMax)) : 0;
+  };
+  // kPerVertex: the vertex keeps its predictions while its whole error is
+  // within the radius of the per-component box's corner; otherwise its
+  // components farthest from their targets are rounded, one at a time, until
+  // it is (all three rounded: within the box).
+  const double half = std::max(slack, 0.5);
+  const double radius2 =
+      half * half * (weight[0] * weight[0] + weight[1] * weight[1] + weight[2] * weight[2]) * (1.0 - 1e-12);
+  auto share = [&](const std::array<double, 3>& x, const std::array<int64_t, 3>& prediction,
+                   std::array<int64_t, 3>* value) {
+    std::array<double, 3> error2{};
+    double sum = 0;
+    auto set = [&](int c, int64_t q) {
+      (*value)[c] = q;
+      const double e = (static_cast<double>(q) - x[c]) * weight[c];
+      sum += e * e - error2[c];
+      error2[c] = e * e;
+    };
+    for (int c = 0; c < 3; ++c) {
+      const bool representable =
+          prediction[c] >= -VertexCorrections::kMaxValue && prediction[c] <= VertexCorrections::kMaxValue;
+      set(c, representable ? prediction[c] : rounded(x[c]));
+    }
+    std::array<bool, 3> rounded_already{false, false, false};
+    for (int round = 0; round < 3 && sum > radius2; ++round) {
+      int worst = -1;
+      for (int c = 0; c < 3; ++c)
+        if (!rounded_already[c] && (worst < 0 || error2[c] > error2[worst])) worst = c;
+      rounded_already[worst] = true;
+      set(worst, rounded(x[worst]));
+    }
+  };
+  auto choose = [&](uint32_t v, const std::array<int64_t, 3>& prediction, std::array<int64_t, 3>* value) {
+    const std::array<double, 3>& x = target[v];
+    const bool finite = std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2]);
+    if (finite && shape == QuantiserSlack::kPerVertex) return share(x, prediction, value);
+    for (int c = 0; c < 3; ++c) (*value)[c] = keeps(prediction[c], x[c]) ? prediction[c] : rounded(x[c]);
   };
   std::vector<std::array<int32_t, 3>> best_values, values(k.vertex_count);
   int best_mode = 0;

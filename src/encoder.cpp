@@ -193,11 +193,20 @@ StatusOr<SkinBinding> BindAcrossPieces(const Frame& canonical, const std::vector
   return ComputeSkinBinding(canonical, vertex_node, node_count, skin);
 }
 
+// Remeshed (tracked) segments: their corrections are normal offsets, with
+// tangents only where the normal line misses the surface, and their base
+// mesh's position bits follow the normal step; a finer normal step would
+// cost every keyframe bits, so they keep tangents twice the normal step.
+constexpr double kSurfaceTangentStepRatio = 2.0;
+
+enum class CorrectionKind { kVertex, kSurface };
+
 // The corrections' quantisation grid for a bound (absolute): λ times finer
 // than the bound alone needs, the quantiser's slack λ/2 steps
 // (AppendQuantizedFrame), λ = --stickiness.
-CorrectionSteps QuantisationSteps(double bound, const EncoderOptions& options) {
-  CorrectionSteps steps = StepsForBound(std::max(bound, 1e-12), options.tangent_step_ratio);
+CorrectionSteps QuantisationSteps(double bound, const EncoderOptions& options, CorrectionKind kind) {
+  const double ratio = kind == CorrectionKind::kVertex ? options.tangent_step_ratio : kSurfaceTangentStepRatio;
+  CorrectionSteps steps = StepsForBound(std::max(bound, 1e-12), ratio);
   steps.normal /= options.correction_stickiness;
   steps.tangent /= options.correction_stickiness;
   return steps;
@@ -225,7 +234,8 @@ StatusOr<EncodedBaseMesh> EncodeTrackedBaseMesh(const Frame& frame, const Encode
     // base vertices back on the base frame's surface.
     const double bound = options.max_error_pct / 100.0 * BoundingBoxDiagonal(frame.positions);
     quantisation.position_bits = BasePositionBitsFor(
-        frame, QuantisationSteps(bound, options).normal * options.correction_stickiness, quantisation.position_bits);
+        frame, QuantisationSteps(bound, options, CorrectionKind::kSurface).normal * options.correction_stickiness,
+        quantisation.position_bits);
   }
   AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeBaseMeshCanonical(frame, quantisation));
   AMRG_RETURN_IF_ERROR(AttachFaceMaterials(frame, /*exact_layout=*/false,
@@ -416,7 +426,8 @@ class ConsistentSegment {
 
  private:
   CorrectionSteps StepsFor(const Frame& frame) const {
-    return QuantisationSteps(options_->max_error_pct / 100.0 * BoundingBoxDiagonal(frame.positions), *options_);
+    return QuantisationSteps(options_->max_error_pct / 100.0 * BoundingBoxDiagonal(frame.positions), *options_,
+                             CorrectionKind::kVertex);
   }
 
   // Appends the frame's poses; reconstructs it as the decoder will (pose
@@ -438,7 +449,9 @@ class ConsistentSegment {
       const CorrectionSteps steps = StepsFor(frame);
       AMRG_RETURN_IF_ERROR(AppendQuantizedFrame(&*corrections_, base_mesh_.mesh.triangles, steps,
                                                 LocalResiduals(decoded, frame.positions, frames_, transforms, steps),
-                                                0.5 * options_->correction_stickiness));
+                                                0.5 * options_->correction_stickiness,
+                                                options_->correction_slack_per_vertex ? QuantiserSlack::kPerVertex
+                                                                                      : QuantiserSlack::kPerComponent));
       ApplyCorrections(&corrections_->values[size_t{t} * corrections_->vertex_count], frames_, transforms, steps,
                        decoded);
     }
@@ -531,7 +544,7 @@ Status FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::strin
     const double diagonal = BoundingBoxDiagonal(original.positions);
     if (correct) {
       const double bound = std::max(options.max_error_pct / 100.0 * diagonal, floor);
-      const CorrectionSteps steps = QuantisationSteps(bound, options);
+      const CorrectionSteps steps = QuantisationSteps(bound, options, CorrectionKind::kSurface);
       SurfaceFitOptions fit;
       fit.max_offset = kSurfaceMaxOffsetShare * diagonal;
       fit.off_normal_distance = kOffNormalShareOfBound * bound;

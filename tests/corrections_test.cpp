@@ -140,6 +140,16 @@ TEST(CorrectionCodec, WriterRefusesWhatTheReaderWould) {
   EXPECT_FALSE(EncodeVertexCorrections(k, Strip(30)).ok()) << "a value past 2^30";
 }
 
+// The size of the encoded corrections; they must decode to themselves.
+size_t EncodedSizeAfterExactRoundTrip(const VertexCorrections& k, const std::vector<Triangle>& triangles) {
+  auto encoded = EncodeVertexCorrections(k, triangles);
+  EXPECT_TRUE(encoded.ok()) << encoded.status().ToString();
+  if (!encoded.ok()) return 0;
+  auto back = DecodeVertexCorrections(*encoded, triangles);
+  EXPECT_TRUE(back.ok() && back->values == k.values);
+  return encoded->size();
+}
+
 // The quantiser keeps every component within max(slack, 1/2) steps of its
 // target, and a larger slack leaves more values at their prediction.
 TEST(CorrectionCodec, QuantiserStaysWithinItsSlackAndSticksMoreWithMore) {
@@ -173,13 +183,63 @@ TEST(CorrectionCodec, QuantiserStaysWithinItsSlackAndSticksMoreWithMore) {
     }
     EXPECT_EQ(k.frame_count, 5u);
     ASSERT_EQ(k.modes.size(), 5u);
-    auto encoded = EncodeVertexCorrections(k, triangles);
-    ASSERT_TRUE(encoded.ok()) << encoded.status().ToString();
-    bytes[i] = encoded->size();
-    auto back = DecodeVertexCorrections(*encoded, triangles);
-    ASSERT_TRUE(back.ok());
-    EXPECT_TRUE(back->values == k.values);
+    bytes[i] = EncodedSizeAfterExactRoundTrip(k, triangles);
   }
+  EXPECT_GT(unchanged[1], unchanged[0]);
+  EXPECT_LT(bytes[1], bytes[0]);
+}
+
+// kPerVertex: each vertex's whole error (absolute, the three components
+// together) stays within the radius of the per-component box's corner, a
+// component may pass its own half-step, and more values keep their
+// prediction than under kPerComponent, so the stream is smaller.
+TEST(CorrectionCodec, PerVertexSlackKeepsTheVertexBoundAndSticksMore) {
+  const uint32_t n = 400;
+  const auto triangles = Strip(n);
+  const CorrectionSteps steps{1e-3, 3e-3};
+  std::mt19937 rng(5);
+  std::normal_distribution<double> g(0, 1);
+  std::vector<std::vector<std::array<double, 3>>> targets(6, std::vector<std::array<double, 3>>(n));
+  for (uint32_t v = 0; v < n; ++v)
+    for (uint32_t t = 0; t < 6; ++t)
+      for (int c = 0; c < 3; ++c) targets[t][v][c] = 8 * std::sin(v * 0.03 + c) + 0.3 * t + 0.4 * g(rng);
+  targets[3][9][2] = std::numeric_limits<double>::quiet_NaN();  // falls back to the per-component rule
+  const double radius = 0.5 * std::sqrt(2 * steps.tangent * steps.tangent + steps.normal * steps.normal);
+  const double step[3] = {steps.tangent, steps.tangent, steps.normal};
+  size_t unchanged[2] = {0, 0}, bytes[2] = {0, 0};
+  bool beyond_half_step = false;
+  for (int i = 0; i < 2; ++i) {
+    const QuantiserSlack shape = i == 0 ? QuantiserSlack::kPerComponent : QuantiserSlack::kPerVertex;
+    VertexCorrections k;
+    k.vertex_count = n;
+    for (uint32_t t = 0; t < 6; ++t) {
+      ASSERT_TRUE(AppendQuantizedFrame(&k, triangles, steps, targets[t], 0.5, shape).ok());
+      for (uint32_t v = 0; v < n; ++v) {
+        double error2 = 0;
+        bool finite = true;
+        for (int c = 0; c < 3; ++c) {
+          const double x = targets[t][v][c];
+          const int32_t q = k.values[size_t{t} * n + v][c];
+          if (!std::isfinite(x)) {
+            finite = false;
+            continue;
+          }
+          const double e = (q - x) * step[c];
+          error2 += e * e;
+          if (std::fabs(q - x) > 0.5 + 1e-9) beyond_half_step = beyond_half_step || i == 1;
+          if (i == 0) {
+            EXPECT_LE(std::fabs(q - x), 0.5 + 1e-9);
+          }
+          if (t > 0 && q == k.values[size_t{t - 1} * n + v][c]) ++unchanged[i];
+        }
+        if (finite) {
+          EXPECT_LE(std::sqrt(error2), radius * (1 + 1e-9)) << t << " " << v;
+        }
+      }
+    }
+    bytes[i] = EncodedSizeAfterExactRoundTrip(k, triangles);
+  }
+  EXPECT_TRUE(beyond_half_step) << "the components share the bound, so some pass their own half-step";
   EXPECT_GT(unchanged[1], unchanged[0]);
   EXPECT_LT(bytes[1], bytes[0]);
 }
@@ -214,7 +274,10 @@ TEST(Corrections, FramesAreOrthonormalWithTheNormalThird) {
 // within E % of the frame's diagonal of its input vertex, and the surface
 // distance (amrg-eval's Hausdorff) is too; the encoder's own measurement is
 // what the decoder gives; a tighter bound costs more and errs less.
-TEST(Corrections, EveryDecodedFrameIsWithinTheBound) {
+// Both shapes of the quantiser's slack (per component, per vertex).
+class EveryDecodedFrame : public ::testing::TestWithParam<bool> {};
+
+TEST_P(EveryDecodedFrame, IsWithinTheBound) {
   TempDir dir;
   const std::vector<Frame> frames = Figure(6);
   WriteFrames(frames, dir.File("frames"));
@@ -222,6 +285,7 @@ TEST(Corrections, EveryDecodedFrameIsWithinTheBound) {
   for (double bound : {1.0, 0.1, 0.02}) {
     EncoderOptions options;
     options.max_error_pct = bound;
+    options.correction_slack_per_vertex = GetParam();
     EncodeReport report;
     auto bytes = EncodeToBytes(dir.File("frames"), options, &report);
     ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
@@ -249,6 +313,11 @@ TEST(Corrections, EveryDecodedFrameIsWithinTheBound) {
     }
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Corrections, EveryDecodedFrame, ::testing::Bool(),
+                         [](const ::testing::TestParamInfo<bool>& param) {
+                           return param.param ? std::string("SlackPerVertex") : std::string("SlackPerComponent");
+                         });
 
 TEST(Corrections, PoseOnlyStoresNoneAndDecodesThePoseLayer) {
   TempDir dir;

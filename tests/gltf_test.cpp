@@ -378,11 +378,24 @@ TEST(Gltf, MorphTargetsCarryTheCorrectionsWithinTheTolerance) {
   ASSERT_TRUE(glb.ok()) << glb.status().ToString();
   EXPECT_EQ(with.corrected_segments, 1u);
   EXPECT_GT(with.morph_targets, 0u);
-  EXPECT_LT(with.morph_targets, seq.frame_count) << "a reduced basis, not one target per frame";
+  EXPECT_LE(with.morph_targets, seq.frame_count);
   EXPECT_LE(with.morph_max_error_pct, GltfOptions{}.morph_max_error_pct);
   const double deviation = worst_deviation(*glb);
   EXPECT_LE(deviation, GltfOptions{}.morph_max_error_pct / 100.0 + 1e-5);
   EXPECT_LE(deviation, with.morph_max_error_pct / 100.0 + 1e-5) << "the report bounds what is drawn";
+
+  // A reduced basis (4 targets for 16 frames; at 0.02 % the quantised
+  // corrections need about one per frame, their rounding is not low-rank):
+  // the report says how far it leaves the glTF, and that bounds what is drawn.
+  GltfOptions capped;
+  capped.max_morph_targets = 4;
+  GltfReport reduced;
+  auto reduced_glb = ExportGltfFromContainer(*bytes, capped, &reduced);
+  ASSERT_TRUE(reduced_glb.ok()) << reduced_glb.status().ToString();
+  EXPECT_EQ(reduced.morph_targets, 4u);
+  const double reduced_deviation = worst_deviation(*reduced_glb);
+  EXPECT_LE(reduced_deviation, reduced.morph_max_error_pct / 100.0 + 1e-5) << "the report bounds what is drawn";
+  EXPECT_GT(reduced_deviation, deviation);
 
   GltfOptions none;
   none.max_morph_targets = 0;
@@ -392,6 +405,7 @@ TEST(Gltf, MorphTargetsCarryTheCorrectionsWithinTheTolerance) {
   EXPECT_EQ(without.morph_targets, 0u);
   const double pose_deviation = worst_deviation(*pose);
   EXPECT_GT(pose_deviation, 4 * deviation) << "the corrections are what the targets carry";
+  EXPECT_LT(reduced_deviation, pose_deviation) << "4 targets already carry part of them";
   EXPECT_NEAR(pose_deviation, without.morph_max_error_pct / 100.0, 2e-5) << "pose-only: the report is the correction";
   EXPECT_LT(pose->size(), glb->size());
   std::cout << "[ glTF ] " << with.morph_targets << " morph targets for " << seq.frame_count << " frames: within "

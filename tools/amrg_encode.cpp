@@ -89,12 +89,15 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1e-4, 100.0))->capture_default_str();
   app.add_flag("--pose-only", options.pose_only, "no corrections: the pose layer alone (the paper's mode, smallest files)");
   app.add_option("--tangent-step-ratio", options.tangent_step_ratio,
-                 "corrections: tangential step / normal step (same bound; > 1 favours the surface distance)")
+                 "corrections of consistent input: tangential step / normal step (same bound; > 1 favours the surface distance)")
       ->check(CLI::Range(0.1, 10.0))->capture_default_str();
   app.add_option("--stickiness", options.correction_stickiness,
                  "corrections: quantisation grid this many times finer than the bound needs; a value keeps its "
                  "prediction while within the bound (1 = plain rounding)")
       ->check(CLI::Range(1.0, 16.0))->capture_default_str();
+  app.add_flag("--slack-per-vertex", options.correction_slack_per_vertex,
+               "corrections (consistent input): a vertex's three components share the bound instead of a box each; "
+               "smaller files at the same bound, the errors nearer it (higher RMS at equal bytes)");
   bool allow_misses = false;
   app.add_flag("--allow-misses", allow_misses,
                "remeshed frames: keep the segments as tracked where frames miss the bound (smaller files; the misses "

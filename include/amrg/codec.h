@@ -33,14 +33,23 @@ struct EncoderOptions {
   double max_error_pct = 0.1;
   // No corrections: the pose layer alone (the paper's mode, smallest files).
   bool pose_only = false;
-  // Tangential step / normal step of the corrections (1: one step, a sphere
-  // of error; larger: a finer normal, which the surface distance sees, for
-  // coarser tangents, which it does not).
-  double tangent_step_ratio = 2.0;
+  // Tangential step / normal step of consistent segments' corrections (1:
+  // one step, a cube of error; larger: a finer normal, which the surface
+  // distance sees most, for coarser tangents; remeshed segments use 2).
+  // 3: against 2, fewer bytes at equal surface RMS on every consistent
+  // sequence measured (docs/RECONSTRUCTION.md).
+  double tangent_step_ratio = 3.0;
   // λ ≥ 1: corrections are quantised on a grid λ times finer than the bound
   // needs, and a value keeps its predicted value (cheap to code) while that
   // is within the bound's half-step; 1 = plain rounding.
   double correction_stickiness = 1.0;
+  // Consistent segments: the bound's slack shared by a vertex's three
+  // components (a vertex keeps its predicted correction while its whole
+  // error is within the bound; AppendQuantizedFrame's kPerVertex) rather
+  // than split into a box per component. The bound is the same and the
+  // files smaller (samba E 0.5: 181 → 140 KB), but the errors sit nearer
+  // the bound: the surface RMS at equal bytes is higher.
+  bool correction_slack_per_vertex = false;
   // Tracked (remeshed) frames: samples per surface with which the encoder
   // measures each decoded frame's Hausdorff distance to its input (the
   // frames are read a second time); 0 = not measured.

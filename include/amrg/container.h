@@ -425,13 +425,22 @@ StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, cons
 // The encoder's quantiser (closed loop: the values are final when it
 // returns). Appends one frame to `corrections` (frame_count grows by one):
 // `target` is each vertex's residual in units of `steps` (a non-finite one
-// takes its prediction). A value keeps its prediction while that is within
-// `slack` steps of the target, per component, and is the target rounded
-// otherwise, so every component is within max(slack, 1/2) steps of its
-// target. Both prediction modes are tried; the smaller stream is kept.
+// takes its prediction). Let h = max(slack, 1/2) steps.
+// - kPerComponent: a value keeps its prediction while that is within `slack`
+//   steps of the target, and is the target rounded otherwise, so every
+//   component is within h of its target.
+// - kPerVertex: the vertex keeps its predictions while its whole error
+//   (|value − target| in absolute units, the three components together) is
+//   within the radius of that box's corner, |h · (tangent, tangent,
+//   normal)|; otherwise its components farthest from their targets are
+//   rounded, one at a time, until it is. The bound on the vertex is the same
+//   as kPerComponent's; the components share it, so more values keep their
+//   predictions (the cheapest value).
+// Both prediction modes are tried; the smaller stream is kept.
+enum class QuantiserSlack { kPerComponent, kPerVertex };
 Status AppendQuantizedFrame(VertexCorrections* corrections, const std::vector<Triangle>& triangles,
                             const CorrectionSteps& steps, const std::vector<std::array<double, 3>>& target,
-                            double slack);
+                            double slack, QuantiserSlack shape = QuantiserSlack::kPerComponent);
 
 // 1e-4 × diagonal (0.01 % of the bounding-box diagonal); 1e-6 if diagonal ≤ 0.
 double DefaultTrackStep(double bbox_diagonal);
