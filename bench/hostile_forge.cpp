@@ -126,7 +126,7 @@ int Forge(const std::string& dir, const std::vector<std::string>& seeds) {
     if (!chunks.ok()) continue;
     int index = 0;
     for (const amrg::ChunkInfo& c : *chunks) {
-      static const char* const kForged[] = {"BMSH", "CUVS", "FMAT", "GRPH", "SKIN", "TRCK", "CORR", "FIDX"};
+      static const char* const kForged[] = {"BMSH", "CUVS", "FMAT", "GRPH", "SKIN", "TRCK", "CORR", "CORA", "FIDX"};
       if (std::find(std::begin(kForged), std::end(kForged), c.type) == std::end(kForged)) continue;
       const std::string payload = file.substr(c.offset + 8, GetU32(file, c.offset + 4));
       const std::string tag = "s" + std::to_string(s) + "_" + c.type + std::to_string(index++);
@@ -137,7 +137,7 @@ int Forge(const std::string& dir, const std::vector<std::string>& seeds) {
         PutU32(&forged, at, 0x7fffffffu);
         emit(WithPayload(file, c.offset, forged), tag + "_int32max_" + std::to_string(at));
       }
-      if (c.type == "TRCK" || c.type == "CORR") {
+      if (c.type == "TRCK" || c.type == "CORR" || c.type == "CORA") {
         size_t pos = 0;
         const uint64_t items = GetVarint(payload, &pos), frames = GetVarint(payload, &pos);
         const std::string rest = payload.substr(pos);

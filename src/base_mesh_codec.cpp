@@ -35,7 +35,10 @@ constexpr uint8_t kBaseMeshHasColors = 1u << 1;
 // Since 1.4: the payload after the prefix is amrg's own-layout stream
 // (layout_mesh_codec.cpp), not Draco's; never with kBaseMeshHasUvs.
 constexpr uint8_t kBaseMeshOwnLayout = 1u << 2;
-constexpr uint8_t kBaseMeshKnownFlags = kBaseMeshHasUvs | kBaseMeshHasColors | kBaseMeshOwnLayout;
+// Since 1.5: the own-layout stream in its 1.5 coding (LayoutCoding::k15);
+// only with kBaseMeshOwnLayout.
+constexpr uint8_t kBaseMeshLayoutCoding15 = 1u << 3;
+constexpr uint8_t kBaseMeshKnownFlags = kBaseMeshHasUvs | kBaseMeshHasColors | kBaseMeshOwnLayout | kBaseMeshLayoutCoding15;
 
 bool FiniteFloat(double v) {
   return std::isfinite(v) && std::fabs(v) <= static_cast<double>(std::numeric_limits<float>::max());
@@ -344,13 +347,15 @@ StatusOr<EncodedBaseMesh> EncodeAndDecode(const Frame& mesh, const BaseMeshOptio
   if (options.exact_layout) {
     // BMSH holds positions (and colours) in the mesh's order, CUVS the UVs.
     Prefix p;
-    p.flags = static_cast<uint8_t>((with_colors ? kBaseMeshHasColors : 0) | kBaseMeshOwnLayout);
+    p.flags = static_cast<uint8_t>((with_colors ? kBaseMeshHasColors : 0) | kBaseMeshOwnLayout | kBaseMeshLayoutCoding15);
     p.position_bits = static_cast<uint8_t>(options.position_bits);
     p.vertex_count = static_cast<uint32_t>(mesh.positions.size());
     p.triangle_count = static_cast<uint32_t>(mesh.triangles.size());
     WritePrefix(p, &out.bytes);
-    AMRG_ASSIGN_OR_RETURN(std::string stream, internal::EncodeLayoutMesh(mesh, options.position_bits, with_colors));
-    AMRG_ASSIGN_OR_RETURN(out.mesh, internal::DecodeLayoutMesh(stream, p.vertex_count, p.triangle_count, with_colors));
+    AMRG_ASSIGN_OR_RETURN(std::string stream, internal::EncodeLayoutMesh(mesh, options.position_bits, with_colors,
+                                                                         internal::LayoutCoding::k15));
+    AMRG_ASSIGN_OR_RETURN(out.mesh, internal::DecodeLayoutMesh(stream, p.vertex_count, p.triangle_count, with_colors,
+                                                               internal::LayoutCoding::k15));
     out.bytes += stream;
     if (with_uvs) {
       AMRG_ASSIGN_OR_RETURN(out.corner_uvs, EncodeCornerUvs(mesh.uvs, mesh.uv_triangles, mesh.triangles, options.uv_bits));
@@ -433,12 +438,16 @@ StatusOr<Frame> DecodeBaseMesh(std::string_view bytes, const DecodeBudget& budge
   AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxUvs, "UV count", &p.uv_count));
   if (!(p.flags & kBaseMeshHasUvs) && p.uv_count != 0) return InvalidData("base mesh: UV count without UVs");
   if (p.triangle_count == 0) return InvalidData("base mesh: no triangles");
+  if ((p.flags & kBaseMeshLayoutCoding15) && !(p.flags & kBaseMeshOwnLayout))
+    return InvalidData("base mesh: the 1.5 layout coding flag without the own-layout flag");
   if (p.flags & kBaseMeshOwnLayout) {
     if (p.flags & kBaseMeshHasUvs) return InvalidData("base mesh: an own-layout mesh keeps its UVs in CUVS, not BMSH");
     AMRG_RETURN_IF_ERROR(internal::CheckBaseMeshBudget(
         p.vertex_count, p.triangle_count, internal::EstimateLayoutMeshDecodeBytes(p.vertex_count, p.triangle_count),
         budget));
-    return internal::DecodeLayoutMesh(r.rest(), p.vertex_count, p.triangle_count, (p.flags & kBaseMeshHasColors) != 0);
+    return internal::DecodeLayoutMesh(r.rest(), p.vertex_count, p.triangle_count, (p.flags & kBaseMeshHasColors) != 0,
+                                      (p.flags & kBaseMeshLayoutCoding15) ? internal::LayoutCoding::k15
+                                                                          : internal::LayoutCoding::k14);
   }
   AMRG_RETURN_IF_ERROR(internal::CheckBaseMeshBudget(p.vertex_count, p.triangle_count,
                                                      EstimateBaseMeshDecodeBytes(p.vertex_count, p.triangle_count, p.uv_count),

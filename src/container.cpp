@@ -57,6 +57,7 @@ enum ChunkType : uint32_t {
   kChunkExtraTexture = FourCc("TEXA"),   // a texture after the first (optional, repeated; since 1.2)
   kChunkFaceMaterials = FourCc("FMAT"),  // segment: per-triangle material indices (optional; since 1.2)
   kChunkCorrections = FourCc("CORR"),  // segment: per-vertex corrections (optional; since 1.2)
+  kChunkAdaptiveCorrections = FourCc("CORA"),  // segment: the same, models carried over frames (optional; since 1.5)
   kChunkFrameIndex = FourCc("FIDX"),   // where each segment starts (optional, before END; since 1.3)
   kChunkEnd = FourCc("END "),      // last chunk, empty
 };
@@ -72,7 +73,7 @@ bool IsKnownType(uint32_t t) {
     case kChunkHead: case kChunkTexture: case kChunkSegment: case kChunkBaseMesh:
     case kChunkGraph: case kChunkSkin: case kChunkTracks: case kChunkCornerUvs:
     case kChunkSkinParameters: case kChunkMaterials: case kChunkExtraTexture: case kChunkFaceMaterials:
-    case kChunkCorrections: case kChunkFrameIndex: case kChunkEnd:
+    case kChunkCorrections: case kChunkAdaptiveCorrections: case kChunkFrameIndex: case kChunkEnd:
       return true;
     default:
       return false;
@@ -642,7 +643,10 @@ Status ContainerParser::CloseSegment() {
     AMRG_RETURN_IF_ERROR(CheckDeclaredCounts(*open->corr, "corrections", vertices, g.frame_count,
                                              kCorrectionDecodeBytesPerVertexFrame, kCorrectionDecodeBytesPerVertex,
                                              budget_left()));
-    auto corrections = DecodeVertexCorrections(open->corr->payload, g.base_mesh.mesh.triangles);
+    const CorrectionCoding coding = TypeOf(open->corr->type) == kChunkAdaptiveCorrections
+                                        ? CorrectionCoding::kAdaptive
+                                        : CorrectionCoding::kPerFrame;
+    auto corrections = DecodeVertexCorrections(open->corr->payload, g.base_mesh.mesh.triangles, coding);
     if (!corrections.ok()) return ChunkError(*open->corr, corrections.status());
     if (corrections->vertex_count != vertices || corrections->frame_count != g.frame_count)
       return ChunkError(*open->corr, "corrections of " + std::to_string(corrections->vertex_count) + " vertices x " +
@@ -794,7 +798,8 @@ Status ContainerParser::Feed(const RawChunk& c) {
     case kChunkCornerUvs:
     case kChunkSkinParameters:
     case kChunkFaceMaterials:
-    case kChunkCorrections: {
+    case kChunkCorrections:
+    case kChunkAdaptiveCorrections: {
       if (!open_) return ChunkError(c, "segment chunk outside a segment (no SEGM before it)");
       OpenSegment& o = *open_;
       std::optional<RawChunk>& slot = type == kChunkBaseMesh ? o.bmsh
@@ -805,8 +810,13 @@ Status ContainerParser::Feed(const RawChunk& c) {
                                       : type == kChunkFaceMaterials ? o.fmat
                                       : type == kChunkSkinParameters ? o.sknp
                                                                      : o.corr;
-      if (slot) return ChunkError(c, "a second " + PrintableType(c.type) + " chunk in segment " +
-                                         std::to_string(next_segment_ - 1));
+      if (slot) {
+        // CORR and CORA share one slot: a segment has one set of corrections.
+        const std::string what = slot->type == c.type ? PrintableType(c.type) + " chunk"
+                                                      : "corrections chunk (" + PrintableType(slot->type) + " and " +
+                                                            PrintableType(c.type) + ")";
+        return ChunkError(c, "a second " + what + " in segment " + std::to_string(next_segment_ - 1));
+      }
       slot = c;
       return Status::Ok();
     }
@@ -970,6 +980,7 @@ bool SameCorrections(Diff& d, const std::string& n, const std::optional<VertexCo
     return d.Field(m + ".normal", x.normal, y.normal) && d.Field(m + ".tangent", x.tangent, y.tangent);
   };
   return d.List(n + ".steps", a->steps, b->steps, same_steps) &&
+         d.Field(n + ".coding", static_cast<int>(a->coding), static_cast<int>(b->coding)) &&
          d.Field(n + ".vertex_count", a->vertex_count, b->vertex_count) &&
          d.Field(n + ".frame_count", a->frame_count, b->frame_count) &&
          (a->values == b->values || d.List(n + ".values", a->values, b->values));  // names the first difference
@@ -1057,7 +1068,9 @@ Status AppendSegmentChunks(const EncodedSegment& g, uint32_t index, std::string*
   if (g.corrections) {
     auto corrections = EncodeVertexCorrections(*g.corrections, g.base_mesh.mesh.triangles);
     if (!corrections.ok()) return Status(corrections.status().code(), w + "." + corrections.status().message());
-    PutChunk(out, kChunkCorrections, *corrections);
+    PutChunk(out,
+             g.corrections->coding == CorrectionCoding::kAdaptive ? kChunkAdaptiveCorrections : kChunkCorrections,
+             *corrections);
   }
   for (const ExtraChunk& e : g.extra_chunks) PutChunk(out, TypeOf(e.type), e.payload);
   return Status::Ok();

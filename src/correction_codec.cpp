@@ -1,7 +1,13 @@
-// Vertex corrections: the CORR chunk payload (docs/FORMAT.md §CORR).
+// Vertex corrections: the CORR (1.2) and CORA (1.5) chunk payloads
+// (docs/FORMAT.md §CORR, §CORA).
 //
 // One range-coded stream per frame (after the frame's two steps), so that a
 // report can say what each frame cost and a reader can stop after any frame.
+// CORR starts every frame's models afresh; CORA carries them from frame to
+// frame (a frame of few changes no longer pays to learn its statistics) and
+// codes a value's sign in the context of its neighbours' summed change (or,
+// without one, its own last change): the pose layer's misfit is smooth, so a
+// change tends to share their sign.
 // Within a frame, vertices in index order, components t1, t2, n. A value is
 // predicted from the same vertex's value in the previous frame, rescaled to
 // this frame's steps (what rides rigidly on its node does not change there), optionally plus the rounded mean change of the vertex's
@@ -12,6 +18,7 @@
 // changes in this frame.
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <string>
 
 #include "amrg/container.h"
@@ -60,9 +67,40 @@ int SpatialClass(int64_t sum_abs, size_t count) {
   return s == 0 ? 1 : (s <= n ? 2 : (s <= 3 * n ? 3 : 4));
 }
 
-struct FrameModels {
-  IntModel value[2][4][5];  // [normal?][temporal class][spatial class]
+struct Models {
+  BitModel mode;
+  IntModel value[2][4][5];  // CORR: [normal?][temporal class][spatial class]
+  // CORA, same contexts: value == prediction, then the sign, then |value − prediction| − 1.
+  BitModel zero[2][4][5];
+  BitModel sign[2][3][4][5];  // [..][sign context: none, +, −][..][..]
+  IntModel magnitude[2][4][5];
 };
+
+// Where a value is coded: its models, and for CORA its sign's context.
+struct ValueContext {
+  IntModel* value;
+  BitModel* zero;
+  BitModel* sign;
+  IntModel* magnitude;
+};
+
+int SignClass(int64_t x) { return x > 0 ? 1 : (x < 0 ? 2 : 0); }
+
+void EncodeValue(RangeEncoder* enc, const ValueContext& ctx, CorrectionCoding coding, int64_t residual) {
+  if (coding == CorrectionCoding::kPerFrame) return internal::EncodeSigned(enc, ctx.value, residual);
+  enc->EncodeBit(ctx.zero, residual == 0);
+  if (residual == 0) return;
+  enc->EncodeBit(ctx.sign, residual < 0);
+  internal::EncodeUnsigned(enc, ctx.magnitude, static_cast<uint64_t>(residual < 0 ? -residual : residual) - 1);
+}
+
+int64_t DecodeValue(RangeDecoder* dec, const ValueContext& ctx, CorrectionCoding coding) {
+  if (coding == CorrectionCoding::kPerFrame) return internal::DecodeSigned(dec, ctx.value);
+  if (dec->DecodeBit(ctx.zero)) return 0;
+  const bool negative = dec->DecodeBit(ctx.sign);
+  const int64_t magnitude = static_cast<int64_t>(internal::DecodeUnsigned(dec, ctx.magnitude)) + 1;
+  return negative ? -magnitude : magnitude;
+}
 
 // The frame loop shared by encoder and decoder. `code(v, models,
 // predictions, values)` fills the three values of vertex v (the encoder
@@ -73,12 +111,11 @@ struct FrameModels {
 template <typename Code>
 Status CodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::array<int32_t, 3>* previous,
                  std::array<int32_t, 3>* current, std::vector<std::array<int32_t, 3>>& last_change, int mode,
-                 Code&& code) {
-  FrameModels models;
+                 Models& models, Code&& code) {
   const bool first = previous == nullptr;
   const uint32_t n = static_cast<uint32_t>(lower.size());
   for (uint32_t v = 0; v < n; ++v) {
-    std::array<IntModel*, 3> model{};
+    std::array<ValueContext, 3> context{};
     std::array<int64_t, 3> prediction{};
     for (int c = 0; c < 3; ++c) {
       int64_t sum_abs = 0, sum_change = 0;
@@ -95,10 +132,17 @@ Status CodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::arr
                                              : -((-2 * sum_change + count) / (2 * count));
         prediction[c] += mean;
       }
-      model[c] = &models.value[c == 2][TemporalClass(last_change[v][c], first)][SpatialClass(sum_abs, lower[v].size())];
+      const int normal = c == 2, temporal = TemporalClass(last_change[v][c], first),
+                spatial = SpatialClass(sum_abs, lower[v].size());
+      // The neighbours' change says which way this one goes, unless the
+      // prediction has used it already (mode 1); then the vertex's own.
+      int sign = mode == kTemporal ? SignClass(sum_change) : 0;
+      if (sign == 0 && !first) sign = SignClass(last_change[v][c]);
+      context[c] = {&models.value[normal][temporal][spatial], &models.zero[normal][temporal][spatial],
+                    &models.sign[normal][sign][temporal][spatial], &models.magnitude[normal][temporal][spatial]};
     }
     std::array<int64_t, 3> value{};
-    AMRG_RETURN_IF_ERROR(code(v, model, prediction, &value));
+    AMRG_RETURN_IF_ERROR(code(v, context, prediction, &value));
     for (int c = 0; c < 3; ++c) {
       current[v][c] = static_cast<int32_t>(value[c]);
       last_change[v][c] = static_cast<int32_t>(value[c] - (first ? 0 : previous[v][c]));
@@ -110,20 +154,20 @@ Status CodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::arr
 // One frame's stream: the mode bit, then every value coded against its
 // prediction. `choose(v, predictions, values)` gives vertex v's values (the
 // stored ones, or the quantiser's choice), written to current[v].
+// `models`: fresh for CORR, the previous frame's for CORA.
 template <typename Choose>
 Status EncodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::array<int32_t, 3>* previous, int mode,
-                   std::vector<std::array<int32_t, 3>>& last_change, std::array<int32_t, 3>* current, Choose&& choose,
-                   std::string* stream) {
+                   std::vector<std::array<int32_t, 3>>& last_change, std::array<int32_t, 3>* current,
+                   CorrectionCoding coding, Models& models, Choose&& choose, std::string* stream) {
   RangeEncoder enc;
-  BitModel mode_bit;
-  enc.EncodeBit(&mode_bit, mode);
-  auto code = [&](uint32_t v, const std::array<IntModel*, 3>& model, const std::array<int64_t, 3>& prediction,
+  enc.EncodeBit(&models.mode, mode);
+  auto code = [&](uint32_t v, const std::array<ValueContext, 3>& context, const std::array<int64_t, 3>& prediction,
                   std::array<int64_t, 3>* value) {
     choose(v, prediction, value);
-    for (int c = 0; c < 3; ++c) internal::EncodeSigned(&enc, model[c], (*value)[c] - prediction[c]);
+    for (int c = 0; c < 3; ++c) EncodeValue(&enc, context[c], coding, (*value)[c] - prediction[c]);
     return Status::Ok();
   };
-  AMRG_RETURN_IF_ERROR(CodeFrame(lower, previous, current, last_change, mode, code));
+  AMRG_RETURN_IF_ERROR(CodeFrame(lower, previous, current, last_change, mode, models, code));
   *stream = enc.Finish();
   return Status::Ok();
 }
@@ -177,7 +221,9 @@ StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& correctio
   const auto lower = LowerNeighbours(triangles, k.vertex_count);
   std::vector<std::array<int32_t, 3>> last_change(k.vertex_count, {0, 0, 0});
   std::vector<std::array<int32_t, 3>> scratch(k.vertex_count), rescaled(k.vertex_count);
+  auto models = std::make_unique<Models>();  // CORA: carried over the frames
   for (uint32_t t = 0; t < k.frame_count; ++t) {
+    if (k.coding == CorrectionCoding::kPerFrame) *models = Models();
     const std::array<int32_t, 3>* previous = nullptr;
     if (t) {
       RescalePrevious(&k.values[size_t{t - 1} * k.vertex_count], k.steps[t - 1], k.steps[t], rescaled);
@@ -185,7 +231,7 @@ StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& correctio
     }
     const std::array<int32_t, 3>* values = &k.values[size_t{t} * k.vertex_count];
     std::string stream;
-    AMRG_RETURN_IF_ERROR(EncodeFrame(lower, previous, k.modes[t], last_change, scratch.data(),
+    AMRG_RETURN_IF_ERROR(EncodeFrame(lower, previous, k.modes[t], last_change, scratch.data(), k.coding, *models,
                                      [&](uint32_t v, const std::array<int64_t, 3>&, std::array<int64_t, 3>* chosen) {
                                        for (int c = 0; c < 3; ++c) (*chosen)[c] = values[v][c];
                                      },
@@ -200,9 +246,11 @@ StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& correctio
   return out;
 }
 
-StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, const std::vector<Triangle>& triangles) {
+StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, const std::vector<Triangle>& triangles,
+                                                    CorrectionCoding coding) {
   ByteReader r(bytes);
   VertexCorrections k;
+  k.coding = coding;
   AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxVertices, "vertex count", &k.vertex_count));
   AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(ContainerLimits::kMaxFrames, "frame count", &k.frame_count));
   if (k.vertex_count == 0 || k.frame_count == 0) return InvalidData("corrections: no vertex or no frame");
@@ -220,7 +268,9 @@ StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, cons
   std::vector<std::array<int32_t, 3>> rescaled(k.vertex_count);
   const auto lower = LowerNeighbours(triangles, k.vertex_count);
   std::vector<std::array<int32_t, 3>> last_change(k.vertex_count, {0, 0, 0});
+  auto models = std::make_unique<Models>();
   for (uint32_t t = 0; t < k.frame_count; ++t) {
+    if (coding == CorrectionCoding::kPerFrame) *models = Models();
     AMRG_RETURN_IF_ERROR(r.ReadF64(&k.steps[t].normal));
     AMRG_RETURN_IF_ERROR(r.ReadF64(&k.steps[t].tangent));
     if (!ValidSteps(k.steps[t])) return r.Invalid("corrections: frame " + std::to_string(t) + ": steps out of [1e-30, 1e30]");
@@ -230,24 +280,24 @@ StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, cons
     AMRG_RETURN_IF_ERROR(r.ReadBytes(length, &stream));
     AMRG_RETURN_IF_ERROR(internal::CheckItemDensity(3ull * k.vertex_count, stream.size(), "corrections frame"));
     RangeDecoder dec(stream);
-    BitModel mode_bit;
-    const int mode = dec.DecodeBit(&mode_bit);
+    const int mode = dec.DecodeBit(&models->mode);
     k.modes.push_back(static_cast<uint8_t>(mode));
     const std::array<int32_t, 3>* previous = nullptr;
     if (t) {
       RescalePrevious(&k.values[size_t{t - 1} * k.vertex_count], k.steps[t - 1], k.steps[t], rescaled);
       previous = rescaled.data();
     }
-    auto code = [&](uint32_t, const std::array<IntModel*, 3>& model, const std::array<int64_t, 3>& prediction,
+    auto code = [&](uint32_t, const std::array<ValueContext, 3>& context, const std::array<int64_t, 3>& prediction,
                     std::array<int64_t, 3>* value) -> Status {
       for (int c = 0; c < 3; ++c) {
-        (*value)[c] = prediction[c] + internal::DecodeSigned(&dec, model[c]);
+        (*value)[c] = prediction[c] + DecodeValue(&dec, context[c], coding);
         if ((*value)[c] > VertexCorrections::kMaxValue || (*value)[c] < -VertexCorrections::kMaxValue || dec.overrun())
           return InvalidData("corrections: frame " + std::to_string(t) + ": a value out of range or the stream ends early");
       }
       return Status::Ok();
     };
-    AMRG_RETURN_IF_ERROR(CodeFrame(lower, previous, &k.values[size_t{t} * k.vertex_count], last_change, mode, code));
+    AMRG_RETURN_IF_ERROR(
+        CodeFrame(lower, previous, &k.values[size_t{t} * k.vertex_count], last_change, mode, *models, code));
     const Status done = dec.Finish("corrections frame");
     if (!done.ok()) return InvalidData("corrections: frame " + std::to_string(t) + ": " + done.message());
   }
@@ -329,7 +379,11 @@ Status AppendQuantizedFrame(VertexCorrections* corrections, const std::vector<Tr
   for (int mode : {kTemporal, kTemporalPlusNeighbours}) {
     std::vector<std::array<int32_t, 3>> change = last_change;
     std::string stream;
-    AMRG_RETURN_IF_ERROR(EncodeFrame(lower, previous, mode, change, values.data(), choose, &stream));
+    // The mode whose frame alone codes smaller (fresh models: an estimate for
+    // CORA, whose models carry the frames before; the values do not depend on it).
+    Models fresh;
+    AMRG_RETURN_IF_ERROR(
+        EncodeFrame(lower, previous, mode, change, values.data(), CorrectionCoding::kPerFrame, fresh, choose, &stream));
     if (best_values.empty() || stream.size() < best_size) best_values = values, best_mode = mode, best_size = stream.size();
   }
   k.steps.push_back(steps);

@@ -1024,7 +1024,7 @@ class PartCounter {
       else if (type == "SKIN") binding_ += length;
       else if (type == "TRCK") tracks_ += length;
       else if (type == "GRPH") graph_ += length;
-      else if (type == "CORR") corrections_ += length;
+      else if (type == "CORR" || type == "CORA") corrections_ += length;
       pos += 12 + uint64_t{length};
     }
   }

@@ -13,6 +13,11 @@
 // - the position of a vertex new in that face is predicted by the
 //   parallelogram over the shared edge, any other new vertex by the previous
 //   new one.
+// The 1.5 coding (LayoutCoding::k15) first asks whether a vertex is the
+// smallest one no face has used yet (meshes numbered in face order, as many
+// exporters write them, then cost one decision per new vertex), and codes
+// the rank and rotation in the context of the previous face's rank, big
+// ranks as an offset or as the change from the previous big one (rows).
 // Every choice is one adaptive decision of the range coder (entropy.h). The
 // encoder and the decoder run the same state updates (LayoutState), so the
 // decoder reproduces the encoder's choices; every index, rank and value it
@@ -52,7 +57,19 @@ struct LayoutModels {
   IntModel index_delta[2];
   IntModel residual[2][3];  // [0: parallelogram, 1: previous new vertex][axis]
   IntModel color[3];
+  // Since 1.5 (LayoutCoding::k15):
+  BitModel next_unused[2][2];     // [0: attached third vertex, 1: detached corner][the previous one was a hit]
+  BitModel big_rank[4];           // [class of the previous attached face's rank]
+  IntModel small_rank[4];         // [same]
+  IntModel big_rank_value;        // rank − 16, or the change from the previous big rank
+  SymbolModel<2> ranked_rotation[4][4];  // [previous rotation; 3: none][class of this face's rank]
 };
+
+// Ranks since 1.5: 0, 1..3, 4..15, 16 and more ("big": a face that attaches
+// far back in the open edges, typically the first face of a new row).
+constexpr uint32_t kBigRank = 16;
+int RankClass(uint64_t rank) { return rank == 0 ? 0 : rank < 4 ? 1 : rank < kBigRank ? 2 : 3; }
+enum BigRankMode : uint8_t { kBigRankOffset = 0, kBigRankDelta = 1 };
 
 // The open half-edges (a→b whose twin b→a no face has had yet), by stamp
 // (the order they were opened in), with a Fenwick tree over the stamps for
@@ -209,21 +226,12 @@ Quantized PreviousNew(const std::vector<Quantized>& q, uint32_t last_new) {
   return last_new == kNone ? Quantized{0, 0, 0} : q[last_new];
 }
 
-}  // namespace
-
-StatusOr<std::string> EncodeLayoutMesh(const Frame& mesh, int position_bits, bool with_colors) {
+// One encoding of the validated mesh; `big_rank_mode` only for k15.
+std::string EncodeLayoutStream(const Frame& mesh, int position_bits, bool with_colors, LayoutCoding coding,
+                               BigRankMode big_rank_mode) {
   const size_t V = mesh.positions.size(), F = mesh.triangles.size();
-  if (position_bits < 1 || position_bits > 30) return InvalidArgument("own-layout mesh: position_bits must be in 1..30");
-  if (F == 0 || V == 0) return InvalidArgument("own-layout mesh: no triangle");
-  if (with_colors && mesh.colors.size() != V) return InvalidArgument("own-layout mesh: one colour per vertex expected");
   Vec3 lo = Vec3::Constant(std::numeric_limits<double>::max()), hi = -lo;
-  for (const Vec3& p : mesh.positions) {
-    if (!p.allFinite() || p.cwiseAbs().maxCoeff() > kMaxFloat)
-      return InvalidArgument("own-layout mesh: a position is not finite or beyond the float range");
-    lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
-  }
-  for (const Triangle& t : mesh.triangles)
-    if (t[0] >= V || t[1] >= V || t[2] >= V) return InvalidArgument("own-layout mesh: a triangle names a vertex out of range");
+  for (const Vec3& p : mesh.positions) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
   const double side = (hi - lo).maxCoeff();
   const double step = side > 0 ? side / static_cast<double>((int64_t{1} << position_bits) - 1) : 1.0;
   std::vector<Quantized> q(V);
@@ -234,6 +242,8 @@ StatusOr<std::string> EncodeLayoutMesh(const Frame& mesh, int position_bits, boo
   ByteWriter w(&out);
   for (int a = 0; a < 3; ++a) w.PutF64(lo[a]);
   w.PutF64(step);
+  const bool k15 = coding == LayoutCoding::k15;
+  if (k15) w.PutU8(big_rank_mode);
   RangeEncoder enc;
   LayoutModels m;
   LayoutState state(V, F);
@@ -243,7 +253,17 @@ StatusOr<std::string> EncodeLayoutMesh(const Frame& mesh, int position_bits, boo
   uint32_t last_new = kNone, ref = 0;
   int previous_rotation = 3;
   int previous_attached = 0;
+  uint32_t next_unused = 0;  // the smallest vertex no face has used yet
+  int previous_next_hit = 0, previous_rank_class = 0;
+  int64_t last_big_rank = 0;
   auto code_vertex = [&](uint32_t x, uint32_t reference, int ctx) {
+    if (k15) {
+      while (next_unused < V && coded[next_unused]) ++next_unused;
+      const bool hit = x == next_unused;
+      enc.EncodeBit(&m.next_unused[ctx][previous_next_hit], hit);
+      previous_next_hit = hit;
+      if (hit) return;
+    }
     const int slot = cache.Find(x);
     enc.EncodeBit(&m.cached[ctx], slot >= 0);
     if (slot >= 0) EncodeSymbol(&enc, &m.cache_slot[ctx], static_cast<uint32_t>(slot));
@@ -263,8 +283,20 @@ StatusOr<std::string> EncodeLayoutMesh(const Frame& mesh, int position_bits, boo
     }
     enc.EncodeBit(&m.attached[previous_attached], shared != kNone);
     if (shared != kNone) {
-      EncodeUnsigned(&enc, &m.rank, state.Rank(shared));
-      EncodeSymbol(&enc, &m.rotation[previous_rotation], static_cast<uint32_t>(rotation));
+      const uint32_t rank = state.Rank(shared);
+      if (!k15) {
+        EncodeUnsigned(&enc, &m.rank, rank);
+        EncodeSymbol(&enc, &m.rotation[previous_rotation], static_cast<uint32_t>(rotation));
+      } else {
+        const bool big = rank >= kBigRank;
+        enc.EncodeBit(&m.big_rank[previous_rank_class], big);
+        if (!big) EncodeUnsigned(&enc, &m.small_rank[previous_rank_class], rank);
+        else if (big_rank_mode == kBigRankOffset) EncodeUnsigned(&enc, &m.big_rank_value, rank - kBigRank);
+        else EncodeSigned(&enc, &m.big_rank_value, int64_t{rank} - last_big_rank);
+        if (big) last_big_rank = rank;
+        previous_rank_class = RankClass(rank);
+        EncodeSymbol(&enc, &m.ranked_rotation[previous_rotation][previous_rank_class], static_cast<uint32_t>(rotation));
+      }
       const uint32_t v = f[rotation], u = f[(rotation + 1) % 3], third = f[(rotation + 2) % 3];
       state.Candidates(u, v, &candidates);
       const auto hit = std::find(candidates.begin(), candidates.end(), third);
@@ -301,6 +333,25 @@ StatusOr<std::string> EncodeLayoutMesh(const Frame& mesh, int position_bits, boo
   return out;
 }
 
+}  // namespace
+
+StatusOr<std::string> EncodeLayoutMesh(const Frame& mesh, int position_bits, bool with_colors, LayoutCoding coding) {
+  const size_t V = mesh.positions.size(), F = mesh.triangles.size();
+  if (position_bits < 1 || position_bits > 30) return InvalidArgument("own-layout mesh: position_bits must be in 1..30");
+  if (F == 0 || V == 0) return InvalidArgument("own-layout mesh: no triangle");
+  if (with_colors && mesh.colors.size() != V) return InvalidArgument("own-layout mesh: one colour per vertex expected");
+  for (const Vec3& p : mesh.positions)
+    if (!p.allFinite() || p.cwiseAbs().maxCoeff() > kMaxFloat)
+      return InvalidArgument("own-layout mesh: a position is not finite or beyond the float range");
+  for (const Triangle& t : mesh.triangles)
+    if (t[0] >= V || t[1] >= V || t[2] >= V) return InvalidArgument("own-layout mesh: a triangle names a vertex out of range");
+  if (coding == LayoutCoding::k14) return EncodeLayoutStream(mesh, position_bits, with_colors, coding, kBigRankOffset);
+  // Both ways of coding the big ranks; the smaller stream is kept.
+  std::string offset = EncodeLayoutStream(mesh, position_bits, with_colors, coding, kBigRankOffset);
+  std::string delta = EncodeLayoutStream(mesh, position_bits, with_colors, coding, kBigRankDelta);
+  return delta.size() < offset.size() ? delta : offset;
+}
+
 uint64_t EstimateLayoutMeshDecodeBytes(uint64_t vertices, uint64_t triangles) {
   // The Frame (positions, colours, triangles) and the quantised positions,
   // then per half-edge its hash entry, Fenwick cell, ends, opposite vertex
@@ -310,7 +361,7 @@ uint64_t EstimateLayoutMeshDecodeBytes(uint64_t vertices, uint64_t triangles) {
 }
 
 StatusOr<Frame> DecodeLayoutMesh(std::string_view bytes, uint32_t vertex_count, uint32_t triangle_count,
-                                 bool with_colors) {
+                                 bool with_colors, LayoutCoding coding) {
   ByteReader r(bytes);
   Vec3 origin;
   double step = 0;
@@ -320,6 +371,12 @@ StatusOr<Frame> DecodeLayoutMesh(std::string_view bytes, uint32_t vertex_count, 
     return InvalidData("own-layout mesh: origin is not finite or beyond the float range");
   if (!std::isfinite(step) || step <= 0 || step > kMaxFloat)
     return InvalidData("own-layout mesh: step is not finite, > 0 and within the float range");
+  const bool k15 = coding == LayoutCoding::k15;
+  uint8_t big_rank_mode = kBigRankOffset;
+  if (k15) {
+    AMRG_RETURN_IF_ERROR(r.ReadU8(&big_rank_mode));
+    if (big_rank_mode > kBigRankDelta) return InvalidData("own-layout mesh: big-rank mode " + std::to_string(big_rank_mode));
+  }
   if (vertex_count == 0 || triangle_count == 0) return InvalidData("own-layout mesh: no vertex or no triangle");
   const std::string_view stream = r.rest();
   AMRG_RETURN_IF_ERROR(CheckItemDensity(uint64_t{vertex_count} + 3ull * triangle_count, stream.size(), "own-layout mesh"));
@@ -336,11 +393,23 @@ StatusOr<Frame> DecodeLayoutMesh(std::string_view bytes, uint32_t vertex_count, 
   uint32_t last_new = kNone, ref = 0;
   int previous_rotation = 3;
   int previous_attached = 0;
+  uint32_t next_unused = 0;
+  int previous_next_hit = 0, previous_rank_class = 0;
+  int64_t last_big_rank = 0;
   auto bad = [](size_t f, const std::string& what) {
     return InvalidData("own-layout mesh: triangle " + std::to_string(f) + ": " + what);
   };
   // A vertex index: a cache slot or a delta from `reference`.
   auto read_vertex = [&](uint32_t reference, int ctx, size_t f, uint32_t* x) -> Status {
+    if (k15) {
+      while (next_unused < V && decoded[next_unused]) ++next_unused;
+      previous_next_hit = dec.DecodeBit(&m.next_unused[ctx][previous_next_hit]);
+      if (previous_next_hit) {
+        if (next_unused >= V) return bad(f, "the next unused vertex, but every vertex is used");
+        *x = next_unused;
+        return Status::Ok();
+      }
+    }
     if (dec.DecodeBit(&m.cached[ctx])) {
       const uint32_t slot = DecodeSymbol(&dec, &m.cache_slot[ctx]);
       if (slot >= cache.size()) return bad(f, "cache slot " + std::to_string(slot) + " is empty");
@@ -367,11 +436,27 @@ StatusOr<Frame> DecodeLayoutMesh(std::string_view bytes, uint32_t vertex_count, 
     const bool attached = dec.DecodeBit(&m.attached[previous_attached]);
     int rotation = 3;
     if (attached) {
-      const uint64_t rank = DecodeUnsigned(&dec, &m.rank);
+      int64_t rank = 0;
+      if (!k15) {
+        rank = static_cast<int64_t>(DecodeUnsigned(&dec, &m.rank));
+      } else if (!dec.DecodeBit(&m.big_rank[previous_rank_class])) {
+        rank = static_cast<int64_t>(DecodeUnsigned(&dec, &m.small_rank[previous_rank_class]));
+        if (rank >= kBigRank) return bad(f, "a small edge rank of " + std::to_string(rank));
+      } else {
+        rank = big_rank_mode == kBigRankOffset ? kBigRank + static_cast<int64_t>(DecodeUnsigned(&dec, &m.big_rank_value))
+                                               : last_big_rank + DecodeSigned(&dec, &m.big_rank_value);
+        if (rank < kBigRank) return bad(f, "a big edge rank of " + std::to_string(rank));
+        last_big_rank = rank;
+      }
       if (rank >= state.open_count())
         return bad(f, "edge rank " + std::to_string(rank) + " of " + std::to_string(state.open_count()) + " open edges");
       const uint32_t shared = state.AtRank(static_cast<uint32_t>(rank));
-      rotation = static_cast<int>(DecodeSymbol(&dec, &m.rotation[previous_rotation]));
+      if (!k15) {
+        rotation = static_cast<int>(DecodeSymbol(&dec, &m.rotation[previous_rotation]));
+      } else {
+        previous_rank_class = RankClass(static_cast<uint64_t>(rank));
+        rotation = static_cast<int>(DecodeSymbol(&dec, &m.ranked_rotation[previous_rotation][previous_rank_class]));
+      }
       if (rotation > 2) return bad(f, "rotation 3");
       const uint32_t u = state.from(shared), v = state.to(shared);
       state.Candidates(u, v, &candidates);

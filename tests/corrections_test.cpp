@@ -78,27 +78,68 @@ std::vector<Triangle> Strip(uint32_t vertices) {
 }
 
 TEST(CorrectionCodec, RoundTripsExactlyAndReportsEachFramesBytes) {
-  const VertexCorrections k = RandomCorrections(300, 7, 3);
-  const auto triangles = Strip(300);
-  std::vector<size_t> frame_bytes;
-  auto bytes = EncodeVertexCorrections(k, triangles, &frame_bytes);
-  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
-  ASSERT_EQ(frame_bytes.size(), 7u);
-  size_t sum = 0;
-  for (size_t b : frame_bytes) sum += b;
-  EXPECT_LT(sum, bytes->size());
-  EXPECT_GE(sum + 8, bytes->size()) << "the header is two varints";
-  auto back = DecodeVertexCorrections(*bytes, triangles);
-  ASSERT_TRUE(back.ok()) << back.status().ToString();
-  EXPECT_EQ(back->vertex_count, k.vertex_count);
-  EXPECT_EQ(back->frame_count, k.frame_count);
-  EXPECT_EQ(back->modes, k.modes);
-  ASSERT_EQ(back->steps.size(), k.steps.size());
-  for (size_t t = 0; t < k.steps.size(); ++t) {
-    EXPECT_EQ(back->steps[t].normal, k.steps[t].normal);
-    EXPECT_EQ(back->steps[t].tangent, k.steps[t].tangent);
+  for (CorrectionCoding coding : {CorrectionCoding::kPerFrame, CorrectionCoding::kAdaptive}) {
+    VertexCorrections k = RandomCorrections(300, 7, 3);
+    k.coding = coding;
+    const auto triangles = Strip(300);
+    std::vector<size_t> frame_bytes;
+    auto bytes = EncodeVertexCorrections(k, triangles, &frame_bytes);
+    ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+    ASSERT_EQ(frame_bytes.size(), 7u);
+    size_t sum = 0;
+    for (size_t b : frame_bytes) sum += b;
+    EXPECT_LT(sum, bytes->size());
+    EXPECT_GE(sum + 8, bytes->size()) << "the header is two varints";
+    auto back = DecodeVertexCorrections(*bytes, triangles, coding);
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    EXPECT_EQ(back->coding, coding);
+    EXPECT_EQ(back->vertex_count, k.vertex_count);
+    EXPECT_EQ(back->frame_count, k.frame_count);
+    EXPECT_EQ(back->modes, k.modes);
+    ASSERT_EQ(back->steps.size(), k.steps.size());
+    for (size_t t = 0; t < k.steps.size(); ++t) {
+      EXPECT_EQ(back->steps[t].normal, k.steps[t].normal);
+      EXPECT_EQ(back->steps[t].tangent, k.steps[t].tangent);
+    }
+    EXPECT_TRUE(back->values == k.values);
   }
-  EXPECT_TRUE(back->values == k.values);
+}
+
+// CORA against CORR on what the encoder stores: values that mostly keep
+// their last one and drift with their neighbours. The same values cost less
+// once the models carry over the frames and the signs follow the neighbours.
+TEST(CorrectionCodec, AdaptiveCodingCostsLessThanPerFrameModels) {
+  const uint32_t n = 2000, frames = 12;
+  VertexCorrections k;
+  k.vertex_count = n;
+  k.frame_count = frames;
+  k.steps.assign(frames, {1e-3, 3e-3});
+  k.modes.assign(frames, 0);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (uint32_t t = 0; t < frames; ++t)
+    for (uint32_t v = 0; v < n; ++v) {
+      // A smooth field drifting over time, rounded: changes come in regions.
+      const double x = 3 * std::sin(0.01 * v + 0.15 * t) + 0.3 * u(rng);
+      k.values.push_back({int32_t(std::lround(x)), int32_t(std::lround(0.5 * x)), int32_t(std::lround(2 * x))});
+    }
+  const auto triangles = Strip(n);
+  size_t bytes[2] = {0, 0};
+  for (CorrectionCoding coding : {CorrectionCoding::kPerFrame, CorrectionCoding::kAdaptive}) {
+    k.coding = coding;
+    auto encoded = EncodeVertexCorrections(k, triangles);
+    ASSERT_TRUE(encoded.ok());
+    bytes[coding == CorrectionCoding::kAdaptive] = encoded->size();
+    auto back = DecodeVertexCorrections(*encoded, triangles, coding);
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    EXPECT_TRUE(back->values == k.values);
+    auto misread = DecodeVertexCorrections(*encoded, triangles,
+                                           coding == CorrectionCoding::kAdaptive ? CorrectionCoding::kPerFrame
+                                                                                 : CorrectionCoding::kAdaptive);
+    EXPECT_FALSE(misread.ok() && misread->values == k.values) << "the two codings are different streams";
+  }
+  std::cout << "[ corrections ] per-frame models " << bytes[0] << " B, adaptive " << bytes[1] << " B\n";
+  EXPECT_LT(bytes[1], bytes[0] * 95 / 100);
 }
 
 TEST(CorrectionCodec, SmoothValuesCostFarLessThanTheirRange) {
@@ -115,17 +156,21 @@ TEST(CorrectionCodec, SmoothValuesCostFarLessThanTheirRange) {
 }
 
 TEST(CorrectionCodec, RejectsEveryTruncationAndWrongMeshes) {
-  const VertexCorrections k = RandomCorrections(60, 3, 5);
-  const auto triangles = Strip(60);
-  auto bytes = EncodeVertexCorrections(k, triangles);
-  ASSERT_TRUE(bytes.ok());
-  for (size_t n = 0; n < bytes->size(); ++n)
-    EXPECT_FALSE(DecodeVertexCorrections(std::string_view(*bytes).substr(0, n), triangles).ok()) << n << " bytes";
-  EXPECT_FALSE(DecodeVertexCorrections(*bytes + std::string(1, '\0'), triangles).ok()) << "a trailing byte";
-  EXPECT_FALSE(DecodeVertexCorrections(*bytes, Strip(61)).ok()) << "triangles naming a vertex past the count";
-  std::string count_changed = *bytes;
-  count_changed[0] ^= 1;  // vertex_count 60 -> 61: the triangles no longer decide it
-  EXPECT_FALSE(DecodeVertexCorrections(count_changed, triangles).ok());
+  for (CorrectionCoding coding : {CorrectionCoding::kPerFrame, CorrectionCoding::kAdaptive}) {
+    VertexCorrections k = RandomCorrections(60, 3, 5);
+    k.coding = coding;
+    const auto triangles = Strip(60);
+    auto bytes = EncodeVertexCorrections(k, triangles);
+    ASSERT_TRUE(bytes.ok());
+    for (size_t n = 0; n < bytes->size(); ++n)
+      EXPECT_FALSE(DecodeVertexCorrections(std::string_view(*bytes).substr(0, n), triangles, coding).ok())
+          << n << " bytes";
+    EXPECT_FALSE(DecodeVertexCorrections(*bytes + std::string(1, '\0'), triangles, coding).ok()) << "a trailing byte";
+    EXPECT_FALSE(DecodeVertexCorrections(*bytes, Strip(61), coding).ok()) << "triangles naming a vertex past the count";
+    std::string count_changed = *bytes;
+    count_changed[0] ^= 1;  // vertex_count 60 -> 61: the triangles no longer decide it
+    EXPECT_FALSE(DecodeVertexCorrections(count_changed, triangles, coding).ok());
+  }
 }
 
 TEST(CorrectionCodec, WriterRefusesWhatTheReaderWould) {
@@ -145,7 +190,7 @@ size_t EncodedSizeAfterExactRoundTrip(const VertexCorrections& k, const std::vec
   auto encoded = EncodeVertexCorrections(k, triangles);
   EXPECT_TRUE(encoded.ok()) << encoded.status().ToString();
   if (!encoded.ok()) return 0;
-  auto back = DecodeVertexCorrections(*encoded, triangles);
+  auto back = DecodeVertexCorrections(*encoded, triangles, k.coding);
   EXPECT_TRUE(back.ok() && back->values == k.values);
   return encoded->size();
 }
@@ -362,11 +407,11 @@ TEST(Corrections, TheFileWithoutItsCorrChunkIsThePoseLayer) {
   ASSERT_TRUE(chunks.ok());
   size_t corr = 0, trck = 0;
   for (size_t i = 0; i < chunks->size(); ++i) {
-    if ((*chunks)[i].type == "CORR") corr = i;
+    if ((*chunks)[i].type == "CORA") corr = i;  // CORR before 1.5
     if ((*chunks)[i].type == "TRCK") trck = i;
   }
   ASSERT_GT(corr, 0u);
-  EXPECT_EQ(corr, trck + 1) << "CORR follows the tracks";
+  EXPECT_EQ(corr, trck + 1) << "the corrections follow the tracks";
   EXPECT_EQ(a->size() - b->size(), (*chunks)[corr].length + 12u) << "the only difference is the chunk";
   auto back = ReadContainer(*a);
   ASSERT_TRUE(back.ok());

@@ -218,7 +218,7 @@ TEST(DecodeBudget, TracksAndCorrectionsCountAgainstTheMemoryBudget) {
   over = ReadContainer(*bytes, b);
   ASSERT_FALSE(over.ok());
   EXPECT_EQ(over.status().code(), StatusCode::kResourceExhausted) << over.status().message();
-  EXPECT_NE(over.status().message().find("chunk CORR"), std::string::npos) << over.status().message();
+  EXPECT_NE(over.status().message().find("chunk CORA"), std::string::npos) << over.status().message();
 }
 
 }  // namespace

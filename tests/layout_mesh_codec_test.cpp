@@ -82,6 +82,62 @@ TEST(LayoutMeshCodec, KeepsVertexOrderFacesAndColoursExactly) {
   }
 }
 
+// The mesh with its vertices renumbered in the order the faces first use
+// them (what many exporters write).
+Frame InFaceOrder(const Frame& in) {
+  std::vector<uint32_t> index(in.positions.size(), UINT32_MAX);
+  Frame out;
+  for (const Triangle& t : in.triangles) {
+    Triangle r;
+    for (int c = 0; c < 3; ++c) {
+      if (index[t[c]] == UINT32_MAX) {
+        index[t[c]] = static_cast<uint32_t>(out.positions.size());
+        out.positions.push_back(in.positions[t[c]]);
+      }
+      r[c] = index[t[c]];
+    }
+    out.triangles.push_back(r);
+  }
+  return out;
+}
+
+// Both codings (1.4's and 1.5's) give back the layout exactly and reject
+// every truncation; 1.5's names a vertex new in face order with one
+// decision, so a mesh numbered that way costs far less, and one numbered at
+// random about the same.
+TEST(LayoutMeshCodec, BothCodingsKeepTheLayoutAndThe15OneNamesFaceOrderVerticesCheaply) {
+  Frame tube = MakeSeamTube(40, 20);
+  tube.uvs.clear();
+  tube.uv_triangles.clear();
+  const Frame ordered = InFaceOrder(tube), shuffled = HardLayout();
+  for (const Frame* input : {&ordered, &shuffled}) {
+    size_t bytes[2] = {0, 0};
+    for (internal::LayoutCoding coding : {internal::LayoutCoding::k14, internal::LayoutCoding::k15}) {
+      const bool colors = input->has_colors();
+      auto stream = internal::EncodeLayoutMesh(*input, 12, colors, coding);
+      ASSERT_TRUE(stream.ok()) << stream.status().ToString();
+      bytes[coding == internal::LayoutCoding::k15] = stream->size();
+      const auto V = static_cast<uint32_t>(input->positions.size()), F = static_cast<uint32_t>(input->triangles.size());
+      auto decoded = internal::DecodeLayoutMesh(*stream, V, F, colors, coding);
+      ASSERT_TRUE(decoded.ok()) << decoded.status().ToString();
+      EXPECT_EQ(decoded->triangles, input->triangles);
+      const double half = 0.5 * Step(*input, 12) * (1 + 1e-9);
+      for (size_t v = 0; v < V; ++v)
+        for (int a = 0; a < 3; ++a) ASSERT_LE(std::fabs(decoded->positions[v][a] - input->positions[v][a]), half);
+      for (size_t len = 0; len < stream->size(); len += 1 + len / 16)
+        EXPECT_FALSE(internal::DecodeLayoutMesh(std::string_view(stream->data(), len), V, F, colors, coding).ok())
+            << len;
+    }
+    std::cout << "[ own layout ] " << (input == &ordered ? "face-order numbering" : "random numbering") << ": 1.4 "
+              << bytes[0] << " B, 1.5 " << bytes[1] << " B\n";
+    if (input == &ordered) {
+      EXPECT_LT(bytes[1], bytes[0] * 8 / 10);
+    } else {
+      EXPECT_LT(bytes[1], bytes[0] * 105 / 100);
+    }
+  }
+}
+
 TEST(LayoutMeshCodec, DecoderRejectsTruncatedAndCorruptedStreams) {
   auto encoded = EncodeBaseMeshCanonical(HardLayout(), ExactLayout());
   ASSERT_TRUE(encoded.ok());

@@ -200,8 +200,15 @@ struct CorrectionSteps {
   double normal = 0, tangent = 0;
 };
 
-// Per-vertex corrections of a consistent-connectivity segment (CORR chunk,
-// since 1.2; corrections.h says what they mean). values[t * vertex_count + v]
+// How a segment's corrections are coded (docs/FORMAT.md §CORR, §CORA):
+// kPerFrame, the CORR chunk of 1.2, models fresh in every frame; kAdaptive,
+// the CORA chunk of 1.5, models carried from frame to frame and the sign of
+// each value coded in the context of the neighbours' and its own last change.
+// Same values either way; a reader before 1.5 skips CORA (pose layer alone).
+enum class CorrectionCoding : uint8_t { kPerFrame, kAdaptive };
+
+// Per-vertex corrections of a segment (CORR chunk since 1.2, CORA since 1.5;
+// corrections.h says what they mean). values[t * vertex_count + v]
 // holds vertex v's (t1, t2, n) components in segment frame t, in units of
 // that frame's steps; the decoded offset is L_v(t) · (t1·tangent, t2·tangent,
 // n·normal). Steps are per frame because the bound is relative to each
@@ -215,6 +222,7 @@ struct VertexCorrections {
   // the previous frame, 1 plus the mean change of the coded neighbours.
   std::vector<uint8_t> modes;                  // frame_count
   std::vector<std::array<int32_t, 3>> values;  // vertex_count × frame_count
+  CorrectionCoding coding = CorrectionCoding::kAdaptive;  // how WriteContainer codes them
 };
 
 // A chunk this library does not interpret, kept verbatim (type + payload).
@@ -415,13 +423,15 @@ StatusOr<std::string> EncodeFaceMaterials(const std::vector<uint32_t>& triangle_
 StatusOr<std::vector<uint32_t>> DecodeFaceMaterials(std::string_view bytes, size_t triangle_count,
                                                     uint32_t material_count);
 
-// Vertex corrections (CORR payload). The contexts of the coder use the base
-// mesh's `triangles` (a vertex's neighbours), which the decoder must pass the
-// same. `frame_bytes`, if given, receives each frame's share of the payload.
+// Vertex corrections (CORR or CORA payload, by corrections.coding). The
+// contexts of the coder use the base mesh's `triangles` (a vertex's
+// neighbours), which the decoder must pass the same. `frame_bytes`, if
+// given, receives each frame's share of the payload.
 StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& corrections,
                                               const std::vector<Triangle>& triangles,
                                               std::vector<size_t>* frame_bytes = nullptr);
-StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, const std::vector<Triangle>& triangles);
+StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, const std::vector<Triangle>& triangles,
+                                                    CorrectionCoding coding);
 // The encoder's quantiser (closed loop: the values are final when it
 // returns). Appends one frame to `corrections` (frame_count grows by one):
 // `target` is each vertex's residual in units of `steps` (a non-finite one

@@ -8,7 +8,8 @@
 //   ignore safely (a new optional chunk type, skipped by older readers), or
 //   an alternative coding of a required chunk behind a flag bit that older
 //   readers check and refuse with a clear error, never misread (1.4: the
-//   own-layout BMSH). A reader accepts every minor of its major.
+//   own-layout BMSH; 1.5: its second coding). A reader accepts every minor
+//   of its major.
 // Each bump is recorded in docs/FORMAT.md §Versions, and gets its
 // own golden files under tests/golden/v<major>.<minor>/.
 #pragma once
@@ -25,6 +26,6 @@ constexpr const char* kVersionString = "0.1.0";
 
 // .amrg bitstream version: the newest this library writes (and reads).
 constexpr uint8_t kFormatMajor = 1;
-constexpr uint8_t kFormatMinor = 4;
+constexpr uint8_t kFormatMinor = 5;
 
 }  // namespace amrg
