@@ -201,14 +201,26 @@ constexpr double kSurfaceTangentStepRatio = 2.0;
 
 enum class CorrectionKind { kVertex, kSurface };
 
+// λ = --stickiness, or by default 2 for consistent segments at bounds of
+// 0.25 % and more and 1 otherwise (docs/RECONSTRUCTION.md: at coarse bounds
+// values change rarely, and landing on a finer grid when they do buys RMS
+// for about a bit per change; at fine bounds the changes are many and the
+// bit is not worth it). Remeshed segments keep 1.
+constexpr double kStickyFromBoundPct = 0.25;
+
+double Stickiness(const EncoderOptions& options, CorrectionKind kind) {
+  if (options.correction_stickiness > 0) return options.correction_stickiness;
+  return kind == CorrectionKind::kVertex && options.max_error_pct >= kStickyFromBoundPct ? 2.0 : 1.0;
+}
+
 // The corrections' quantisation grid for a bound (absolute): λ times finer
 // than the bound alone needs, the quantiser's slack λ/2 steps
-// (AppendQuantizedFrame), λ = --stickiness.
+// (AppendQuantizedFrame).
 CorrectionSteps QuantisationSteps(double bound, const EncoderOptions& options, CorrectionKind kind) {
   const double ratio = kind == CorrectionKind::kVertex ? options.tangent_step_ratio : kSurfaceTangentStepRatio;
   CorrectionSteps steps = StepsForBound(std::max(bound, 1e-12), ratio);
-  steps.normal /= options.correction_stickiness;
-  steps.tangent /= options.correction_stickiness;
+  steps.normal /= Stickiness(options, kind);
+  steps.tangent /= Stickiness(options, kind);
   return steps;
 }
 
@@ -234,7 +246,8 @@ StatusOr<EncodedBaseMesh> EncodeTrackedBaseMesh(const Frame& frame, const Encode
     // base vertices back on the base frame's surface.
     const double bound = options.max_error_pct / 100.0 * BoundingBoxDiagonal(frame.positions);
     quantisation.position_bits = BasePositionBitsFor(
-        frame, QuantisationSteps(bound, options, CorrectionKind::kSurface).normal * options.correction_stickiness,
+        frame,
+        QuantisationSteps(bound, options, CorrectionKind::kSurface).normal * Stickiness(options, CorrectionKind::kSurface),
         quantisation.position_bits);
   }
   AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeBaseMeshCanonical(frame, quantisation));
@@ -341,7 +354,7 @@ class ConsistentSegment {
     BaseMeshOptions layout = options.base_mesh;
     layout.exact_layout = true;
     if (!options.pose_only)
-      layout.position_bits = BasePositionBitsFor(frame, c.StepsFor(frame).normal * options.correction_stickiness,
+      layout.position_bits = BasePositionBitsFor(frame, c.StepsFor(frame).normal * Stickiness(options, CorrectionKind::kVertex),
                                                  layout.position_bits);
     AMRG_ASSIGN_OR_RETURN(c.base_mesh_, EncodeBaseMeshCanonical(frame, layout));
     AMRG_RETURN_IF_ERROR(AttachFaceMaterials(frame, /*exact_layout=*/true, static_cast<uint32_t>(frame.materials.size()),
@@ -449,7 +462,7 @@ class ConsistentSegment {
       const CorrectionSteps steps = StepsFor(frame);
       AMRG_RETURN_IF_ERROR(AppendQuantizedFrame(&*corrections_, base_mesh_.mesh.triangles, steps,
                                                 LocalResiduals(decoded, frame.positions, frames_, transforms, steps),
-                                                0.5 * options_->correction_stickiness,
+                                                0.5 * Stickiness(*options_, CorrectionKind::kVertex),
                                                 options_->correction_slack_per_vertex ? QuantiserSlack::kPerVertex
                                                                                       : QuantiserSlack::kPerComponent));
       ApplyCorrections(&corrections_->values[size_t{t} * corrections_->vertex_count], frames_, transforms, steps,
@@ -550,7 +563,8 @@ Status FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::strin
       fit.off_normal_distance = kOffNormalShareOfBound * bound;
       AMRG_ASSIGN_OR_RETURN(decoded.positions,
                             AppendSurfaceCorrectionFrame(seg, frames, coincident, t, original, steps,
-                                                         0.5 * options.correction_stickiness, fit, &corrections));
+                                                         0.5 * Stickiness(options, CorrectionKind::kSurface), fit,
+                                                         &corrections));
       decoded_hash.push_back(HashPositions(decoded.positions));
     } else {
       AMRG_RETURN_IF_ERROR(Reconstruct(seg, t, ReconstructMethod::kSkin, decoded.positions));
@@ -722,8 +736,9 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     return InvalidArgument("max_error_pct must be in (0, 100], got " + std::to_string(options.max_error_pct));
   if (!(options.tangent_step_ratio >= 0.1 && options.tangent_step_ratio <= 10))
     return InvalidArgument("tangent_step_ratio must be in [0.1, 10]");
-  if (!(options.correction_stickiness >= 1 && options.correction_stickiness <= 16))
-    return InvalidArgument("correction_stickiness must be in [1, 16]");
+  if (!(options.correction_stickiness == 0 ||
+        (options.correction_stickiness >= 1 && options.correction_stickiness <= 16)))
+    return InvalidArgument("correction_stickiness must be 0 (by the bound) or in [1, 16]");
 
   // Each segment leaves as soon as it is closed: the encoder holds one at a time.
   auto emit = [&](EncodedSegment&& segment) -> Status {

@@ -364,6 +364,28 @@ INSTANTIATE_TEST_SUITE_P(Corrections, EveryDecodedFrame, ::testing::Bool(),
                            return param.param ? std::string("SlackPerVertex") : std::string("SlackPerComponent");
                          });
 
+// The default stickiness follows the bound: 2 from 0.25 % on, 1 below
+// (docs/RECONSTRUCTION.md), the same bytes as asking for it.
+TEST(Corrections, DefaultStickinessFollowsTheBound) {
+  TempDir dir;
+  WriteFrames(Figure(4), dir.File("frames"));
+  for (const auto& [bound, lambda] : {std::pair<double, double>{0.5, 2.0}, std::pair<double, double>{0.25, 2.0},
+                                      std::pair<double, double>{0.1, 1.0}}) {
+    EncoderOptions by_bound, explicit_lambda, other;
+    by_bound.max_error_pct = explicit_lambda.max_error_pct = other.max_error_pct = bound;
+    explicit_lambda.correction_stickiness = lambda;
+    other.correction_stickiness = 3.0 - lambda;
+    auto a = EncodeToBytes(dir.File("frames"), by_bound), b = EncodeToBytes(dir.File("frames"), explicit_lambda),
+         c = EncodeToBytes(dir.File("frames"), other);
+    ASSERT_TRUE(a.ok() && b.ok() && c.ok());
+    EXPECT_TRUE(*a == *b) << "E " << bound << ": the default is lambda " << lambda;
+    EXPECT_FALSE(*a == *c) << "E " << bound << ": and not the other one";
+  }
+  EncoderOptions bad;
+  bad.correction_stickiness = 0.5;
+  EXPECT_FALSE(EncodeToBytes(dir.File("frames"), bad).ok()) << "0 or 1..16";
+}
+
 TEST(Corrections, PoseOnlyStoresNoneAndDecodesThePoseLayer) {
   TempDir dir;
   const std::vector<Frame> frames = Figure(4);

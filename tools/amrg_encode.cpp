@@ -93,8 +93,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.1, 10.0))->capture_default_str();
   app.add_option("--stickiness", options.correction_stickiness,
                  "corrections: quantisation grid this many times finer than the bound needs; a value keeps its "
-                 "prediction while within the bound (1 = plain rounding)")
-      ->check(CLI::Range(1.0, 16.0))->capture_default_str();
+                 "prediction while within the bound (1 = plain rounding; 0 = by the bound: 2 for consistent input "
+                 "at --max-error 0.25 and more, else 1)")
+      ->check(CLI::Range(0.0, 16.0))->capture_default_str();
   app.add_flag("--slack-per-vertex", options.correction_slack_per_vertex,
                "corrections (consistent input): a vertex's three components share the bound instead of a box each; "
                "smaller files at the same bound, the errors nearer it (higher RMS at equal bytes)");

@@ -41,8 +41,10 @@ struct EncoderOptions {
   double tangent_step_ratio = 3.0;
   // λ ≥ 1: corrections are quantised on a grid λ times finer than the bound
   // needs, and a value keeps its predicted value (cheap to code) while that
-  // is within the bound's half-step; 1 = plain rounding.
-  double correction_stickiness = 1.0;
+  // is within the bound's half-step; 1 = plain rounding. 0: by the bound, 2
+  // for consistent segments at max_error_pct ≥ 0.25 and 1 otherwise
+  // (remeshed segments: 1).
+  double correction_stickiness = 0;
   // Consistent segments: the bound's slack shared by a vertex's three
   // components (a vertex keeps its predicted correction while its whole
   // error is within the bound; AppendQuantizedFrame's kPerVertex) rather
