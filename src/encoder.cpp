@@ -201,24 +201,37 @@ constexpr double kSurfaceTangentStepRatio = 2.0;
 
 enum class CorrectionKind { kVertex, kSurface };
 
-// λ = --stickiness, or by default 2 for consistent segments at bounds of
-// 0.25 % and more and 1 otherwise (docs/RECONSTRUCTION.md: at coarse bounds
-// values change rarely, and landing on a finer grid when they do buys RMS
-// for about a bit per change; at fine bounds the changes are many and the
-// bit is not worth it). Remeshed segments keep 1.
-constexpr double kStickyFromBoundPct = 0.25;
+// Consistent segments at a coarse bound (E ≥ 0.25 %) and at a fine one are
+// quantised differently by default (docs/RECONSTRUCTION.md):
+// - λ = --stickiness: 2 at a coarse bound, 1 at a fine one. Coarse: values
+//   change rarely, and landing on a finer grid when they do buys RMS for
+//   about a bit per change; fine: the changes are many and the bit is not
+//   worth it.
+// - tangent / normal step: 3 at a coarse bound, where the surface distance
+//   is what shows; 2 at a fine one (near-lossless), where the vertex-to-
+//   vertex error counts as much (samba at 7.66 bpvf: KG 0.062 % against
+//   0.070 % with 3).
+// Remeshed segments keep λ = 1 and the ratio kSurfaceTangentStepRatio.
+constexpr double kCoarseBoundPct = 0.25;
+
+bool CoarseBound(const EncoderOptions& options) { return options.max_error_pct >= kCoarseBoundPct; }
 
 double Stickiness(const EncoderOptions& options, CorrectionKind kind) {
   if (options.correction_stickiness > 0) return options.correction_stickiness;
-  return kind == CorrectionKind::kVertex && options.max_error_pct >= kStickyFromBoundPct ? 2.0 : 1.0;
+  return kind == CorrectionKind::kVertex && CoarseBound(options) ? 2.0 : 1.0;
+}
+
+double TangentStepRatio(const EncoderOptions& options, CorrectionKind kind) {
+  if (kind == CorrectionKind::kSurface) return kSurfaceTangentStepRatio;
+  if (options.tangent_step_ratio > 0) return options.tangent_step_ratio;
+  return CoarseBound(options) ? 3.0 : 2.0;
 }
 
 // The corrections' quantisation grid for a bound (absolute): λ times finer
 // than the bound alone needs, the quantiser's slack λ/2 steps
 // (AppendQuantizedFrame).
 CorrectionSteps QuantisationSteps(double bound, const EncoderOptions& options, CorrectionKind kind) {
-  const double ratio = kind == CorrectionKind::kVertex ? options.tangent_step_ratio : kSurfaceTangentStepRatio;
-  CorrectionSteps steps = StepsForBound(std::max(bound, 1e-12), ratio);
+  CorrectionSteps steps = StepsForBound(std::max(bound, 1e-12), TangentStepRatio(options, kind));
   steps.normal /= Stickiness(options, kind);
   steps.tangent /= Stickiness(options, kind);
   return steps;
@@ -734,8 +747,8 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
   rep.frame_quality.assign(files.size(), FrameQuality());
   if (!options.pose_only && !(options.max_error_pct > 0 && options.max_error_pct <= 100))
     return InvalidArgument("max_error_pct must be in (0, 100], got " + std::to_string(options.max_error_pct));
-  if (!(options.tangent_step_ratio >= 0.1 && options.tangent_step_ratio <= 10))
-    return InvalidArgument("tangent_step_ratio must be in [0.1, 10]");
+  if (!(options.tangent_step_ratio == 0 || (options.tangent_step_ratio >= 0.1 && options.tangent_step_ratio <= 10)))
+    return InvalidArgument("tangent_step_ratio must be 0 (by the bound) or in [0.1, 10]");
   if (!(options.correction_stickiness == 0 ||
         (options.correction_stickiness >= 1 && options.correction_stickiness <= 16)))
     return InvalidArgument("correction_stickiness must be 0 (by the bound) or in [1, 16]");

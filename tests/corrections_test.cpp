@@ -364,26 +364,34 @@ INSTANTIATE_TEST_SUITE_P(Corrections, EveryDecodedFrame, ::testing::Bool(),
                            return param.param ? std::string("SlackPerVertex") : std::string("SlackPerComponent");
                          });
 
-// The default stickiness follows the bound: 2 from 0.25 % on, 1 below
-// (docs/RECONSTRUCTION.md), the same bytes as asking for it.
-TEST(Corrections, DefaultStickinessFollowsTheBound) {
+// The default quantiser follows the bound (docs/RECONSTRUCTION.md): from
+// 0.25 % on stickiness 2 and tangent steps 3 normal steps, below 1 and 2;
+// the same bytes as asking for them, and not those of the other setting.
+TEST(Corrections, DefaultQuantiserFollowsTheBound) {
   TempDir dir;
   WriteFrames(Figure(4), dir.File("frames"));
-  for (const auto& [bound, lambda] : {std::pair<double, double>{0.5, 2.0}, std::pair<double, double>{0.25, 2.0},
-                                      std::pair<double, double>{0.1, 1.0}}) {
-    EncoderOptions by_bound, explicit_lambda, other;
-    by_bound.max_error_pct = explicit_lambda.max_error_pct = other.max_error_pct = bound;
-    explicit_lambda.correction_stickiness = lambda;
-    other.correction_stickiness = 3.0 - lambda;
-    auto a = EncodeToBytes(dir.File("frames"), by_bound), b = EncodeToBytes(dir.File("frames"), explicit_lambda),
-         c = EncodeToBytes(dir.File("frames"), other);
-    ASSERT_TRUE(a.ok() && b.ok() && c.ok());
-    EXPECT_TRUE(*a == *b) << "E " << bound << ": the default is lambda " << lambda;
-    EXPECT_FALSE(*a == *c) << "E " << bound << ": and not the other one";
+  struct Case {
+    double bound, lambda, ratio;
+  };
+  for (const Case& c : {Case{0.5, 2.0, 3.0}, Case{0.25, 2.0, 3.0}, Case{0.1, 1.0, 2.0}}) {
+    EncoderOptions by_bound, explicit_setting, other;
+    by_bound.max_error_pct = explicit_setting.max_error_pct = other.max_error_pct = c.bound;
+    explicit_setting.correction_stickiness = c.lambda;
+    explicit_setting.tangent_step_ratio = c.ratio;
+    other.correction_stickiness = 3.0 - c.lambda;
+    other.tangent_step_ratio = 5.0 - c.ratio;
+    auto a = EncodeToBytes(dir.File("frames"), by_bound), b = EncodeToBytes(dir.File("frames"), explicit_setting),
+         o = EncodeToBytes(dir.File("frames"), other);
+    ASSERT_TRUE(a.ok() && b.ok() && o.ok());
+    EXPECT_TRUE(*a == *b) << "E " << c.bound << ": the default is lambda " << c.lambda << ", ratio " << c.ratio;
+    EXPECT_FALSE(*a == *o) << "E " << c.bound << ": and not the other setting";
   }
   EncoderOptions bad;
   bad.correction_stickiness = 0.5;
-  EXPECT_FALSE(EncodeToBytes(dir.File("frames"), bad).ok()) << "0 or 1..16";
+  EXPECT_FALSE(EncodeToBytes(dir.File("frames"), bad).ok()) << "stickiness 0 or 1..16";
+  bad = EncoderOptions{};
+  bad.tangent_step_ratio = 0.05;
+  EXPECT_FALSE(EncodeToBytes(dir.File("frames"), bad).ok()) << "ratio 0 or 0.1..10";
 }
 
 TEST(Corrections, PoseOnlyStoresNoneAndDecodesThePoseLayer) {

@@ -89,8 +89,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1e-4, 100.0))->capture_default_str();
   app.add_flag("--pose-only", options.pose_only, "no corrections: the pose layer alone (the paper's mode, smallest files)");
   app.add_option("--tangent-step-ratio", options.tangent_step_ratio,
-                 "corrections of consistent input: tangential step / normal step (same bound; > 1 favours the surface distance)")
-      ->check(CLI::Range(0.1, 10.0))->capture_default_str();
+                 "corrections of consistent input: tangential step / normal step (same bound; > 1 favours the surface "
+                 "distance; 0 = by the bound: 3 at --max-error 0.25 and more, else 2)")
+      ->check(CLI::Range(0.0, 10.0))->capture_default_str();
   app.add_option("--stickiness", options.correction_stickiness,
                  "corrections: quantisation grid this many times finer than the bound needs; a value keeps its "
                  "prediction while within the bound (1 = plain rounding; 0 = by the bound: 2 for consistent input "

@@ -35,10 +35,10 @@ struct EncoderOptions {
   bool pose_only = false;
   // Tangential step / normal step of consistent segments' corrections (1:
   // one step, a cube of error; larger: a finer normal, which the surface
-  // distance sees most, for coarser tangents; remeshed segments use 2).
-  // 3: against 2, fewer bytes at equal surface RMS on every consistent
-  // sequence measured (docs/RECONSTRUCTION.md).
-  double tangent_step_ratio = 3.0;
+  // distance sees most, for coarser tangents). 0: by the bound, 3 at
+  // max_error_pct ≥ 0.25 and 2 below (docs/RECONSTRUCTION.md). Remeshed
+  // segments use 2.
+  double tangent_step_ratio = 0;
   // λ ≥ 1: corrections are quantised on a grid λ times finer than the bound
   // needs, and a value keeps its predicted value (cheap to code) while that
   // is within the bound's half-step; 1 = plain rounding. 0: by the bound, 2
