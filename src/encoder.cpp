@@ -367,8 +367,8 @@ class ConsistentSegment {
     BaseMeshOptions layout = options.base_mesh;
     layout.exact_layout = true;
     if (!options.pose_only)
-      layout.position_bits = BasePositionBitsFor(frame, c.StepsFor(frame).normal * Stickiness(options, CorrectionKind::kVertex),
-                                                 layout.position_bits);
+      layout.position_bits = BasePositionBitsFor(
+          frame, c.StepsFor(frame).normal * Stickiness(options, CorrectionKind::kVertex), layout.position_bits);
     AMRG_ASSIGN_OR_RETURN(c.base_mesh_, EncodeBaseMeshCanonical(frame, layout));
     AMRG_RETURN_IF_ERROR(AttachFaceMaterials(frame, /*exact_layout=*/true, static_cast<uint32_t>(frame.materials.size()),
                                              &c.base_mesh_));
