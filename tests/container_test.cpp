@@ -72,6 +72,45 @@ const ChunkInfo* FindChunk(const std::vector<ChunkInfo>& chunks, const std::stri
 
 bool OneLine(const std::string& s) { return !s.empty() && s.find('\n') == std::string::npos; }
 
+// One set of corrections per segment: CORR (1.2) or CORA (1.5), not both;
+// each kept as it was read, so a file rewritten keeps its chunk.
+TEST(Container, ASegmentHasOneCorrectionsChunkAndKeepsItsCoding) {
+  EncodedSequence seq = MakeTestSequence();
+  EncodedSegment& g = seq.segments[0];
+  VertexCorrections k;
+  k.vertex_count = static_cast<uint32_t>(g.base_mesh.mesh.positions.size());
+  k.frame_count = g.frame_count;
+  k.steps.assign(k.frame_count, {1e-3, 2e-3});
+  k.modes.assign(k.frame_count, 0);
+  k.values.assign(size_t{k.vertex_count} * k.frame_count, {0, 0, 0});
+  k.values[1] = {1, -2, 3};
+  for (CorrectionCoding coding : {CorrectionCoding::kPerFrame, CorrectionCoding::kAdaptive}) {
+    k.coding = coding;
+    g.corrections = k;
+    const std::string bytes = Write(seq);
+    auto chunks = ListChunks(bytes);
+    ASSERT_TRUE(chunks.ok());
+    const std::string own = coding == CorrectionCoding::kAdaptive ? "CORA" : "CORR";
+    const std::string other = coding == CorrectionCoding::kAdaptive ? "CORR" : "CORA";
+    const ChunkInfo* c = FindChunk(*chunks, own);
+    ASSERT_NE(c, nullptr) << own;
+    EXPECT_EQ(FindChunk(*chunks, other), nullptr);
+    auto back = ReadContainer(bytes);
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    ASSERT_TRUE(back->segments[0].corrections.has_value());
+    EXPECT_EQ(back->segments[0].corrections->coding, coding);
+    EXPECT_TRUE(Equal(seq, *back));
+    // The same payload again under the other type, right after it.
+    std::string twice = bytes;
+    const std::string payload = bytes.substr(c->offset + 8, c->length);
+    twice.insert(c->offset + 12 + c->length, Chunk(other, payload));
+    auto refused = ReadContainer(twice);
+    ASSERT_FALSE(refused.ok());
+    EXPECT_NE(refused.status().message().find("a second corrections chunk"), std::string::npos)
+        << refused.status().message();
+  }
+}
+
 TEST(Container, RoundTripPreservesEveryFieldBitExactly) {
   const EncodedSequence original = MakeTestSequence();
   auto read = ReadContainer(SmallFile());
