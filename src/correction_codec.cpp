@@ -329,9 +329,11 @@ Status AppendQuantizedFrame(VertexCorrections* corrections, const std::vector<Tr
   }
   constexpr double kMax = VertexCorrections::kMaxValue;
   const double weight[3] = {steps.tangent, steps.tangent, steps.normal};
+  auto representable = [](int64_t q) {
+    return q >= -VertexCorrections::kMaxValue && q <= VertexCorrections::kMaxValue;
+  };
   auto keeps = [&](int64_t prediction, double x) {
-    const bool representable = prediction >= -VertexCorrections::kMaxValue && prediction <= VertexCorrections::kMaxValue;
-    return representable && (!std::isfinite(x) || std::fabs(x - static_cast<double>(prediction)) <= slack);
+    return representable(prediction) && (!std::isfinite(x) || std::fabs(x - static_cast<double>(prediction)) <= slack);
   };
   auto rounded = [&](double x) -> int64_t {
     return std::isfinite(x) ? static_cast<int64_t>(std::clamp(std::round(x), -kMax, kMax)) : 0;
@@ -353,11 +355,7 @@ Status AppendQuantizedFrame(VertexCorrections* corrections, const std::vector<Tr
       sum += e * e - error2[c];
       error2[c] = e * e;
     };
-    for (int c = 0; c < 3; ++c) {
-      const bool representable =
-          prediction[c] >= -VertexCorrections::kMaxValue && prediction[c] <= VertexCorrections::kMaxValue;
-      set(c, representable ? prediction[c] : rounded(x[c]));
-    }
+    for (int c = 0; c < 3; ++c) set(c, representable(prediction[c]) ? prediction[c] : rounded(x[c]));
     std::array<bool, 3> rounded_already{false, false, false};
     for (int round = 0; round < 3 && sum > radius2; ++round) {
       int worst = -1;

@@ -227,19 +227,24 @@ double TangentStepRatio(const EncoderOptions& options, CorrectionKind kind) {
   return CoarseBound(options) ? 3.0 : 2.0;
 }
 
-// The corrections' quantisation grid for a bound (absolute): λ times finer
-// than the bound alone needs, the quantiser's slack λ/2 steps
-// (AppendQuantizedFrame).
+// The steps a bound (absolute) needs with plain rounding.
+CorrectionSteps BoundSteps(double bound, const EncoderOptions& options, CorrectionKind kind) {
+  return StepsForBound(std::max(bound, 1e-12), TangentStepRatio(options, kind));
+}
+
+// The corrections' quantisation grid for a bound: λ times finer than the
+// bound alone needs, the quantiser's slack λ/2 steps (AppendQuantizedFrame).
 CorrectionSteps QuantisationSteps(double bound, const EncoderOptions& options, CorrectionKind kind) {
-  CorrectionSteps steps = StepsForBound(std::max(bound, 1e-12), TangentStepRatio(options, kind));
-  steps.normal /= Stickiness(options, kind);
-  steps.tangent /= Stickiness(options, kind);
+  CorrectionSteps steps = BoundSteps(bound, options, kind);
+  const double lambda = Stickiness(options, kind);
+  steps.normal /= lambda;
+  steps.tangent /= lambda;
   return steps;
 }
 
 // Base mesh position bits when corrections follow: a step no finer than the
-// corrections' normal step (frame 0's corrections absorb the rest, and every
-// later frame predicts it from frame 0), capped by the options' bits.
+// normal step the bound needs (frame 0's corrections absorb the rest, and
+// every later frame predicts it from frame 0), capped by the options' bits.
 int BasePositionBitsFor(const Frame& frame, double normal_step, int max_bits) {
   Vec3 lo = Vec3::Constant(std::numeric_limits<double>::max()), hi = -lo;
   for (const Vec3& p : frame.positions)
@@ -258,10 +263,8 @@ StatusOr<EncodedBaseMesh> EncodeTrackedBaseMesh(const Frame& frame, const Encode
     // As for a consistent segment: corrections follow, and frame 0's put the
     // base vertices back on the base frame's surface.
     const double bound = options.max_error_pct / 100.0 * BoundingBoxDiagonal(frame.positions);
-    quantisation.position_bits = BasePositionBitsFor(
-        frame,
-        QuantisationSteps(bound, options, CorrectionKind::kSurface).normal * Stickiness(options, CorrectionKind::kSurface),
-        quantisation.position_bits);
+    quantisation.position_bits =
+        BasePositionBitsFor(frame, BoundSteps(bound, options, CorrectionKind::kSurface).normal, quantisation.position_bits);
   }
   AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeBaseMeshCanonical(frame, quantisation));
   AMRG_RETURN_IF_ERROR(AttachFaceMaterials(frame, /*exact_layout=*/false,
@@ -368,7 +371,10 @@ class ConsistentSegment {
     layout.exact_layout = true;
     if (!options.pose_only)
       layout.position_bits = BasePositionBitsFor(
-          frame, c.StepsFor(frame).normal * Stickiness(options, CorrectionKind::kVertex), layout.position_bits);
+          frame,
+          BoundSteps(options.max_error_pct / 100.0 * BoundingBoxDiagonal(frame.positions), options, CorrectionKind::kVertex)
+              .normal,
+          layout.position_bits);
     AMRG_ASSIGN_OR_RETURN(c.base_mesh_, EncodeBaseMeshCanonical(frame, layout));
     AMRG_RETURN_IF_ERROR(AttachFaceMaterials(frame, /*exact_layout=*/true, static_cast<uint32_t>(frame.materials.size()),
                                              &c.base_mesh_));
