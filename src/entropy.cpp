@@ -11,9 +11,7 @@ constexpr int kAdaptShift = 5;
 constexpr uint32_t kProbOne = 1u << kProbBits;
 
 int FloorLog2(uint64_t v) {  // v > 0
-  int e = 0;
-  while (v >>= 1) ++e;
-  return e;
+  return 63 - __builtin_clzll(v);
 }
 
 }  // namespace

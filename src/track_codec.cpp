@@ -14,6 +14,7 @@
 // previous frames in the integer domain.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <utility>
 
@@ -306,30 +307,34 @@ Differences TimeDifferences(const Grid& g, uint32_t nodes) {
 
 // The estimated bits of node n's residuals under `mode` (reference r):
 // PredictPosition's residuals, frames 0 and 1 through it, the rest from the
-// differences (the same integers; the encoder checks nothing else).
-double EstimateNodeCost(const Grid& g, const Differences& d, uint32_t mode, uint32_t n, uint32_t r) {
-  double bits = 0;
+// differences (the same integers; the encoder checks nothing else). Every
+// term is a non-negative whole number of bits, so once the sum reaches
+// `bound` (the best cost so far, which only a smaller one replaces) the rest
+// cannot change the choice: the search stops there and returns the partial
+// sum.
+double EstimateNodeCost(const Grid& g, const Differences& d, uint32_t mode, uint32_t n, uint32_t r,
+                        double bound = std::numeric_limits<double>::infinity()) {
+  double bits = IsReferenceMode(mode) ? internal::EstimateSignedBits(static_cast<int64_t>(n - 1 - r)) : 0.0;
   const uint32_t head = std::min<uint32_t>(g.frames, 2);
   for (uint32_t t = 0; t < head; ++t)
     for (int a = 0; a < 3; ++a) bits += internal::EstimateSignedBits(g.at(n, t, a) - PredictPosition(g, mode, n, r, t, a));
-  if (g.frames > 2) {
-    const size_t begin = (static_cast<size_t>(n) * g.frames + 2) * 3, end = (static_cast<size_t>(n) + 1) * g.frames * 3;
-    const size_t ref = (static_cast<size_t>(r) * g.frames + 2) * 3;
-    switch (mode) {
-      case kTemporalLinear:
-        for (size_t i = begin; i < end; ++i) bits += internal::EstimateSignedBits(d.second[i]);
-        break;
-      case kReferenceVelocity:
-        for (size_t i = begin, j = ref; i < end; ++i, ++j) bits += internal::EstimateSignedBits(d.first[i] - d.first[j]);
-        break;
-      case kReferenceLinear:
-        for (size_t i = begin, j = ref; i < end; ++i, ++j) bits += internal::EstimateSignedBits(d.second[i] - d.second[j]);
-        break;
-      default:
-        for (size_t i = begin; i < end; ++i) bits += internal::EstimateSignedBits(d.first[i]);
-    }
+  if (g.frames <= 2) return bits;
+  const size_t begin = (static_cast<size_t>(n) * g.frames + 2) * 3, end = (static_cast<size_t>(n) + 1) * g.frames * 3;
+  const size_t ref = (static_cast<size_t>(r) * g.frames + 2) * 3;
+  // The residuals: one of the differences, or the node's minus the
+  // reference's (see Differences).
+  const std::vector<int64_t>& diff = mode == kTemporalLinear || mode == kReferenceLinear ? d.second : d.first;
+  const int64_t* own = diff.data() + begin;
+  const int64_t* other = IsReferenceMode(mode) ? diff.data() + ref : nullptr;
+  const size_t count = end - begin;
+  constexpr size_t kChunk = 24;  // 8 frames between looks at the bound
+  for (size_t i = 0; i < count && bits < bound;) {
+    const size_t stop = std::min(count, i + kChunk);
+    if (other != nullptr)
+      for (; i < stop; ++i) bits += internal::EstimateSignedBits(own[i] - other[i]);
+    else
+      for (; i < stop; ++i) bits += internal::EstimateSignedBits(own[i]);
   }
-  if (IsReferenceMode(mode)) bits += internal::EstimateSignedBits(static_cast<int64_t>(n - 1 - r));
   return bits;
 }
 
@@ -389,12 +394,12 @@ StatusOr<std::string> EncodeTracks(const NodeTracks& tracks) {
     // and then to the nearer candidate.
     uint32_t best_mode = kTemporalLinear, best_ref = 0;
     double best = EstimateNodeCost(g, differences, kTemporalLinear, n, 0);
-    const double constant = EstimateNodeCost(g, differences, kTemporalConstant, n, 0);
+    const double constant = EstimateNodeCost(g, differences, kTemporalConstant, n, 0, best);
     if (constant < best) best = constant, best_mode = kTemporalConstant;
     if (T > 0) {
       for (uint32_t r : ReferenceCandidates(g, n)) {
         for (uint32_t mode : {kReferenceVelocity, kReferenceLinear}) {
-          const double c = EstimateNodeCost(g, differences, mode, n, r);
+          const double c = EstimateNodeCost(g, differences, mode, n, r, best);
           if (c < best) best = c, best_mode = mode, best_ref = r;
         }
       }
