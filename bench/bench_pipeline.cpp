@@ -3,6 +3,7 @@
 // (issue 4's speed targets). Run:
 //   build/bench_pipeline --benchmark_out=pipeline.json --benchmark_out_format=json
 #include <benchmark/benchmark.h>
+#include <tbb/global_control.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -66,6 +67,21 @@ void BM_DecodeToMemory(benchmark::State& state) {
   state.counters["frames_per_s"] = benchmark::Counter(1, benchmark::Counter::kIsIterationInvariantRate);
 }
 BENCHMARK(BM_DecodeToMemory)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+// What a decoder does first with a segment that stores no skin binding (the
+// encoder's default): derive it from the base mesh and the graph
+// (ComputeSkinBinding's diffusion), one thread.
+void BM_DeriveSkinBinding(benchmark::State& state) {
+  EncodedSequence unbound = BoundSequence();
+  for (EncodedSegment& s : unbound.segments) s.binding = SkinBinding{};
+  tbb::global_control one_thread(tbb::global_control::max_allowed_parallelism, 1);
+  for (auto _ : state) {
+    EncodedSequence seq = unbound;
+    benchmark::DoNotOptimize(BindSegments(seq));
+  }
+  state.counters["segments"] = static_cast<double>(unbound.segments.size());
+}
+BENCHMARK(BM_DeriveSkinBinding)->Unit(benchmark::kMillisecond);
 
 // The whole sequence as one .glb (ExportGltf, to memory).
 void BM_ExportGltf(benchmark::State& state) {

@@ -84,6 +84,68 @@ std::vector<RigidTransform> NodeTransforms(const NodeTracks& tracks, const Graph
   return transforms;
 }
 
+namespace {
+
+// Nodes do not interact while they diffuse: each group of kDiffusionGroup
+// nodes runs all its steps in its own compact W x n buffers (cache-sized
+// where the whole W x M array is not), groups in parallel. Every value goes
+// through exactly the operations, in the order, of a step over all nodes at
+// once, so the binding is bit-identical to that (and for any thread count):
+// the encoder and every decoder of every file derive the same one. This is
+// most of a consistent segment's decode time. kWidth > 0 fixes the group's
+// width at compile time (the full groups: unrolled, vectorised across nodes,
+// which reorders nothing within a value); 0 takes n as it comes.
+constexpr size_t kDiffusionGroup = 8;
+
+// Vertex v's neighbours: index[offset[v] .. offset[v + 1]), in one array.
+struct FlatNeighbours {
+  std::vector<uint32_t> offset, index;
+  size_t size() const { return offset.size() - 1; }
+  size_t count(size_t v) const { return offset[v + 1] - offset[v]; }
+  const uint32_t* begin(size_t v) const { return index.data() + offset[v]; }
+  const uint32_t* end(size_t v) const { return index.data() + offset[v + 1]; }
+};
+
+template <size_t kWidth>
+void DiffuseGroup(const FlatNeighbours& adj, int steps, size_t first, size_t M, size_t width,
+                  std::vector<double>& weight) {
+  const size_t n = kWidth > 0 ? kWidth : width;
+  const size_t W = adj.size();
+  std::vector<double> cur(W * n), next(W * n);
+  for (size_t v = 0; v < W; ++v) std::copy_n(&weight[v * M + first], n, &cur[v * n]);
+  for (int s = 0; s < steps; ++s) {
+    for (size_t v = 0; v < W; ++v) {
+      double* out = &next[v * n];
+      const double* own = &cur[v * n];
+      if (adj.count(v) == 0) {
+        std::copy(own, own + n, out);
+        continue;
+      }
+      const double share = 0.5 / static_cast<double>(adj.count(v));
+      if constexpr (kWidth > 0) {
+        // A fixed-size Eigen array, held in registers: each lane does what the
+        // loop below does to its value (a multiply, then an add; no fused
+        // multiply-add), so the bits are the same.
+        using Row = Eigen::Array<double, kWidth, 1>;
+        Row sum = 0.5 * Eigen::Map<const Row>(own);
+        for (const uint32_t* u = adj.begin(v); u != adj.end(v); ++u) sum += share * Eigen::Map<const Row>(&cur[*u * kWidth]);
+        Eigen::Map<Row> out_row(out);
+        out_row = sum;
+      } else {
+        for (size_t j = 0; j < n; ++j) out[j] = 0.5 * own[j];
+        for (const uint32_t* u = adj.begin(v); u != adj.end(v); ++u) {
+          const double* in = &cur[*u * n];
+          for (size_t j = 0; j < n; ++j) out[j] += share * in[j];
+        }
+      }
+    }
+    cur.swap(next);
+  }
+  for (size_t v = 0; v < W; ++v) std::copy_n(&cur[v * n], n, &weight[v * M + first]);
+}
+
+}  // namespace
+
 StatusOr<SkinBinding> ComputeSkinBinding(const Frame& base, const std::vector<uint32_t>& vertex_node,
                                          uint32_t node_count, const SkinOptions& options) {
   if (vertex_node.size() != base.positions.size())
@@ -147,38 +209,20 @@ StatusOr<SkinBinding> ComputeSkinBinding(const Frame& base, const std::vector<ui
     const double sigma = options.spread * std::sqrt(mesh.total_area / static_cast<double>(M));
     steps = std::min(options.max_steps, static_cast<int>(std::lround(2.0 * sigma * sigma / (sum_sq / edges))));
   }
-  // Nodes do not interact while they diffuse: each group of 8 nodes runs
-  // all its steps in its own compact W x 8 buffers (cache-sized where the
-  // whole W x M array is not), groups in parallel. Every value goes through
-  // exactly the operations, in the order, of a step over all nodes at once,
-  // so the binding is bit-identical to that (and for any thread count): the
-  // encoder and every decoder of every file derive the same one. This is
-  // most of a consistent segment's decode time.
-  constexpr size_t kGroup = 8;
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, (M + kGroup - 1) / kGroup, 1),
+  // Diffusion by groups of nodes (DiffuseGroup).
+  FlatNeighbours flat;
+  flat.offset.assign(W + 1, 0);
+  for (size_t v = 0; v < W; ++v) flat.offset[v + 1] = flat.offset[v] + static_cast<uint32_t>(adj[v].size());
+  flat.index.reserve(flat.offset[W]);
+  for (const auto& list : adj) flat.index.insert(flat.index.end(), list.begin(), list.end());
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, (M + kDiffusionGroup - 1) / kDiffusionGroup, 1),
                     [&](const tbb::blocked_range<size_t>& groups) {
     for (size_t g = groups.begin(); g < groups.end(); ++g) {
-      const size_t first = g * kGroup, n = std::min(kGroup, M - first);
-      std::vector<double> cur(W * n), next(W * n);
-      for (size_t v = 0; v < W; ++v) std::copy_n(&weight[v * M + first], n, &cur[v * n]);
-      for (int s = 0; s < steps; ++s) {
-        for (size_t v = 0; v < W; ++v) {
-          double* out = &next[v * n];
-          const double* own = &cur[v * n];
-          if (adj[v].empty()) {
-            std::copy(own, own + n, out);
-            continue;
-          }
-          const double share = 0.5 / static_cast<double>(adj[v].size());
-          for (size_t j = 0; j < n; ++j) out[j] = 0.5 * own[j];
-          for (uint32_t u : adj[v]) {
-            const double* in = &cur[u * n];
-            for (size_t j = 0; j < n; ++j) out[j] += share * in[j];
-          }
-        }
-        cur.swap(next);
-      }
-      for (size_t v = 0; v < W; ++v) std::copy_n(&cur[v * n], n, &weight[v * M + first]);
+      const size_t first = g * kDiffusionGroup, n = std::min(kDiffusionGroup, M - first);
+      if (n == kDiffusionGroup)
+        DiffuseGroup<kDiffusionGroup>(flat, steps, first, M, kDiffusionGroup, weight);
+      else
+        DiffuseGroup<0>(flat, steps, first, M, n, weight);
     }
   });
 
