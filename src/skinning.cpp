@@ -5,6 +5,7 @@
 #include <tbb/parallel_for.h>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 #include <string>
 
@@ -95,45 +96,56 @@ namespace {
 // most of a consistent segment's decode time. kWidth > 0 fixes the group's
 // width at compile time (the full groups: unrolled, vectorised across nodes,
 // which reorders nothing within a value); 0 takes n as it comes.
-constexpr size_t kDiffusionGroup = 8;
+constexpr size_t kDiffusionGroup = 8;  // even: DiffuseGroup works in pairs
 
 // Vertex v's neighbours: index[offset[v] .. offset[v + 1]), in one array.
 struct FlatNeighbours {
   std::vector<uint32_t> offset, index;
-  size_t size() const { return offset.size() - 1; }
-  size_t count(size_t v) const { return offset[v + 1] - offset[v]; }
-  const uint32_t* begin(size_t v) const { return index.data() + offset[v]; }
-  const uint32_t* end(size_t v) const { return index.data() + offset[v + 1]; }
 };
+
+using Pair = double __attribute__((vector_size(2 * sizeof(double))));
+Pair LoadPair(const double* p) {
+  Pair v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
 
 template <size_t kWidth>
 void DiffuseGroup(const FlatNeighbours& adj, int steps, size_t first, size_t M, size_t width,
                   std::vector<double>& weight) {
   const size_t n = kWidth > 0 ? kWidth : width;
-  const size_t W = adj.size();
+  const size_t W = adj.offset.size() - 1;
+  const uint32_t* offset = adj.offset.data();
+  const uint32_t* index = adj.index.data();
   std::vector<double> cur(W * n), next(W * n);
   for (size_t v = 0; v < W; ++v) std::copy_n(&weight[v * M + first], n, &cur[v * n]);
   for (int s = 0; s < steps; ++s) {
     for (size_t v = 0; v < W; ++v) {
       double* out = &next[v * n];
       const double* own = &cur[v * n];
-      if (adj.count(v) == 0) {
+      const uint32_t* begin = index + offset[v];
+      const uint32_t* end = index + offset[v + 1];
+      if (begin == end) {
         std::copy(own, own + n, out);
         continue;
       }
-      const double share = 0.5 / static_cast<double>(adj.count(v));
+      const double share = 0.5 / static_cast<double>(end - begin);
       if constexpr (kWidth > 0) {
-        // A fixed-size Eigen array, held in registers: each lane does what the
-        // loop below does to its value (a multiply, then an add; no fused
-        // multiply-add), so the bits are the same.
-        using Row = Eigen::Array<double, kWidth, 1>;
-        Row sum = 0.5 * Eigen::Map<const Row>(own);
-        for (const uint32_t* u = adj.begin(v); u != adj.end(v); ++u) sum += share * Eigen::Map<const Row>(&cur[*u * kWidth]);
-        Eigen::Map<Row> out_row(out);
-        out_row = sum;
+        // Pairs of lanes (GCC/Clang vector extensions) held in registers:
+        // each lane does what the loop below does to its value (a multiply,
+        // then an add), so the bits are the same.
+        static_assert(kWidth % 2 == 0, "a whole number of pairs");
+        constexpr size_t kPairs = kWidth / 2;
+        Pair sum[kPairs];
+        for (size_t j = 0; j < kPairs; ++j) sum[j] = 0.5 * LoadPair(own + 2 * j);
+        for (const uint32_t* u = begin; u != end; ++u) {
+          const double* in = &cur[*u * kWidth];
+          for (size_t j = 0; j < kPairs; ++j) sum[j] += share * LoadPair(in + 2 * j);
+        }
+        std::memcpy(out, sum, sizeof sum);
       } else {
         for (size_t j = 0; j < n; ++j) out[j] = 0.5 * own[j];
-        for (const uint32_t* u = adj.begin(v); u != adj.end(v); ++u) {
+        for (const uint32_t* u = begin; u != end; ++u) {
           const double* in = &cur[*u * n];
           for (size_t j = 0; j < n; ++j) out[j] += share * in[j];
         }
