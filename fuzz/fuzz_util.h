@@ -3,6 +3,8 @@
 // of the library's outputs.
 #pragma once
 
+#include <tbb/global_control.h>
+
 #include <cstdio>
 #include <cstdlib>
 
@@ -27,6 +29,12 @@
   } while (0)
 
 namespace amrg::fuzz {
+
+// One thread: fuzzers run one per core (fuzz/run.sh's 30-minute table runs
+// two side by side), so TBB's workers would only compete with the process
+// beside; and every result is the same for any thread count (tested), so
+// nothing goes unexplored.
+inline const tbb::global_control kOneThread(tbb::global_control::max_allowed_parallelism, 1);
 
 // Every index of a frame the library hands out is in range, and the
 // per-corner / per-vertex arrays have the sizes mesh.h promises.
