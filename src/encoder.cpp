@@ -13,6 +13,8 @@
 #include <optional>
 #include <unordered_map>
 
+#include <tbb/task_group.h>
+
 #include "amrg/clean.h"
 #include "amrg/codec.h"
 #include "amrg/corrections.h"
@@ -410,7 +412,7 @@ class ConsistentSegment {
       c.corrections_.emplace();
       c.corrections_->vertex_count = static_cast<uint32_t>(frame.positions.size());
     }
-    AMRG_RETURN_IF_ERROR(c.Record(frame, rest));
+    AMRG_RETURN_IF_ERROR(c.Record(frame.positions, rest));
     return c;
   }
 
@@ -423,21 +425,40 @@ class ConsistentSegment {
            base_.positions.size() * (frame_count() + 1) <= ContainerLimits::kMaxCorrectionVertexFrames;
   }
 
-  // Frame `frame_index` (the next one), SameConnectivity with the base.
+  // Frame `frame_index` (the next one), SameConnectivity with the base. It
+  // is fitted while the frame before it is recorded (Record: the decoder's
+  // pose layer, the corrections, the error) on a second thread: a fit needs
+  // only the fits before it, a record only its own frame's fit, so each sees
+  // what it would in sequence and the bytes are the same for any thread
+  // count. Its own record waits for the next Add or for Pack.
   Status Add(int frame_index, const Frame& frame) {
     if (frame_index != track_.last_frame + 1) return Internal("consistent segment: frames out of order");
-    AMRG_ASSIGN_OR_RETURN(std::vector<NodeMotion> motion, fitter_->Fit(frame.positions));
+    StatusOr<std::vector<NodeMotion>> motion = InvalidArgument("not fitted");
+    if (unrecorded_ && options_->mu.threads != 1) {
+      Status recorded;
+      tbb::task_group group;
+      group.run([&] { recorded = RecordUnrecorded(); });
+      motion = fitter_->Fit(frame.positions);
+      group.wait();
+      AMRG_RETURN_IF_ERROR(recorded);
+    } else {
+      AMRG_RETURN_IF_ERROR(RecordUnrecorded());
+      motion = fitter_->Fit(frame.positions);
+    }
+    if (!motion.ok()) return motion.status();
     track_.last_frame = frame_index;
-    return Record(frame, motion);
+    unrecorded_.emplace(UnrecordedFrame{frame.positions, std::move(motion).value()});
+    return Status::Ok();
   }
 
   // The largest distance of a decoded vertex to its input vertex, per frame,
   // in % of the frame's bounding-box diagonal (≥ the Hausdorff distance of
-  // the surfaces: the faces are the same).
+  // the surfaces: the faces are the same). Complete once Pack has run.
   const std::vector<double>& max_error_pct() const { return max_error_pct_; }
 
   // The packed segment and, per frame, the bytes its corrections take.
   StatusOr<EncodedSegment> Pack(std::vector<size_t>* correction_bytes) {
+    AMRG_RETURN_IF_ERROR(RecordUnrecorded());
     AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackSegment(track_, std::move(base_mesh_), std::move(vertex_node_),
                                                           diagonal_, /*store_rotations=*/true, *options_));
     if (!across_pieces_.vertices.empty()) seg.binding = across_pieces_;  // stored: see BindAcrossPieces
@@ -457,14 +478,29 @@ class ConsistentSegment {
   }
 
  private:
-  CorrectionSteps StepsFor(const Frame& frame) const {
-    return QuantisationSteps(options_->max_error_pct / 100.0 * BoundingBoxDiagonal(frame.positions), *options_,
+  CorrectionSteps StepsFor(const std::vector<Vec3>& positions) const {
+    return QuantisationSteps(options_->max_error_pct / 100.0 * BoundingBoxDiagonal(positions), *options_,
                              CorrectionKind::kVertex);
   }
 
-  // Appends the frame's poses; reconstructs it as the decoder will (pose
-  // layer from the quantised tracks, then its corrections) and records its error.
-  Status Record(const Frame& frame, const std::vector<NodeMotion>& motion) {
+  // A fitted frame whose Record is still to come (see Add).
+  struct UnrecordedFrame {
+    std::vector<Vec3> positions;
+    std::vector<NodeMotion> motion;
+  };
+
+  Status RecordUnrecorded() {
+    if (!unrecorded_) return Status::Ok();
+    UnrecordedFrame frame = std::move(*unrecorded_);
+    unrecorded_.reset();
+    return Record(frame.positions, frame.motion);
+  }
+
+  // Appends the next frame's poses; reconstructs it as the decoder will (pose
+  // layer from the quantised tracks, then its corrections) and records its
+  // error. `positions`: the input frame's.
+  Status Record(const std::vector<Vec3>& positions, const std::vector<NodeMotion>& motion) {
+    const uint32_t t = static_cast<uint32_t>(max_error_pct_.size());  // frames recorded before this one
     for (size_t k = 0; k < motion.size(); ++k) {
       NodePose pose;
       pose.position = motion[k].position;
@@ -472,15 +508,14 @@ class ConsistentSegment {
       pose.rotation_confidence = 1.0f;
       track_.nodes[k].poses.push_back(pose);
     }
-    const uint32_t t = static_cast<uint32_t>(frame_count() - 1);
     AMRG_ASSIGN_OR_RETURN(NodeTracks stored, StoredTracks(track_, {0, t}, diagonal_, true, *options_));
     const std::vector<RigidTransform> transforms = NodeTransforms(stored, graph_, t == 0 ? 0 : 1);
     std::vector<Vec3> decoded;
     SkinPositions(base_mesh_.mesh.positions, binding_, transforms, decoded);
     if (corrections_) {
-      const CorrectionSteps steps = StepsFor(frame);
+      const CorrectionSteps steps = StepsFor(positions);
       AMRG_RETURN_IF_ERROR(AppendQuantizedFrame(&*corrections_, base_mesh_.mesh.triangles, steps,
-                                                LocalResiduals(decoded, frame.positions, frames_, transforms, steps),
+                                                LocalResiduals(decoded, positions, frames_, transforms, steps),
                                                 0.5 * Stickiness(*options_, CorrectionKind::kVertex),
                                                 options_->correction_slack_per_vertex ? QuantiserSlack::kPerVertex
                                                                                       : QuantiserSlack::kPerComponent));
@@ -489,11 +524,11 @@ class ConsistentSegment {
     }
     decoded_hash_.push_back(HashPositions(decoded));
     double worst = 0;
-    for (size_t v = 0; v < decoded.size() && v < frame.positions.size(); ++v) {
-      const double d = (decoded[v] - frame.positions[v]).norm();
+    for (size_t v = 0; v < decoded.size() && v < positions.size(); ++v) {
+      const double d = (decoded[v] - positions[v]).norm();
       if (std::isfinite(d)) worst = std::max(worst, d);
     }
-    max_error_pct_.push_back(100.0 * worst / std::max(BoundingBoxDiagonal(frame.positions), 1e-300));
+    max_error_pct_.push_back(100.0 * worst / std::max(BoundingBoxDiagonal(positions), 1e-300));
     return Status::Ok();
   }
 
@@ -508,6 +543,7 @@ class ConsistentSegment {
   SkinBinding binding_;        // the decoder's binding (stored or derived)
   SkinBinding across_pieces_;  // stored binding of a base mesh in bridged pieces; empty if none
   std::unique_ptr<VertexMotionFitter> fitter_;
+  std::optional<UnrecordedFrame> unrecorded_;
   CorrectionFrames frames_;
   std::optional<VertexCorrections> corrections_;
   std::vector<uint64_t> decoded_hash_;

@@ -111,6 +111,7 @@ StatusOr<std::vector<NodeMotion>> VertexMotionFitter::Fit(const std::vector<Vec3
     std::vector<Vec3> blend(y.size(), Vec3::Zero());
     for (size_t v = 0; v < y.size(); ++v)
       for (const Influence& in : influences_[v]) blend[v] += in.weight * (R[in.node] * (base_[v] - base_positions_[in.node]) + t[in.node]);
+    std::vector<Vec3> rest;  // r_v of node k's members, in members_[k]'s order
     for (int sweep = 0; sweep < options_.sweeps; ++sweep) {
       for (size_t k = 0; k < n; ++k) {
         const Vec3& c = base_positions_[k];
@@ -118,23 +119,23 @@ StatusOr<std::vector<NodeMotion>> VertexMotionFitter::Fit(const std::vector<Vec3
         // the other nodes leave of y_v: weights w², targets r_v / w_v.
         double a_total = 0;
         Vec3 x_mean = Vec3::Zero(), z_mean = Vec3::Zero();
-        for (const auto& [v, w] : members_[k]) {
+        rest.resize(members_[k].size());
+        for (size_t i = 0; i < members_[k].size(); ++i) {
+          const auto& [v, w] = members_[k][i];
           if (!usable[v]) continue;
           const Vec3 own = w * (R[k] * (base_[v] - c) + t[k]);
-          const Vec3 r = y[v] - (blend[v] - own);
+          rest[i] = y[v] - (blend[v] - own);
           x_mean += w * w * base_[v];
-          z_mean += w * r;
+          z_mean += w * rest[i];
           a_total += w * w;
         }
         if (a_total <= 0) continue;
         x_mean /= a_total;
         z_mean /= a_total;
         Mat3 H = Mat3::Zero();
-        for (const auto& [v, w] : members_[k]) {
-          if (!usable[v]) continue;
-          const Vec3 own = w * (R[k] * (base_[v] - c) + t[k]);
-          const Vec3 r = y[v] - (blend[v] - own);
-          H += w * (base_[v] - x_mean) * r.transpose();
+        for (size_t i = 0; i < members_[k].size(); ++i) {
+          const auto& [v, w] = members_[k][i];
+          if (usable[v]) H += w * (base_[v] - x_mean) * rest[i].transpose();
         }
         H += options_.temporal_bias * spread_[k] * previous_rotation_[k].transpose();
         const Mat3 R_new = BestRotation(H);

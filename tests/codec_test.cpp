@@ -37,6 +37,13 @@ TEST(Codec, EncodingIsDeterministicAcrossRunsAndThreadCounts) {
   ASSERT_TRUE(b.ok() && c.ok());
   EXPECT_EQ(*a, *b) << "same input, same bytes";
   EXPECT_EQ(*a, *c) << "1 and 2 threads give the same bytes";
+  // Consistent segments that close mid-stream (each with a fitted frame
+  // still to record when it closes: ConsistentSegment::Add overlaps the two).
+  one.segment_every = two.segment_every = 4;
+  auto d = EncodeToBytes(frames, one), e = EncodeToBytes(frames, two);
+  ASSERT_TRUE(d.ok() && e.ok());
+  EXPECT_NE(*d, *a) << "--segment-every 4 must split the 6 frames";
+  EXPECT_EQ(*d, *e) << "1 and 2 threads give the same bytes with segments that close mid-stream";
 }
 
 TEST(Codec, DecodeIsBitExactAndCloseToTheOriginal) {
