@@ -610,6 +610,14 @@ Status FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::strin
   for (uint32_t t = 0; t < seg.frame_count; ++t) {
     AMRG_ASSIGN_OR_RETURN(Frame original, ReadFrame(files[seg.first_frame + t]));
     const double diagonal = BoundingBoxDiagonal(original.positions);
+    // One tree of the input's surface, for its corrections and its measure.
+    std::optional<SurfaceDistance> surface;
+    if (correct || options.tracked_error_samples > 0) {
+      StatusOr<SurfaceDistance> built = SurfaceDistance::Build(original.positions, original.triangles);
+      if (!built.ok())
+        return Status(built.status().code(), files[seg.first_frame + t] + ": " + built.status().message());
+      surface.emplace(std::move(built).value());
+    }
     if (correct) {
       const double bound = std::max(options.max_error_pct / 100.0 * diagonal, floor);
       const CorrectionSteps steps = QuantisationSteps(bound, options, CorrectionKind::kSurface);
@@ -617,7 +625,7 @@ Status FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::strin
       fit.max_offset = kSurfaceMaxOffsetShare * diagonal;
       fit.off_normal_distance = kOffNormalShareOfBound * bound;
       AMRG_ASSIGN_OR_RETURN(decoded.positions,
-                            AppendSurfaceCorrectionFrame(seg, frames, coincident, t, original, steps,
+                            AppendSurfaceCorrectionFrame(seg, frames, coincident, t, *surface, steps,
                                                          0.5 * Stickiness(options, CorrectionKind::kSurface), fit,
                                                          &corrections));
       decoded_hash.push_back(HashPositions(decoded.positions));
@@ -625,7 +633,7 @@ Status FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::strin
       AMRG_RETURN_IF_ERROR(Reconstruct(seg, t, ReconstructMethod::kSkin, decoded.positions));
     }
     if (options.tracked_error_samples > 0) {
-      AMRG_ASSIGN_OR_RETURN(FrameError error, CompareFrames(original, decoded, eval));
+      AMRG_ASSIGN_OR_RETURN(FrameError error, CompareFrames(original, decoded, eval, &*surface));
       rep.frame_quality[seg.first_frame + t].max_error_pct = error.hausdorff_pct;
       rep.frame_quality[seg.first_frame + t].sampled = true;
       floor = error.rms_pct / 100.0 * diagonal;

@@ -407,7 +407,7 @@ double LargestDistance(const std::vector<Vec3>& points, const SurfaceDistance& s
 }  // namespace
 
 StatusOr<FrameError> CompareFrames(const Frame& original, const Frame& decoded,
-                                   const EvalOptions& options) {
+                                   const EvalOptions& options, const SurfaceDistance* original_surface) {
   if (!(options.tau >= 0) || !std::isfinite(options.tau))
     return InvalidArgument("tau must be a finite non-negative number");
   if (options.samples == 0) return InvalidArgument("samples must be positive");
@@ -421,8 +421,14 @@ StatusOr<FrameError> CompareFrames(const Frame& original, const Frame& decoded,
   fe.diagonal = BoundingBoxDiagonal(original.positions);
   if (!(fe.diagonal > 0)) return InvalidData("original frame has an empty bounding box");
 
-  StatusOr<SurfaceDistance> sa = SurfaceDistance::Build(original.positions, original.triangles);
-  if (!sa.ok()) return InvalidData("original: " + sa.status().message());
+  std::optional<SurfaceDistance> built;
+  if (original_surface == nullptr) {
+    StatusOr<SurfaceDistance> surface = SurfaceDistance::Build(original.positions, original.triangles);
+    if (!surface.ok()) return InvalidData("original: " + surface.status().message());
+    built.emplace(std::move(surface).value());
+    original_surface = &*built;
+  }
+  const SurfaceDistance* sa = original_surface;
   StatusOr<SurfaceDistance> sb = SurfaceDistance::Build(decoded.positions, decoded.triangles);
   if (!sb.ok()) return InvalidData("decoded: " + sb.status().message());
   const std::vector<SurfaceSample> pa =

@@ -137,7 +137,7 @@ StatusOr<SurfaceGoals> FitGoalsToSurface(const std::vector<Vec3>& posed, const s
 StatusOr<std::vector<Vec3>> AppendSurfaceCorrectionFrame(const EncodedSegment& segment,
                                                          const CorrectionFrames& frames,
                                                          const CoincidentVertices& coincident, uint32_t t,
-                                                         const Frame& input, const CorrectionSteps& steps,
+                                                         const SurfaceDistance& input, const CorrectionSteps& steps,
                                                          double slack, const SurfaceFitOptions& fit,
                                                          VertexCorrections* corrections) {
   const Frame& base = segment.base_mesh.mesh;
@@ -161,8 +161,7 @@ StatusOr<std::vector<Vec3>> AppendSurfaceCorrectionFrame(const EncodedSegment& s
     normals[v] = j < transforms.size() ? Vec3(transforms[j].rotation * coincident.rest_normal[v])
                                        : coincident.rest_normal[v];
   }
-  AMRG_ASSIGN_OR_RETURN(SurfaceDistance surface, SurfaceDistance::Build(input.positions, input.triangles));
-  AMRG_ASSIGN_OR_RETURN(SurfaceGoals goals, FitGoalsToSurface(decoded, normals, coincident, surface, fit));
+  AMRG_ASSIGN_OR_RETURN(SurfaceGoals goals, FitGoalsToSurface(decoded, normals, coincident, input, fit));
   // Normal-line goals keep their exact normal form (zero tangents); the
   // others are expressed in the vertex's own local frame.
   std::vector<std::array<double, 3>> target(V);

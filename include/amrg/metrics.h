@@ -158,9 +158,11 @@ struct FrameError {
   std::optional<VertexError> vertex;
 };
 
-// Compares one frame pair. The frame index is left 0.
+// Compares one frame pair. The frame index is left 0. `original_surface`,
+// when given, is SurfaceDistance::Build of the original's positions and
+// triangles (a caller that has it already; the result is the same).
 StatusOr<FrameError> CompareFrames(const Frame& original, const Frame& decoded,
-                                   const EvalOptions& options);
+                                   const EvalOptions& options, const SurfaceDistance* original_surface = nullptr);
 
 // ------------------------------------------------------------------ seams, jitter
 

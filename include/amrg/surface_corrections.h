@@ -77,15 +77,16 @@ StatusOr<SurfaceGoals> FitGoalsToSurface(const std::vector<Vec3>& posed, const s
 
 // The encoder's half of one frame: quantises (AppendQuantizedFrame; the
 // normal component alone where the goal is on the normal line) the moves
-// that put the segment's posed base vertices at their goals on `input`'s
-// surface (FitGoalsToSurface), and returns the decoded positions (the pose
+// that put the segment's posed base vertices at their goals on the input
+// frame's surface (`input`: SurfaceDistance::Build of its positions and
+// triangles; FitGoalsToSurface), and returns the decoded positions (the pose
 // layer plus the quantised corrections, bit for bit the decoder's).
 // `segment` is bound (binding as the decoder derives it), `frames` its
 // correction frames, `t` the next frame of `corrections`.
 StatusOr<std::vector<Vec3>> AppendSurfaceCorrectionFrame(const EncodedSegment& segment,
                                                          const CorrectionFrames& frames,
                                                          const CoincidentVertices& coincident, uint32_t t,
-                                                         const Frame& input, const CorrectionSteps& steps,
+                                                         const SurfaceDistance& input, const CorrectionSteps& steps,
                                                          double slack, const SurfaceFitOptions& fit,
                                                          VertexCorrections* corrections);
 
