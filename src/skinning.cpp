@@ -183,6 +183,16 @@ StatusOr<SkinBinding> ComputeSkinBinding(const Frame& base, const std::vector<ui
   for (uint32_t w = 0; w < W; ++w)
     if (seeded[w]) seeds.push_back(w);
   if (seeds.empty()) return InvalidArgument("skin binding: no vertex belongs to a node");
+  if (M == 1) {
+    // One node (a still segment): whatever the diffusion does, every welded
+    // vertex keeps a positive weight on it alone, which quantises to
+    // weight_one. The same binding as the steps below give, without them.
+    SkinBinding binding;
+    binding.vertices.resize(base.positions.size());
+    for (size_t v = 0; v < base.positions.size(); ++v)
+      if (mesh.frame_to_welded[v] != kInvalidIndex) binding.vertices[v][0] = {0, binding.weight_one};
+    return binding;
+  }
   for (uint32_t w = 0; w < W; ++w) {
     if (seeded[w]) continue;
     uint32_t best = seeds[0];

@@ -95,6 +95,27 @@ TEST(Reconstruct, SkinWeightsSumToOneAndNeighboursBlend) {
   EXPECT_GT(blended, s.binding.vertices.size() / 4) << "weights spread across node borders";
 }
 
+// A still segment's binding (one node) skips the diffusion; with a second
+// node that no vertex belongs to, the diffusion runs and must give the same.
+TEST(Reconstruct, OneNodeBindingIsTheDiffusionsAndWeighsEveryVertexFully) {
+  const Frame figure = MakeStarFigure(3);
+  std::vector<uint32_t> vertex_node(figure.positions.size(), 0);
+  vertex_node[0] = kInvalidIndex;  // outside the graph: takes the nearest vertex's weights
+  auto one = ComputeSkinBinding(figure, vertex_node, 1);
+  auto two = ComputeSkinBinding(figure, vertex_node, 2);
+  ASSERT_TRUE(one.ok()) << one.status().ToString();
+  ASSERT_TRUE(two.ok()) << two.status().ToString();
+  ASSERT_EQ(one->vertices.size(), figure.positions.size());
+  ASSERT_EQ(two->vertices.size(), figure.positions.size());
+  for (size_t v = 0; v < figure.positions.size(); ++v) {
+    for (int i = 0; i < SkinBinding::kMaxInfluences; ++i) {
+      ASSERT_EQ(one->vertices[v][i].node, two->vertices[v][i].node) << v;
+      ASSERT_EQ(one->vertices[v][i].weight, two->vertices[v][i].weight) << v;
+    }
+    ASSERT_EQ(one->vertices[v][0].weight, one->weight_one) << v;
+  }
+}
+
 TEST(Reconstruct, PaperMethodNeedsVertexNodes) {
   EncodedSegment s = SegmentWithMotion([](const Vec3& p, uint32_t) -> Vec3 { return p; }, 1);
   s.graph.vertex_node.clear();
