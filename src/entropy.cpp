@@ -177,9 +177,12 @@ Status CheckItemDensity(uint64_t items, size_t stream_bytes, const char* what) {
 }
 
 double EstimateSignedBits(int64_t v) {
-  if (v == 0) return 1.0;
-  const uint64_t m = static_cast<uint64_t>(v < 0 ? -v : v);
-  return 2.0 * FloorLog2(m) + 3.0;
+  // 1 for 0, else 2 floor(log2 |v|) + 3; without a comparison, since it runs
+  // for every residual of every candidate predictor (EncodeTracks).
+  const uint64_t sign = static_cast<uint64_t>(v >> 63);  // all ones when v < 0
+  const uint64_t m = (static_cast<uint64_t>(v) ^ sign) - sign;
+  const uint64_t nonzero = (m | (0 - m)) >> 63;
+  return 1.0 + static_cast<double>(nonzero) * (2.0 * FloorLog2(m | 1) + 2.0);
 }
 
 }  // namespace amrg::internal

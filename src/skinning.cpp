@@ -37,26 +37,31 @@ constexpr double kIdentityBias = 0.01;   // relative weight of the identity in t
 std::vector<RigidTransform> NodeTransforms(const NodeTracks& tracks, const GraphDescription& graph,
                                            uint32_t frame) {
   const uint32_t n = tracks.node_count;
-  const auto adj = NodeNeighbors(graph);
   std::vector<RigidTransform> transforms(n);
+  const bool stored_rotations = !tracks.rotations.empty();  // observed by the tracker and stored
+  // The neighbourhoods are needed only where the rotations are fitted.
+  const auto adj = frame == 0 || stored_rotations ? std::vector<std::vector<uint32_t>>{} : NodeNeighbors(graph);
   std::vector<uint32_t> ring;
+  std::vector<uint32_t> in_ring(frame == 0 || stored_rotations ? 0 : std::max<size_t>(n, graph.nodes.size()),
+                                kInvalidIndex);  // k: in node k's ring
   for (uint32_t k = 0; k < n; ++k) {
     RigidTransform& T = transforms[k];
     T.from = tracks.position(0, k);
     T.to = tracks.position(frame, k);
-    if (frame == 0 || k >= adj.size()) continue;
-    if (!tracks.rotations.empty()) {  // observed by the tracker and stored
+    if (frame == 0 || k >= graph.nodes.size()) continue;
+    if (stored_rotations) {
       T.rotation = tracks.rotations[tracks.index(frame, k)].normalized().toRotationMatrix();
       continue;
     }
     // Neighbours within kHops hops (breadth first), in a fixed order.
     ring.assign(1, k);
+    in_ring[k] = k;
     size_t begin = 0;
     for (int hop = 0; hop < kHops; ++hop) {
       const size_t end = ring.size();
       for (size_t i = begin; i < end; ++i)
         for (uint32_t j : adj[ring[i]])
-          if (std::find(ring.begin(), ring.end(), j) == ring.end()) ring.push_back(j);
+          if (in_ring[j] != k) in_ring[j] = k, ring.push_back(j);
       begin = end;
     }
     ring.erase(ring.begin());
