@@ -6,9 +6,12 @@
 //  1. EncodeTracks → DecodeTracks: every position within step/2 of the
 //     input, rotations within the quantisation error, statuses equal; and
 //     the decode is canonical (encoding it again decodes to it bit-exactly).
-//  2. A one- or two-segment EncodedSequence with those tracks goes through
-//     WriteContainer: whatever the writer accepts, ReadContainer must read
-//     back Equal, and every frame must decode (skin and paper).
+//  2. A one- or two-segment EncodedSequence with those tracks, over a base
+//     mesh in Draco's coding or the own exact layout (one input bit), goes
+//     through WriteContainer: whatever the writer accepts, ReadContainer must
+//     read back Equal, and every frame must decode (skin and paper). Equal
+//     compares the tracks bit for bit, so an accepted file proves the decode
+//     canonical too; only where the writer refuses is it re-encoded alone.
 // Input the writers refuse (a position beyond the quantiser's range, a graph
 // the format cannot hold) must be refused with an error, never a crash.
 #include <algorithm>
@@ -42,8 +45,10 @@ class ByteSource {
 };
 
 // An octahedron with a UV per corner: small, closed, encodes in microseconds.
-const EncodedBaseMesh& BaseMesh() {
-  static const EncodedBaseMesh mesh = [] {
+// exact_layout: the own layout's coding (consistent segments) instead of
+// Draco's (tracked ones).
+const EncodedBaseMesh& BaseMesh(bool exact_layout) {
+  static const auto make = [](bool exact) {
     Frame f;
     f.positions = {Vec3(1, 0, 0), Vec3(-1, 0, 0), Vec3(0, 1, 0), Vec3(0, -1, 0), Vec3(0, 0, 1), Vec3(0, 0, -1)};
     f.triangles = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
@@ -51,11 +56,14 @@ const EncodedBaseMesh& BaseMesh() {
       for (int c = 0; c < 3; ++c) f.uvs.emplace_back(0.1 * i + 0.03 * c, 0.5 + 0.1 * c);
       f.uv_triangles.push_back({uint32_t(3 * i), uint32_t(3 * i + 1), uint32_t(3 * i + 2)});
     }
-    StatusOr<EncodedBaseMesh> m = EncodeBaseMeshCanonical(f);
+    BaseMeshOptions options;
+    options.exact_layout = exact;
+    StatusOr<EncodedBaseMesh> m = EncodeBaseMeshCanonical(f, options);
     AMRG_FUZZ_CHECK(m.ok());
     return std::move(m).value();
-  }();
-  return mesh;
+  };
+  static const EncodedBaseMesh draco = make(false), layout = make(true);
+  return exact_layout ? layout : draco;
 }
 
 NodeTracks MakeTracks(ByteSource& in) {
@@ -116,6 +124,24 @@ void CheckTrackRoundTrip(const NodeTracks& in, const NodeTracks& out) {
   }
 }
 
+// Encoding decoded tracks again decodes to them bit for bit (rotation ties
+// included: QuantizeRotationCanonical).
+void CheckCanonical(const NodeTracks& decoded) {
+  StatusOr<std::string> again = EncodeTracks(decoded);
+  AMRG_FUZZ_CHECK_OK(again);
+  StatusOr<NodeTracks> redecoded = DecodeTracks(*again);
+  AMRG_FUZZ_CHECK_OK(redecoded);
+  AMRG_FUZZ_CHECK(redecoded->positions == decoded.positions);
+  AMRG_FUZZ_CHECK(redecoded->status == decoded.status);
+  for (size_t i = 0; i < decoded.rotations.size(); ++i) {
+    const Eigen::Vector4d a = decoded.rotations[i].coeffs(), b = redecoded->rotations[i].coeffs();
+    if (a == b) continue;
+    std::fprintf(stderr, "rotation %zu (bits %d): decoded (%.17g %.17g %.17g %.17g), re-decoded (%.17g %.17g %.17g %.17g)\n",
+                 i, decoded.rotation_bits, a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3]);
+    std::abort();
+  }
+}
+
 GraphDescription MakeGraph(ByteSource& in, uint32_t nodes, size_t vertices) {
   GraphDescription g;
   g.nodes.resize(nodes);
@@ -173,28 +199,15 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   StatusOr<NodeTracks> decoded = DecodeTracks(*encoded);
   AMRG_FUZZ_CHECK_OK(decoded);
   CheckTrackRoundTrip(tracks, *decoded);
-  StatusOr<std::string> again = EncodeTracks(*decoded);
-  AMRG_FUZZ_CHECK_OK(again);
-  StatusOr<NodeTracks> redecoded = DecodeTracks(*again);
-  AMRG_FUZZ_CHECK_OK(redecoded);
-  AMRG_FUZZ_CHECK(redecoded->positions == decoded->positions);
-  AMRG_FUZZ_CHECK(redecoded->status == decoded->status);
-  // Rotations too are a fixed point (ties included: QuantizeRotationCanonical).
-  for (size_t i = 0; i < decoded->rotations.size(); ++i) {
-    const Eigen::Vector4d a = decoded->rotations[i].coeffs(), b = redecoded->rotations[i].coeffs();
-    if (a == b) continue;
-    std::fprintf(stderr, "rotation %zu (bits %d): decoded (%.17g %.17g %.17g %.17g), re-decoded (%.17g %.17g %.17g %.17g)\n",
-                 i, decoded->rotation_bits, a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3]);
-    std::abort();
-  }
 
   // A sequence of one or two segments around the decoded (canonical) tracks.
-  const EncodedBaseMesh& base = BaseMesh();
-  const size_t vertices = base.mesh.positions.size();
   EncodedSequence seq;
   seq.fps = in.U8();
   seq.encoder = "fuzz";
-  const int segments = 1 + (in.U8() & 1);
+  const uint8_t shape = in.U8();
+  const int segments = 1 + (shape & 1);
+  const EncodedBaseMesh& base = BaseMesh(shape & 2);
+  const size_t vertices = base.mesh.positions.size();
   for (int k = 0; k < segments; ++k) {
     EncodedSegment s;
     s.first_frame = seq.frame_count;
@@ -212,12 +225,16 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   StatusOr<std::string> file = WriteContainer(seq);
   if (!file.ok()) {
     AMRG_FUZZ_CHECK(file.status().code() == StatusCode::kInvalidArgument);
+    CheckCanonical(*decoded);
     return 0;
   }
   StatusOr<EncodedSequence> read = ReadContainer(*file);
   AMRG_FUZZ_CHECK_OK(read);
   std::string difference;
-  AMRG_FUZZ_CHECK(Equal(seq, *read, &difference));
+  if (!Equal(seq, *read, &difference)) {
+    std::fprintf(stderr, "read back differs at %s\n", difference.c_str());
+    std::abort();
+  }
   // Whatever the writer accepts can be bound (it refuses a segment with no
   // binding and no vertex with a node).
   const Status bound = BindSegments(*read);
