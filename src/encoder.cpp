@@ -610,14 +610,11 @@ Status FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::strin
   for (uint32_t t = 0; t < seg.frame_count; ++t) {
     AMRG_ASSIGN_OR_RETURN(Frame original, ReadFrame(files[seg.first_frame + t]));
     const double diagonal = BoundingBoxDiagonal(original.positions);
-    // One tree of the input's surface, for its corrections and its measure.
-    std::optional<SurfaceDistance> surface;
-    if (correct || options.tracked_error_samples > 0) {
-      StatusOr<SurfaceDistance> built = SurfaceDistance::Build(original.positions, original.triangles);
-      if (!built.ok())
-        return Status(built.status().code(), files[seg.first_frame + t] + ": " + built.status().message());
-      surface.emplace(std::move(built).value());
-    }
+    // One tree of the input's surface, for its corrections and its measure
+    // (this loop runs only for one of them: see the return above).
+    StatusOr<SurfaceDistance> surface = SurfaceDistance::Build(original.positions, original.triangles);
+    if (!surface.ok())
+      return Status(surface.status().code(), files[seg.first_frame + t] + ": " + surface.status().message());
     if (correct) {
       const double bound = std::max(options.max_error_pct / 100.0 * diagonal, floor);
       const CorrectionSteps steps = QuantisationSteps(bound, options, CorrectionKind::kSurface);

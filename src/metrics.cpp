@@ -421,14 +421,13 @@ StatusOr<FrameError> CompareFrames(const Frame& original, const Frame& decoded,
   fe.diagonal = BoundingBoxDiagonal(original.positions);
   if (!(fe.diagonal > 0)) return InvalidData("original frame has an empty bounding box");
 
-  std::optional<SurfaceDistance> built;
+  std::optional<SurfaceDistance> built;  // when the caller has none
   if (original_surface == nullptr) {
     StatusOr<SurfaceDistance> surface = SurfaceDistance::Build(original.positions, original.triangles);
     if (!surface.ok()) return InvalidData("original: " + surface.status().message());
     built.emplace(std::move(surface).value());
-    original_surface = &*built;
   }
-  const SurfaceDistance* sa = original_surface;
+  const SurfaceDistance* sa = original_surface != nullptr ? original_surface : &*built;
   StatusOr<SurfaceDistance> sb = SurfaceDistance::Build(decoded.positions, decoded.triangles);
   if (!sb.ok()) return InvalidData("decoded: " + sb.status().message());
   const std::vector<SurfaceSample> pa =
