@@ -28,7 +28,6 @@ find_package(ZLIB REQUIRED)
 find_package(TBB REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(draco REQUIRED)
-find_package(CGAL REQUIRED)
 find_package(TinyGLTF REQUIRED)
 find_package(PkgConfig REQUIRED)
 # OpenImageIO's CMake config on Debian 12 is broken (names /usr/bin/iconvert
@@ -39,11 +38,11 @@ file(GLOB AMRG_LIB_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
 add_library(amrg STATIC ${AMRG_LIB_SOURCES})
 target_include_directories(amrg PUBLIC ${PROJECT_SOURCE_DIR}/include
                                 PRIVATE ${PROJECT_SOURCE_DIR}/src)
-target_compile_definitions(amrg PUBLIC _USE_MATH_DEFINES CGAL_DISABLE_ROUNDING_MATH_CHECK)
+target_compile_definitions(amrg PUBLIC _USE_MATH_DEFINES)
 target_link_libraries(amrg
   PUBLIC Eigen3::Eigen
   PRIVATE OpenMeshCore ZLIB::ZLIB TBB::tbb nlohmann_json::nlohmann_json
-          draco::draco CGAL::CGAL TinyGLTF::TinyGLTF ${CMAKE_DL_LIBS} amrg_warnings)
+          draco::draco TinyGLTF::TinyGLTF ${CMAKE_DL_LIBS} amrg_warnings)
 # OpenImageIO only in a plugin that src/io_texture.cpp opens on first use
 # (loading its ~265 libraries costs a process 0.4 s and 125 MB): next to the
 # tools, or found through AMRG_PLUGIN_DIR.

@@ -72,18 +72,27 @@ void BM_BuildAabbTree(benchmark::State& state) {
 }
 BENCHMARK(BM_BuildAabbTree)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// Closest-point queries: 10 000 samples of the remeshed tessellation against
+// the tree of the other, unhinted (range 0) or each starting from the answer
+// before it (range 1), as the encoder's measure and corrections ask them
+// (samples of one triangle, then of its neighbours in the mesh's order).
 void BM_ClosestPointQueries(benchmark::State& state) {
   const Pair& p = FramePair();
   auto tree = amrg::SurfaceDistance::Build(p.original.positions, p.original.triangles);
   const auto samples = amrg::SampleSurface(p.decoded.positions, p.decoded.triangles, 10000, 2);
+  const bool hinted = state.range(0) == 1;
   for (auto _ : state) {
     double s = 0;
-    for (const amrg::SurfaceSample& q : samples) s += tree->Distance(q.position);
+    amrg::SurfaceDistance::Closest c = tree->Query(samples[0].position);
+    for (const amrg::SurfaceSample& q : samples) {
+      c = hinted ? tree->Query(q.position, c) : tree->Query(q.position);
+      s += c.squared_distance;
+    }
     benchmark::DoNotOptimize(s);
   }
   state.SetItemsProcessed(state.iterations() * static_cast<int64_t>(samples.size()));
 }
-BENCHMARK(BM_ClosestPointQueries)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ClosestPointQueries)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -9,5 +9,5 @@ $SUDO apt-get install -y --no-install-recommends \
   build-essential cmake pkg-config git ca-certificates \
   libopenmesh-dev libeigen3-dev libcli11-dev zlib1g-dev \
   libopenimageio-dev openimageio-tools libtbb-dev nlohmann-json3-dev \
-  libtinygltf-dev libdraco-dev draco libcgal-dev libgmp-dev libmpfr-dev libboost-dev \
+  libtinygltf-dev libdraco-dev draco \
   libgtest-dev libgmock-dev libbenchmark-dev python3

@@ -1,12 +1,6 @@
-// Stage 8: metrics. The only translation unit that includes CGAL (slow to
-// compile): everything CGAL stays behind SurfaceDistance. See
-// include/amrg/metrics.h and docs/METRICS.md.
+// Stage 8: metrics. See include/amrg/metrics.h and docs/METRICS.md.
 #include "amrg/metrics.h"
 
-#include <CGAL/AABB_traits.h>
-#include <CGAL/AABB_tree.h>
-#include <CGAL/AABB_triangle_primitive.h>
-#include <CGAL/Simple_cartesian.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -125,20 +119,6 @@ void ParallelIndices(size_t n, F&& f) {
   });
 }
 
-Status CheckMesh(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles,
-                 const char* what) {
-  for (size_t v = 0; v < positions.size(); ++v)
-    if (!positions[v].allFinite())
-      return InvalidData(std::string(what) + ": vertex " + std::to_string(v) + " is not finite");
-  for (size_t f = 0; f < triangles.size(); ++f)
-    for (uint32_t i : triangles[f])
-      if (i >= positions.size())
-        return InvalidData(std::string(what) + ": triangle " + std::to_string(f) +
-                           " names vertex " + std::to_string(i) + " of " +
-                           std::to_string(positions.size()));
-  return Status::Ok();
-}
-
 }  // namespace
 
 // ------------------------------------------------------------------ sampling
@@ -188,119 +168,6 @@ std::vector<SurfaceSample> SampleSurface(const std::vector<Vec3>& positions,
     smp.triangle = static_cast<uint32_t>(f);
   });
   return out;
-}
-
-// ------------------------------------------------------------------ distance
-
-Vec3 ClosestPointOnTriangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
-  // Voronoi regions of the triangle's vertices, edges and face, in turn.
-  const Vec3 ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return a;
-  const Vec3 bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + (d1 / (d1 - d3)) * ab;
-  const Vec3 cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + (d2 / (d2 - d6)) * ac;
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
-    return b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
-  const double denom = 1.0 / (va + vb + vc);
-  return a + (vb * denom) * ab + (vc * denom) * ac;
-}
-
-struct SurfaceDistance::Impl {
-  using K = CGAL::Simple_cartesian<double>;
-  using Tri = K::Triangle_3;
-  using Iterator = std::vector<Tri>::const_iterator;
-  using Primitive = CGAL::AABB_triangle_primitive<K, Iterator>;
-  using Traits = CGAL::AABB_traits<K, Primitive>;
-  using Tree = CGAL::AABB_tree<Traits>;
-
-  std::vector<Tri> triangles;
-  std::vector<uint32_t> index;  // triangles[i] is the mesh's triangle index[i]
-  std::vector<uint32_t> primitive_of;  // inverse of index; kInvalidIndex for a skipped triangle
-  Tree tree;
-};
-
-SurfaceDistance::SurfaceDistance(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
-SurfaceDistance::~SurfaceDistance() = default;
-SurfaceDistance::SurfaceDistance(SurfaceDistance&&) noexcept = default;
-SurfaceDistance& SurfaceDistance::operator=(SurfaceDistance&&) noexcept = default;
-
-StatusOr<SurfaceDistance> SurfaceDistance::Build(const std::vector<Vec3>& positions,
-                                                 const std::vector<Triangle>& triangles) {
-  AMRG_RETURN_IF_ERROR(CheckMesh(positions, triangles, "mesh"));
-  auto impl = std::make_unique<Impl>();
-  using P3 = Impl::K::Point_3;
-  impl->triangles.reserve(triangles.size());
-  for (size_t f = 0; f < triangles.size(); ++f) {
-    const Vec3& a = positions[triangles[f][0]];
-    const Vec3& b = positions[triangles[f][1]];
-    const Vec3& c = positions[triangles[f][2]];
-    const double longest =
-        std::max({(b - a).squaredNorm(), (c - b).squaredNorm(), (a - c).squaredNorm()});
-    if (!((b - a).cross(c - a).norm() > 1e-12 * longest)) continue;
-    impl->triangles.emplace_back(P3(a.x(), a.y(), a.z()), P3(b.x(), b.y(), b.z()),
-                                 P3(c.x(), c.y(), c.z()));
-    impl->index.push_back(static_cast<uint32_t>(f));
-  }
-  if (impl->triangles.empty()) return InvalidData("mesh has no triangle with non-zero area");
-  impl->primitive_of.assign(triangles.size(), kInvalidIndex);
-  for (size_t i = 0; i < impl->index.size(); ++i) impl->primitive_of[impl->index[i]] = static_cast<uint32_t>(i);
-  impl->tree.insert(impl->triangles.cbegin(), impl->triangles.cend());
-  impl->tree.build();
-  impl->tree.accelerate_distance_queries();
-  return SurfaceDistance(std::move(impl));
-}
-
-namespace {
-
-// A tree's answer (closest point and primitive) for query point p.
-template <typename Hit, typename Iterator>
-SurfaceDistance::Closest ClosestFromHit(const Hit& hit, const Vec3& p, const std::vector<uint32_t>& index,
-                                        Iterator first) {
-  SurfaceDistance::Closest out;
-  out.point = Vec3(hit.first.x(), hit.first.y(), hit.first.z());
-  out.squared_distance = (out.point - p).squaredNorm();
-  out.triangle = index[static_cast<size_t>(hit.second - first)];
-  return out;
-}
-
-}  // namespace
-
-SurfaceDistance::Closest SurfaceDistance::Query(const Vec3& p) const {
-  const auto hit = impl_->tree.closest_point_and_primitive(Impl::K::Point_3(p.x(), p.y(), p.z()));
-  return ClosestFromHit(hit, p, impl_->index, impl_->triangles.cbegin());
-}
-
-SurfaceDistance::Closest SurfaceDistance::Query(const Vec3& p, const Closest& near) const {
-  // The hint is a point on the surface and its primitive: index maps the
-  // primitive to the mesh's triangle, primitive_of the other way.
-  if (near.triangle >= impl_->primitive_of.size()) return Query(p);
-  const uint32_t primitive = impl_->primitive_of[near.triangle];
-  if (primitive == kInvalidIndex) return Query(p);
-  using P3 = Impl::K::Point_3;
-  const auto hint = std::make_pair(P3(near.point.x(), near.point.y(), near.point.z()),
-                                   impl_->triangles.cbegin() + primitive);
-  const auto hit = impl_->tree.closest_point_and_primitive(P3(p.x(), p.y(), p.z()), hint);
-  return ClosestFromHit(hit, p, impl_->index, impl_->triangles.cbegin());
-}
-
-double SurfaceDistance::Distance(const Vec3& p) const { return std::sqrt(Query(p).squared_distance); }
-
-StatusOr<std::vector<double>> DistancesToSurface(const std::vector<Vec3>& points,
-                                                 const std::vector<Vec3>& positions,
-                                                 const std::vector<Triangle>& triangles) {
-  AMRG_ASSIGN_OR_RETURN(SurfaceDistance tree, SurfaceDistance::Build(positions, triangles));
-  std::vector<double> d(points.size());
-  ParallelIndices(points.size(), [&](size_t i) { d[i] = tree.Distance(points[i]); });
-  return d;
 }
 
 // ------------------------------------------------------------------ one frame
@@ -411,8 +278,8 @@ StatusOr<FrameError> CompareFrames(const Frame& original, const Frame& decoded,
   if (!(options.tau >= 0) || !std::isfinite(options.tau))
     return InvalidArgument("tau must be a finite non-negative number");
   if (options.samples == 0) return InvalidArgument("samples must be positive");
-  AMRG_RETURN_IF_ERROR(CheckMesh(original.positions, original.triangles, "original"));
-  AMRG_RETURN_IF_ERROR(CheckMesh(decoded.positions, decoded.triangles, "decoded"));
+  AMRG_RETURN_IF_ERROR(CheckTriangleMesh(original.positions, original.triangles, "original"));
+  AMRG_RETURN_IF_ERROR(CheckTriangleMesh(decoded.positions, decoded.triangles, "decoded"));
   FrameError fe;
   fe.vertices = original.vertex_count();
   fe.triangles = original.triangle_count();

@@ -118,6 +118,44 @@ TEST(SurfaceDistance, AgreesWithBruteForceToRoundoff) {
   }
 }
 
+// A tree of thousands of triangles (many levels), with copies of one
+// triangle (centroids that no split separates) and zero-area triangles (left
+// out), against brute force: unhinted, hinted by the answer before (a near
+// bound) and hinted by a far point's answer (a loose one).
+TEST(SurfaceDistance, DeepTreesAndHintsAgreeWithBruteForce) {
+  Frame soup = RandomSoup(3000, 9);
+  for (int k = 0; k < 40; ++k) soup.triangles.push_back(soup.triangles[5]);
+  const uint32_t b = static_cast<uint32_t>(soup.positions.size());
+  soup.positions.insert(soup.positions.end(), {Vec3(0.5, 0.5, 0.5), Vec3(0.6, 0.5, 0.5), Vec3(0.7, 0.5, 0.5)});
+  const uint32_t degenerate = static_cast<uint32_t>(soup.triangles.size());
+  soup.triangles.push_back({b, b + 1, b + 2});
+  auto tree = SurfaceDistance::Build(soup.positions, soup.triangles);
+  ASSERT_TRUE(tree.ok()) << tree.status().ToString();
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-0.5, 1.5);
+  SurfaceDistance::Closest previous = tree->Query(Vec3(0, 0, 0));
+  const SurfaceDistance::Closest far = tree->Query(Vec3(5, -5, 5));
+  for (int q = 0; q < 1500; ++q) {
+    // Half the points near the one before, as the encoder asks.
+    const Vec3 p = q % 2 ? Vec3(previous.point + 0.01 * Vec3(u(rng), u(rng), u(rng))) : Vec3(u(rng), u(rng), u(rng));
+    double best = std::numeric_limits<double>::infinity();
+    for (uint32_t f = 0; f < degenerate; ++f) {
+      const Triangle& t = soup.triangles[f];
+      best = std::min(best, (ClosestPointOnTriangle(p, soup.positions[t[0]], soup.positions[t[1]],
+                                                    soup.positions[t[2]]) - p).squaredNorm());
+    }
+    for (const SurfaceDistance::Closest& got : {tree->Query(p), tree->Query(p, previous), tree->Query(p, far)}) {
+      ASSERT_LT(got.triangle, degenerate);
+      EXPECT_NEAR(got.squared_distance, best, 1e-12 * std::max(best, 1e-3));
+      EXPECT_NEAR((got.point - p).squaredNorm(), got.squared_distance, 1e-15);
+      const Triangle& t = soup.triangles[got.triangle];
+      EXPECT_NEAR((ClosestPointOnTriangle(p, soup.positions[t[0]], soup.positions[t[1]], soup.positions[t[2]]) -
+                   got.point).norm(), 0.0, 1e-12);
+    }
+    previous = tree->Query(p);
+  }
+}
+
 TEST(SurfaceDistance, RejectsMeshWithoutArea) {
   Frame f;
   f.positions = {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(2, 0, 0)};

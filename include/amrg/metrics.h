@@ -30,6 +30,7 @@
 
 #include "amrg/mesh.h"
 #include "amrg/status.h"
+#include "amrg/surface_distance.h"
 
 namespace amrg {
 
@@ -55,49 +56,6 @@ std::vector<SurfaceSample> SampleSurface(const std::vector<Vec3>& positions,
 double SurfaceArea(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles);
 
 // ------------------------------------------------------------------ distance
-
-// Exact closest point on a triangle (reference implementation, no
-// acceleration; used by tests and as the definition).
-Vec3 ClosestPointOnTriangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
-
-// Point-to-surface queries over one triangle mesh: a CGAL AABB tree
-// (Simple_cartesian<double>, AABB_triangle_primitive). Triangles whose area
-// is zero to rounding (|cross| <= 1e-12 · longest edge²) are left out: their
-// points lie on the edges of their neighbours. Build once, then Closest() is
-// const and safe to call from many threads.
-class SurfaceDistance {
- public:
-  // Fails (kInvalidData) on non-finite positions, out-of-range indices or a
-  // mesh without any triangle of non-zero area.
-  static StatusOr<SurfaceDistance> Build(const std::vector<Vec3>& positions,
-                                         const std::vector<Triangle>& triangles);
-  ~SurfaceDistance();
-  SurfaceDistance(SurfaceDistance&&) noexcept;
-  SurfaceDistance& operator=(SurfaceDistance&&) noexcept;
-
-  struct Closest {
-    Vec3 point;
-    double squared_distance = 0;
-    uint32_t triangle = kInvalidIndex;
-  };
-  Closest Query(const Vec3& p) const;
-  // The same closest point, found faster when `near` (an earlier answer of
-  // this surface, for a query point close to p) bounds the search: the tree
-  // then skips every box farther than it. Ties between equidistant
-  // triangles may resolve to another of them.
-  Closest Query(const Vec3& p, const Closest& near) const;
-  double Distance(const Vec3& p) const;
-
- private:
-  struct Impl;
-  explicit SurfaceDistance(std::unique_ptr<Impl> impl);
-  std::unique_ptr<Impl> impl_;
-};
-
-// Exact distance of every point to the surface (parallel).
-StatusOr<std::vector<double>> DistancesToSurface(const std::vector<Vec3>& points,
-                                                 const std::vector<Vec3>& positions,
-                                                 const std::vector<Triangle>& triangles);
 
 // ------------------------------------------------------------------ one frame
 
