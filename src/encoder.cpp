@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <future>
 #include <limits>
+#include <map>
 #include <memory>
 #include <optional>
 #include <unordered_map>
@@ -566,91 +567,6 @@ constexpr double kSurfaceMaxOffsetShare = 0.03;
 // normal moves only; 1 segment, 24 369 B with them.
 constexpr double kOffNormalShareOfBound = 0.25;
 
-// A tracked segment's second pass over its input frames, read again from
-// `files`: unless pose-only, the surface corrections (stage 6c) that move
-// its base vertices onto each frame's surface, quantised in closed loop
-// against the decoder's pose layer; then the surface distance (Hausdorff,
-// both directions, % of the input frame's diagonal) of each decoded frame to
-// its input, which the report must give (nothing bounds it for a remeshed
-// frame).
-Status FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::string>& files,
-                            const EncoderOptions& options, EncodeReport& rep) {
-  const size_t V = packed.base_mesh.mesh.positions.size();
-  const bool fits = V * packed.frame_count <= ContainerLimits::kMaxCorrectionVertexFrames;
-  if (!options.pose_only && !fits)
-    rep.warnings.push_back("the remeshed segment at frame " + std::to_string(packed.first_frame) + " (" +
-                           std::to_string(packed.frame_count) + " frames x " + std::to_string(V) +
-                           " base vertices) is too long for corrections (at most 2^25 vertex-frames): pose layer only");
-  const bool correct = !options.pose_only && fits;
-  if (!correct && options.tracked_error_samples == 0) return Status::Ok();
-  EncodedSegment seg = packed;
-  if (seg.binding.vertices.empty()) {  // derived as the decoder derives it
-    AMRG_ASSIGN_OR_RETURN(seg.binding, ComputeSkinBinding(seg.base_mesh.mesh, seg.graph.vertex_node,
-                                                          seg.tracks.node_count, SegmentSkinOptions(seg)));
-  }
-  CorrectionFrames frames;
-  CoincidentVertices coincident;
-  VertexCorrections corrections;
-  if (correct) {
-    frames = ComputeCorrectionFrames(seg.base_mesh.mesh, seg.binding);
-    coincident = FindCoincidentVertices(seg.base_mesh.mesh);
-    corrections.vertex_count = static_cast<uint32_t>(V);
-  }
-  EvalOptions eval;
-  eval.samples = options.tracked_error_samples;
-  eval.threads = options.mu.threads;
-  eval.vertices_in_hausdorff = true;
-  Frame decoded = seg.base_mesh.mesh;
-  std::vector<uint64_t> decoded_hash;
-  // What the corrections cannot remove (input the base mesh does not cover,
-  // triangles across a fold): the previous frame's measured RMS, absolute.
-  // Steps finer than it buy bits and no accuracy, so a frame's bound is at
-  // least that (quantisation then adds about 2 % to the RMS in quadrature).
-  double floor = 0;
-  for (uint32_t t = 0; t < seg.frame_count; ++t) {
-    AMRG_ASSIGN_OR_RETURN(Frame original, ReadFrame(files[seg.first_frame + t]));
-    const double diagonal = BoundingBoxDiagonal(original.positions);
-    // One tree of the input's surface, for its corrections and its measure
-    // (this loop runs only for one of them: see the return above).
-    StatusOr<SurfaceDistance> surface = SurfaceDistance::Build(original.positions, original.triangles);
-    if (!surface.ok())
-      return Status(surface.status().code(), files[seg.first_frame + t] + ": " + surface.status().message());
-    if (correct) {
-      const double bound = std::max(options.max_error_pct / 100.0 * diagonal, floor);
-      const CorrectionSteps steps = QuantisationSteps(bound, options, CorrectionKind::kSurface);
-      SurfaceFitOptions fit;
-      fit.max_offset = kSurfaceMaxOffsetShare * diagonal;
-      fit.off_normal_distance = kOffNormalShareOfBound * bound;
-      AMRG_ASSIGN_OR_RETURN(decoded.positions,
-                            AppendSurfaceCorrectionFrame(seg, frames, coincident, t, *surface, steps,
-                                                         0.5 * Stickiness(options, CorrectionKind::kSurface), fit,
-                                                         &corrections));
-      decoded_hash.push_back(HashPositions(decoded.positions));
-    } else {
-      AMRG_RETURN_IF_ERROR(Reconstruct(seg, t, ReconstructMethod::kSkin, decoded.positions));
-    }
-    if (options.tracked_error_samples > 0) {
-      AMRG_ASSIGN_OR_RETURN(FrameError error, CompareFrames(original, decoded, eval, &*surface));
-      rep.frame_quality[seg.first_frame + t].max_error_pct = error.hausdorff_pct;
-      rep.frame_quality[seg.first_frame + t].sampled = true;
-      floor = error.rms_pct / 100.0 * diagonal;
-    }
-  }
-  if (!correct) return Status::Ok();
-  std::vector<size_t> correction_bytes;
-  AMRG_RETURN_IF_ERROR(EncodeVertexCorrections(corrections, seg.base_mesh.mesh.triangles, &correction_bytes).status());
-  seg.corrections = std::move(corrections);
-  // The closed loop's proof, as for a consistent segment: the decoder's path
-  // gives bit for bit what the corrections were quantised against.
-  AMRG_RETURN_IF_ERROR(CheckClosedLoop(seg, frames, decoded_hash));
-  for (size_t t = 0; t < correction_bytes.size(); ++t) {
-    rep.frame_quality[seg.first_frame + t].correction_bytes = correction_bytes[t];
-    rep.bytes_corrections += correction_bytes[t];
-  }
-  packed.corrections = std::move(seg.corrections);
-  return Status::Ok();
-}
-
 // One frame's analysis: clean, μ, Reeb graph (timed into the report).
 struct Analysis {
   CleanMesh mesh;
@@ -681,6 +597,139 @@ StatusOr<Analysis> Analyse(const Frame& frame, const std::string& name, const En
   rep.t_graph += Seconds(t0);
   a.graph = std::move(graph).value();
   return a;
+}
+
+// The frames of the tracker's current range as read (materials mapped) and
+// analysed, kept so that what comes back to them (the measure of each
+// packed segment, the restarts that track a frame afresh) neither reads nor
+// analyses them again: the analysis of a frame does not depend on the
+// segment it is tracked in, so the results are the same. Up to
+// EncoderOptions::analysed_vertex_budget vertices; frames beyond it are
+// read and analysed again when needed.
+class AnalysedFrames {
+ public:
+  explicit AnalysedFrames(size_t vertex_budget) : budget_(vertex_budget) {}
+  struct Entry {
+    Frame frame;
+    Analysis analysis;
+  };
+  void Keep(int index, const Frame& frame, const Analysis& analysis) {
+    if (vertices_ + frame.positions.size() > budget_ || entries_.count(index)) return;
+    vertices_ += frame.positions.size();
+    entries_.emplace(index, Entry{frame, analysis});
+  }
+  const Entry* Find(int index) const {
+    const auto it = entries_.find(index);
+    return it == entries_.end() ? nullptr : &it->second;
+  }
+  void Clear() { entries_.clear(), vertices_ = 0; }
+
+ private:
+  size_t budget_;
+  std::map<int, Entry> entries_;
+  size_t vertices_ = 0;
+};
+
+// Whether a measured frame misses the bound (kMeasuredShareOfBound of it) in a
+// way the encoder acts on: corrections on, frames measured, restarts kept.
+bool MissesTheBound(const FrameQuality& q, const EncoderOptions& options) {
+  if (options.pose_only || !options.restart_where_bound_missed || options.tracked_error_samples == 0) return false;
+  return q.sampled && q.max_error_pct > kMeasuredShareOfBound * options.max_error_pct;
+}
+
+// A tracked segment's second pass over its input frames, read again from
+// `files`: unless pose-only, the surface corrections (stage 6c) that move
+// its base vertices onto each frame's surface, quantised in closed loop
+// against the decoder's pose layer; then the surface distance (Hausdorff,
+// both directions, % of the input frame's diagonal) of each decoded frame to
+// its input, which the report must give (nothing bounds it for a remeshed
+// frame). Where a frame t in 1..stop_after_miss_by (of the segment) misses
+// the bound, the pass stops after it and leaves `packed` as it was (the
+// caller packs a shorter segment). Returns the frames measured.
+StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::string>& files,
+                                        const AnalysedFrames& analysed, const EncoderOptions& options,
+                                        uint32_t stop_after_miss_by, EncodeReport& rep) {
+  const size_t V = packed.base_mesh.mesh.positions.size();
+  const bool fits = V * packed.frame_count <= ContainerLimits::kMaxCorrectionVertexFrames;
+  if (!options.pose_only && !fits)
+    rep.warnings.push_back("the remeshed segment at frame " + std::to_string(packed.first_frame) + " (" +
+                           std::to_string(packed.frame_count) + " frames x " + std::to_string(V) +
+                           " base vertices) is too long for corrections (at most 2^25 vertex-frames): pose layer only");
+  const bool correct = !options.pose_only && fits;
+  if (!correct && options.tracked_error_samples == 0) return packed.frame_count;
+  EncodedSegment seg = packed;
+  if (seg.binding.vertices.empty()) {  // derived as the decoder derives it
+    AMRG_ASSIGN_OR_RETURN(seg.binding, ComputeSkinBinding(seg.base_mesh.mesh, seg.graph.vertex_node,
+                                                          seg.tracks.node_count, SegmentSkinOptions(seg)));
+  }
+  CorrectionFrames frames;
+  CoincidentVertices coincident;
+  VertexCorrections corrections;
+  if (correct) {
+    frames = ComputeCorrectionFrames(seg.base_mesh.mesh, seg.binding);
+    coincident = FindCoincidentVertices(seg.base_mesh.mesh);
+    corrections.vertex_count = static_cast<uint32_t>(V);
+  }
+  EvalOptions eval;
+  eval.samples = options.tracked_error_samples;
+  eval.threads = options.mu.threads;
+  eval.vertices_in_hausdorff = true;
+  Frame decoded = seg.base_mesh.mesh;
+  std::vector<uint64_t> decoded_hash;
+  // What the corrections cannot remove (input the base mesh does not cover,
+  // triangles across a fold): the previous frame's measured RMS, absolute.
+  // Steps finer than it buy bits and no accuracy, so a frame's bound is at
+  // least that (quantisation then adds about 2 % to the RMS in quadrature).
+  double floor = 0;
+  for (uint32_t t = 0; t < seg.frame_count; ++t) {
+    const AnalysedFrames::Entry* kept = analysed.Find(static_cast<int>(seg.first_frame + t));
+    Frame read;
+    if (kept == nullptr) {
+      AMRG_ASSIGN_OR_RETURN(read, ReadFrame(files[seg.first_frame + t]));
+    }
+    const Frame& original = kept != nullptr ? kept->frame : read;
+    const double diagonal = BoundingBoxDiagonal(original.positions);
+    // One tree of the input's surface, for its corrections and its measure
+    // (this loop runs only for one of them: see the return above).
+    StatusOr<SurfaceDistance> surface = SurfaceDistance::Build(original.positions, original.triangles);
+    if (!surface.ok())
+      return Status(surface.status().code(), files[seg.first_frame + t] + ": " + surface.status().message());
+    if (correct) {
+      const double bound = std::max(options.max_error_pct / 100.0 * diagonal, floor);
+      const CorrectionSteps steps = QuantisationSteps(bound, options, CorrectionKind::kSurface);
+      SurfaceFitOptions fit;
+      fit.max_offset = kSurfaceMaxOffsetShare * diagonal;
+      fit.off_normal_distance = kOffNormalShareOfBound * bound;
+      AMRG_ASSIGN_OR_RETURN(decoded.positions,
+                            AppendSurfaceCorrectionFrame(seg, frames, coincident, t, *surface, steps,
+                                                         0.5 * Stickiness(options, CorrectionKind::kSurface), fit,
+                                                         &corrections));
+      decoded_hash.push_back(HashPositions(decoded.positions));
+    } else {
+      AMRG_RETURN_IF_ERROR(Reconstruct(seg, t, ReconstructMethod::kSkin, decoded.positions));
+    }
+    if (options.tracked_error_samples > 0) {
+      AMRG_ASSIGN_OR_RETURN(FrameError error, CompareFrames(original, decoded, eval, &*surface));
+      rep.frame_quality[seg.first_frame + t].max_error_pct = error.hausdorff_pct;
+      rep.frame_quality[seg.first_frame + t].sampled = true;
+      floor = error.rms_pct / 100.0 * diagonal;
+      if (t >= 1 && t <= stop_after_miss_by && MissesTheBound(rep.frame_quality[seg.first_frame + t], options))
+        return t + 1;
+    }
+  }
+  if (!correct) return seg.frame_count;
+  std::vector<size_t> correction_bytes;
+  AMRG_RETURN_IF_ERROR(EncodeVertexCorrections(corrections, seg.base_mesh.mesh.triangles, &correction_bytes).status());
+  seg.corrections = std::move(corrections);
+  // The closed loop's proof, as for a consistent segment: the decoder's path
+  // gives bit for bit what the corrections were quantised against.
+  AMRG_RETURN_IF_ERROR(CheckClosedLoop(seg, frames, decoded_hash));
+  for (size_t t = 0; t < correction_bytes.size(); ++t) {
+    rep.frame_quality[seg.first_frame + t].correction_bytes = correction_bytes[t];
+    rep.bytes_corrections += correction_bytes[t];
+  }
+  packed.corrections = std::move(seg.corrections);
+  return seg.frame_count;
 }
 
 StatusOr<EncodedTexture> StoreTexture(const std::string& path, const EncoderOptions& options, EncodeReport& rep) {
@@ -740,18 +789,13 @@ Status StoreMaterials(const Frame& frame, const EncoderOptions& options, EncodeR
 // the third level makes every frame from the first miss on a segment alone.
 constexpr int kMaxRestartDepth = 3;
 
-// The frames after a tracked segment's base whose measured Hausdorff distance
-// exceeds the bound (kMeasuredShareOfBound of it), when the encoder keeps it
-// (corrections on, frames measured, restarts not turned off).
-std::vector<int> FramesMissingTheBound(const TrackSegment& track, const EncodeReport& rep,
+// The frames after a tracked segment's base, up to `last_measured`, that
+// miss the bound (MissesTheBound).
+std::vector<int> FramesMissingTheBound(const TrackSegment& track, int last_measured, const EncodeReport& rep,
                                        const EncoderOptions& options) {
   std::vector<int> misses;
-  if (options.pose_only || !options.restart_where_bound_missed || options.tracked_error_samples == 0) return misses;
-  const double limit = kMeasuredShareOfBound * options.max_error_pct;
-  for (int t = track.first_frame + 1; t <= track.last_frame; ++t) {
-    const FrameQuality& q = rep.frame_quality[static_cast<size_t>(t)];
-    if (q.sampled && q.max_error_pct > limit) misses.push_back(t);
-  }
+  for (int t = track.first_frame + 1; t <= std::min(track.last_frame, last_measured); ++t)
+    if (MissesTheBound(rep.frame_quality[static_cast<size_t>(t)], options)) misses.push_back(t);
   return misses;
 }
 
@@ -809,6 +853,7 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
   };
   std::optional<Tracker> tracker;
   std::vector<BaseFrame> tracked_bases;
+  AnalysedFrames analysed(options.analysed_vertex_budget);  // the tracker's frames, for its measures and restarts
   std::optional<ConsistentSegment> consistent;
   std::optional<std::pair<int, Frame>> pending;
   std::vector<Material> sequence_materials;  // the first frame's, when it has several
@@ -819,14 +864,19 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
   // up to the next one (track_afresh), checked in turn; kMaxRestartDepth
   // levels down, every frame from the first miss on is a segment alone
   // (its base mesh is the frame itself). A frame is re-analysed at most once
-  // per level.
+  // per level (and not at all while `analysed` holds it). Two cases need
+  // only the first miss, so the measure stops there: on the last level, and
+  // where the segment's second frame misses (the segment is cut to its base,
+  // and the frames after it are tracked afresh from the miss, as one range:
+  // a pose layer that fails at once says nothing of where later frames
+  // would fail).
   std::function<Status(int, int, int)> track_afresh;
   double restart_analysis_seconds = 0;  // of track_afresh's time, what is counted as read, clean, mu, graph, track
   // A segment of one frame: still (PackStillSegment), packed and finished.
   auto finish_still = [&](int frame_index, const Frame& frame) -> StatusOr<EncodedSegment> {
     AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackStillSegment(frame_index, frame, options));
     const auto t0 = std::chrono::steady_clock::now();
-    AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, options, rep));
+    AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, analysed, options, 0, rep).status());
     rep.t_measure += Seconds(t0);
     return seg;
   };
@@ -837,10 +887,15 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     }
     AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackTrackedSegment(track, base, options));
     const size_t correction_bytes_before = rep.bytes_corrections;
+    const bool last_level = depth + 1 >= kMaxRestartDepth;
     auto t1 = std::chrono::steady_clock::now();
-    AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, options, rep));
+    AMRG_ASSIGN_OR_RETURN(const uint32_t measured,
+                          FinishTrackedSegment(seg, files, analysed, options,
+                                               last_level ? std::numeric_limits<uint32_t>::max() : 1, rep));
     rep.t_measure += Seconds(t1);
-    const std::vector<int> misses = FramesMissingTheBound(track, rep, options);
+    const bool stopped = measured < seg.frame_count;
+    const std::vector<int> misses =
+        FramesMissingTheBound(track, track.first_frame + static_cast<int>(measured) - 1, rep, options);
     const int tracked_last = track.last_frame;
     if (!misses.empty()) {
       // The frames before the first miss keep this segment, measured again
@@ -852,18 +907,23 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
       } else {
         AMRG_ASSIGN_OR_RETURN(seg, PackTrackedSegment(track, base, options));
         t1 = std::chrono::steady_clock::now();
-        AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, options, rep));
+        AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, analysed, options, 0, rep).status());
         rep.t_measure += Seconds(t1);
       }
     }
     rep.predicted_node_frames += track.predicted_node_frames();
     AMRG_RETURN_IF_ERROR(emit(std::move(seg)));
-    rep.bound_restarts += misses.size();
     if (misses.empty()) return Status::Ok();
-    if (depth + 1 >= kMaxRestartDepth) {
+    if (last_level) {
+      rep.bound_restarts += static_cast<size_t>(tracked_last - misses.front() + 1);
       for (int f = misses.front(); f <= tracked_last; ++f) AMRG_RETURN_IF_ERROR(track_afresh(f, f, depth + 1));
       return Status::Ok();
     }
+    if (stopped) {
+      rep.bound_restarts += 1;
+      return track_afresh(misses.front(), tracked_last, depth + 1);
+    }
+    rep.bound_restarts += misses.size();
     for (size_t k = 0; k < misses.size(); ++k)
       AMRG_RETURN_IF_ERROR(
           track_afresh(misses[k], k + 1 < misses.size() ? misses[k + 1] - 1 : tracked_last, depth + 1));
@@ -871,6 +931,10 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
   };
   // A frame alone needs no analysis: it is a still segment.
   auto pack_still = [&](int frame_index) -> Status {
+    if (const AnalysedFrames::Entry* kept = analysed.Find(frame_index)) {
+      AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, finish_still(frame_index, kept->frame));
+      return emit(std::move(seg));
+    }
     auto t0 = std::chrono::steady_clock::now();
     AMRG_ASSIGN_OR_RETURN(Frame frame, ReadFrame(files[frame_index]));
     rep.t_read += Seconds(t0);
@@ -886,16 +950,23 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     EncodeReport scratch;  // the frames' repairs and warnings were counted when they were first read
     const auto analysis_start = std::chrono::steady_clock::now();
     for (int i = from; i <= to; ++i) {
+      const AnalysedFrames::Entry* kept = analysed.Find(i);
+      std::optional<AnalysedFrames::Entry> again;  // read and analysed again
+      if (kept == nullptr) {
+        auto t0 = std::chrono::steady_clock::now();
+        AMRG_ASSIGN_OR_RETURN(Frame frame, ReadFrame(files[i]));
+        rep.t_read += Seconds(t0);
+        MapFrameMaterials(sequence_materials, &frame, &scratch.warnings);
+        AMRG_ASSIGN_OR_RETURN(Analysis a, Analyse(frame, files[i], options, scratch));
+        again.emplace(AnalysedFrames::Entry{std::move(frame), std::move(a)});
+      }
+      const AnalysedFrames::Entry& entry = kept != nullptr ? *kept : *again;
+      const Analysis& a = entry.analysis;
       auto t0 = std::chrono::steady_clock::now();
-      AMRG_ASSIGN_OR_RETURN(Frame frame, ReadFrame(files[i]));
-      rep.t_read += Seconds(t0);
-      MapFrameMaterials(sequence_materials, &frame, &scratch.warnings);
-      AMRG_ASSIGN_OR_RETURN(Analysis a, Analyse(frame, files[i], options, scratch));
-      t0 = std::chrono::steady_clock::now();
       AMRG_RETURN_IF_ERROR(afresh.Push(i, a.mesh, a.mu, a.graph));
       rep.t_track += Seconds(t0);
       if (afresh.current().first_frame == i)
-        bases.push_back({std::move(frame), a.mesh.frame_to_welded, VertexNodesWithHosts(a.mesh, a.graph)});
+        bases.push_back({entry.frame, a.mesh.frame_to_welded, VertexNodesWithHosts(a.mesh, a.graph)});
     }
     rep.t_clean += scratch.t_clean;
     rep.t_mu += scratch.t_mu;
@@ -919,6 +990,7 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     for (size_t s = 0; s < tracks.size(); ++s) AMRG_RETURN_IF_ERROR(pack_tracked(tracks[s], tracked_bases[s], 0));
     tracker.reset();
     tracked_bases.clear();
+    analysed.Clear();
     rep.t_pack += Seconds(t0) - (restart_analysis_seconds - analysed_before);
     return Status::Ok();
   };
@@ -950,6 +1022,7 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
       AMRG_RETURN_IF_ERROR(close_tracker());
     }
     if (!tracker) tracker.emplace(options.tracker);
+    analysed.Keep(index, frame, a);
     auto t0 = std::chrono::steady_clock::now();
     AMRG_RETURN_IF_ERROR(tracker->Push(index, a.mesh, a.mu, a.graph));
     rep.t_track += Seconds(t0);

@@ -217,5 +217,26 @@ TEST(BoundRestarts, EveryRemeshedFrameMeetsTheBound) {
               b->size());
 }
 
+// The frames the encoder keeps for its restarts (read and analysed once) are
+// a speed-up only: none kept, some kept or all kept, the bytes are the same.
+TEST(BoundRestarts, KeptFramesChangeNoByte) {
+  TempDir dir;
+  const std::string frames_dir = dir.File("frames");
+  auto seq = WriteRemeshedFigure(8, frames_dir);
+  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+  EncoderOptions options;
+  options.max_error_pct = kRestartTestBound;
+  EncodeReport report;
+  auto all = EncodeToBytes(frames_dir, options, &report);
+  ASSERT_TRUE(all.ok()) << all.status().ToString();
+  ASSERT_GT(report.bound_restarts, 0u) << "no restart: nothing was tested";
+  for (size_t budget : {size_t{0}, (*seq)[0].positions.size() * 3}) {
+    options.analysed_vertex_budget = budget;
+    auto some = EncodeToBytes(frames_dir, options);
+    ASSERT_TRUE(some.ok()) << some.status().ToString();
+    EXPECT_TRUE(*some == *all) << "budget " << budget << " vertices";
+  }
+}
+
 }  // namespace
 }  // namespace amrg

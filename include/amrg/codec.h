@@ -55,12 +55,19 @@ struct EncoderOptions {
   // Tracked (remeshed) frames: samples per surface with which the encoder
   // measures each decoded frame's Hausdorff distance to its input (the
   // frames are read a second time); 0 = not measured.
-  size_t tracked_error_samples = 2000;  // samba_tvm: +44 ms per frame (re-read, two AABB trees)
+  size_t tracked_error_samples = 2000;  // samba_tvm: +30 ms per frame (two surface trees, the queries)
   // Tracked frames whose measured error misses the bound start a new
   // segment, tracked afresh from them (a frame alone in a segment is its own
   // base mesh), so that the bound holds on remeshed input too. false: the
   // segments stay as tracked and the misses are reported (smaller files).
   bool restart_where_bound_missed = true;
+  // Tracked frames kept in memory, read and analysed, up to this many
+  // vertices in all (about 150 B each), so that measuring a segment and
+  // tracking frames afresh after a miss neither reads nor analyses them
+  // again. 2^18 holds 51 of samba_tvm's frames: its encode took 6.1 s
+  // against 8.8 s with none kept (one run each), peak RSS 66 against 27 MB.
+  // The output does not depend on it; 0 keeps none.
+  size_t analysed_vertex_budget = size_t{1} << 18;
   double fps = 0;                  // 0 = unknown
   // 0: store the texture file as given; 1..100: transcode to JPEG at that quality.
   int texture_quality = 0;
