@@ -287,9 +287,9 @@ StatusOr<EncodedSegment> PackTrackedSegment(const TrackSegment& track, const Bas
 // node holds every vertex, at rest. Its graph and tracks take a few bytes
 // instead of the tracked graph's (about 1.3 KB on samba_tvm), and the frame
 // needs no μ or Reeb graph. Frame 0 decodes as for any tracked segment:
-// the base mesh, skinned by identity, plus frame 0's corrections.
-StatusOr<EncodedSegment> PackStillSegment(int frame_index, const Frame& frame, const EncoderOptions& options) {
-  AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeTrackedBaseMesh(frame, options));
+// the base mesh, skinned by identity, plus frame 0's corrections if any.
+StatusOr<EncodedSegment> PackStillSegment(int frame_index, const Frame& frame, EncodedBaseMesh base_mesh,
+                                          const EncoderOptions& options) {
   TrackSegment track;
   track.first_frame = track.last_frame = track.base_frame = frame_index;
   track.levels = 0;
@@ -305,6 +305,45 @@ StatusOr<EncodedSegment> PackStillSegment(int frame_index, const Frame& frame, c
   std::vector<uint32_t> vertex_node(base_mesh.mesh.positions.size(), 0);
   return PackSegment(track, std::move(base_mesh), std::move(vertex_node), BoundingBoxDiagonal(frame.positions),
                      options.store_rotations, options);
+}
+
+// A remeshed keyframe quantised to the bound (--max-error): its base mesh
+// with the fewest position bits whose decoded vertices are all within the
+// bound of the frame's (MatchedVertexBound, metrics.h), so that it needs neither
+// corrections nor a sampled measure, and the bound holds by construction.
+// The bits start at what the quantisation grid's worst case (half a step
+// per axis) allows and rise, a few times at most, where the decode is not
+// proven (rounding, a thin face collapsed to zero area). None where no bit
+// count is (a frame whose faces Draco drops): the keyframe then takes
+// corrections and the measure.
+struct BoundedKeyframe {
+  EncodedSegment segment;
+  double vertex_distance = 0;  // absolute
+};
+StatusOr<std::optional<BoundedKeyframe>> PackBoundedKeyframe(int frame_index, const Frame& frame,
+                                                              const EncoderOptions& options) {
+  Vec3 lo = Vec3::Constant(std::numeric_limits<double>::max()), hi = -lo;
+  for (const Vec3& p : frame.positions) {
+    if (!p.allFinite()) return std::optional<BoundedKeyframe>();
+    lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  }
+  const double bound = options.max_error_pct / 100.0 * BoundingBoxDiagonal(frame.positions);
+  const double side = (hi - lo).maxCoeff();
+  if (!(side > 0) || !(bound > 0)) return std::optional<BoundedKeyframe>();
+  constexpr int kMaxBits = 30;  // Draco's
+  int bits = std::max(1, static_cast<int>(std::ceil(std::log2(side * std::sqrt(3.0) / (2.0 * bound) + 1.0))));
+  for (int tries = 0; tries < 4 && bits <= kMaxBits; ++tries, ++bits) {
+    BaseMeshOptions quantisation = options.base_mesh;
+    quantisation.position_bits = bits;
+    AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeBaseMeshCanonical(frame, quantisation));
+    const std::optional<double> distance = MatchedVertexBound(frame, base_mesh.mesh, 2 * bound);
+    if (!distance || *distance > bound) continue;
+    AMRG_RETURN_IF_ERROR(AttachFaceMaterials(frame, /*exact_layout=*/false,
+                                             static_cast<uint32_t>(frame.materials.size()), &base_mesh));
+    AMRG_ASSIGN_OR_RETURN(EncodedSegment segment, PackStillSegment(frame_index, frame, std::move(base_mesh), options));
+    return std::optional<BoundedKeyframe>(BoundedKeyframe{std::move(segment), *distance});
+  }
+  return std::optional<BoundedKeyframe>();
 }
 
 constexpr uint32_t kConsistentSkinSpreadMilli = 1000;
@@ -873,9 +912,30 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
   std::function<Status(int, int, int)> track_afresh;
   double restart_analysis_seconds = 0;  // of track_afresh's time, what is counted as read, clean, mu, graph, track
   // A segment of one frame: still (PackStillSegment), packed and finished.
+  // Below the coarse bounds, quantised to the bound where that is proven
+  // (PackBoundedKeyframe: no corrections, no measure), else corrected and
+  // measured like any tracked segment. At coarse bounds the corrected
+  // keyframe gives the lower RMS for its bytes (a coarse grid whose
+  // vertices move along their normals onto the surface: samba_tvm E 1,
+  // 8.72 bpvf at surface RMS 0.070 % against 8.63 at 0.092 % quantised);
+  // at fine ones the two lie on one curve (E 0.1 quantised: 13.71 bpvf at
+  // 0.0172 %; corrected, E 0.2: 13.82 at 0.0173 %), and the quantised one
+  // costs a fifth of the time and holds the bound by construction.
   auto finish_still = [&](int frame_index, const Frame& frame) -> StatusOr<EncodedSegment> {
-    AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackStillSegment(frame_index, frame, options));
     const auto t0 = std::chrono::steady_clock::now();
+    if (!options.pose_only && !CoarseBound(options)) {
+      AMRG_ASSIGN_OR_RETURN(std::optional<BoundedKeyframe> bounded, PackBoundedKeyframe(frame_index, frame, options));
+      if (bounded) {
+        FrameQuality& q = rep.frame_quality[static_cast<size_t>(frame_index)];
+        q = FrameQuality();
+        q.max_error_pct = 100.0 * bounded->vertex_distance / BoundingBoxDiagonal(frame.positions);
+        q.keyframe = true;
+        rep.t_measure += Seconds(t0);
+        return std::move(bounded->segment);
+      }
+    }
+    AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeTrackedBaseMesh(frame, options));
+    AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackStillSegment(frame_index, frame, std::move(base_mesh), options));
     AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, analysed, options, 0, rep).status());
     rep.t_measure += Seconds(t0);
     return seg;

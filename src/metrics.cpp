@@ -7,12 +7,14 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <limits>
 #include <map>
 #include <numeric>
 #include <set>
+#include <unordered_map>
 #include <utility>
 
 #include "amrg/io.h"
@@ -325,6 +327,102 @@ StatusOr<FrameError> CompareFrames(const Frame& original, const Frame& decoded,
   if (original.vertex_count() == decoded.vertex_count())
     fe.vertex = VertexToVertex(original.positions, decoded.positions, fe.diagonal);
   return fe;
+}
+
+// ------------------------------------------------------------------ matched vertices
+
+std::optional<double> MatchedVertexBound(const Frame& input, const Frame& decoded, double radius) {
+  if (!(radius > 0) || decoded.positions.empty() || input.triangles.size() != decoded.triangles.size())
+    return std::nullopt;
+  // A grid of cells of side `radius`: a match is in the 27 cells around.
+  auto key = [&](const Vec3& p) {
+    return std::array<int64_t, 3>{static_cast<int64_t>(std::floor(p.x() / radius)),
+                                  static_cast<int64_t>(std::floor(p.y() / radius)),
+                                  static_cast<int64_t>(std::floor(p.z() / radius))};
+  };
+  struct Hash {
+    size_t operator()(const std::array<int64_t, 3>& k) const {
+      return static_cast<size_t>(k[0] * 73856093 ^ k[1] * 19349663 ^ k[2] * 83492791);
+    }
+  };
+  std::unordered_map<std::array<int64_t, 3>, std::vector<uint32_t>, Hash> grid;
+  for (uint32_t c = 0; c < decoded.positions.size(); ++c) {
+    if (!decoded.positions[c].allFinite()) return std::nullopt;
+    grid[key(decoded.positions[c])].push_back(c);
+  }
+  std::vector<uint32_t> match(input.positions.size(), kInvalidIndex);
+  double worst2 = 0;
+  for (const Triangle& t : input.triangles)
+    for (uint32_t v : t) {
+      if (v >= input.positions.size()) return std::nullopt;
+      if (match[v] != kInvalidIndex) continue;
+      const Vec3& p = input.positions[v];
+      if (!p.allFinite()) return std::nullopt;
+      const auto k = key(p);
+      double nearest = radius;
+      for (int64_t dx = -1; dx <= 1; ++dx)
+        for (int64_t dy = -1; dy <= 1; ++dy)
+          for (int64_t dz = -1; dz <= 1; ++dz) {
+            const auto it = grid.find({k[0] + dx, k[1] + dy, k[2] + dz});
+            if (it == grid.end()) continue;
+            for (uint32_t c : it->second) {
+              const double d = (decoded.positions[c] - p).cwiseAbs().maxCoeff();
+              if (d < nearest || (d == nearest && c < match[v])) nearest = d, match[v] = c;
+            }
+          }
+      if (match[v] == kInvalidIndex) return std::nullopt;
+      worst2 = std::max(worst2, (decoded.positions[match[v]] - p).squaredNorm());
+    }
+  // Each vertex stands for its position: the first vertex there.
+  auto position_ids = [](const std::vector<Vec3>& positions) {
+    std::vector<uint32_t> id(positions.size());
+    for (uint32_t v = 0; v < id.size(); ++v) id[v] = v;
+    for (const std::vector<uint32_t>& group : CoincidentVertexGroups(positions))
+      for (uint32_t v : group) id[v] = group[0];
+    return id;
+  };
+  const std::vector<uint32_t> decoded_id = position_ids(decoded.positions);
+  const std::vector<uint32_t> input_id = position_ids(input.positions);
+  auto zero_area = [](const Frame& mesh, const Triangle& t) {
+    return HasZeroArea(mesh.positions[t[0]], mesh.positions[t[1]], mesh.positions[t[2]]);
+  };
+  // The faces as sorted triples of decoded positions, the same multiset.
+  auto sorted_faces = [&](const std::vector<Triangle>& faces, const std::vector<uint32_t>* map) {
+    std::vector<Triangle> out(faces.size());
+    for (size_t f = 0; f < faces.size(); ++f) {
+      Triangle t = faces[f];
+      for (uint32_t& v : t) v = decoded_id[map != nullptr ? (*map)[v] : v];
+      std::sort(t.begin(), t.end());
+      out[f] = t;
+    }
+    std::sort(out.begin(), out.end());
+    return out;
+  };
+  if (sorted_faces(input.triangles, &match) != sorted_faces(decoded.triangles, nullptr)) return std::nullopt;
+  // The metrics leave faces of zero area out (HasZeroArea). A face that
+  // has zero area on one side and not on the other is a segment there, and
+  // what maps onto it is on that side's surface where each of its edges is
+  // an edge of a face with area (so it is on that face).
+  auto segments_covered = [&](const Frame& mesh, const std::vector<uint32_t>& id) {
+    auto edge = [&](uint32_t a, uint32_t b) {
+      const uint64_t x = id[a], y = id[b];
+      return std::min(x, y) << 32 | std::max(x, y);
+    };
+    // A face's edges, and its corners as edges of no length (an edge of a
+    // face of zero area may be a point).
+    std::vector<uint64_t> edges;
+    for (const Triangle& t : mesh.triangles)
+      if (!zero_area(mesh, t))
+        for (int k = 0; k < 3; ++k) edges.push_back(edge(t[k], t[(k + 1) % 3])), edges.push_back(edge(t[k], t[k]));
+    std::sort(edges.begin(), edges.end());
+    for (const Triangle& t : mesh.triangles)
+      if (zero_area(mesh, t))
+        for (int k = 0; k < 3; ++k)
+          if (!std::binary_search(edges.begin(), edges.end(), edge(t[k], t[(k + 1) % 3]))) return false;
+    return true;
+  };
+  if (!segments_covered(decoded, decoded_id) || !segments_covered(input, input_id)) return std::nullopt;
+  return std::sqrt(worst2);
 }
 
 // ------------------------------------------------------------------ seams, jitter

@@ -26,6 +26,11 @@ Status CheckTriangleMesh(const std::vector<Vec3>& positions, const std::vector<T
   return Status::Ok();
 }
 
+bool HasZeroArea(const Vec3& a, const Vec3& b, const Vec3& c) {
+  const double longest = std::max({(b - a).squaredNorm(), (c - b).squaredNorm(), (a - c).squaredNorm()});
+  return !((b - a).cross(c - a).norm() > 1e-12 * longest);
+}
+
 Vec3 ClosestPointOnTriangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
   // Voronoi regions of the triangle's vertices, edges and face, in turn.
   const Vec3 ab = b - a, ac = c - a, ap = p - a;
@@ -71,11 +76,8 @@ StatusOr<SurfaceDistance> SurfaceDistance::Build(const std::vector<Vec3>& positi
   std::vector<uint32_t> kept;
   kept.reserve(triangles.size());
   for (size_t f = 0; f < triangles.size(); ++f) {
-    const Vec3& a = positions[triangles[f][0]];
-    const Vec3& b = positions[triangles[f][1]];
-    const Vec3& c = positions[triangles[f][2]];
-    const double longest = std::max({(b - a).squaredNorm(), (c - b).squaredNorm(), (a - c).squaredNorm()});
-    if ((b - a).cross(c - a).norm() > 1e-12 * longest) kept.push_back(static_cast<uint32_t>(f));
+    const Triangle& t = triangles[f];
+    if (!HasZeroArea(positions[t[0]], positions[t[1]], positions[t[2]])) kept.push_back(static_cast<uint32_t>(f));
   }
   if (kept.empty()) return InvalidData("mesh has no triangle with non-zero area");
 

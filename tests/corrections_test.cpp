@@ -471,7 +471,7 @@ TEST(SceneCut, ACubeThenAFigureAreTwoSegments) {
   ASSERT_TRUE(error.ok());
   EXPECT_LT(error->hausdorff_pct, 10.0) << "the figure comes from the figure's base, not from the cube";
   EXPECT_GE(report.frame_quality[2].max_error_pct, 0) << "measured";
-  EXPECT_TRUE(report.frame_quality[2].sampled);
+  EXPECT_TRUE(report.frame_quality[2].sampled || report.frame_quality[2].keyframe);
 }
 
 }  // namespace

@@ -156,6 +156,50 @@ TEST(SurfaceDistance, DeepTreesAndHintsAgreeWithBruteForce) {
   }
 }
 
+// MatchedVertexBound: the largest vertex move bounds the surface distance
+// when the faces correspond; it refuses where they do not, where a vertex
+// has no match, and where a face collapsed to a segment that no face with
+// area holds (the metrics leave zero-area faces out, so what maps onto it
+// would be uncovered).
+TEST(MatchedVertexBound, BoundsTheSurfaceOnlyWhereTheFacesCorrespond) {
+  // Two triangles sharing the edge 1-2, a unit square folded a little.
+  Frame input;
+  input.positions = {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 1, 0), Vec3(1, 1, 0.2)};
+  input.triangles = {{0, 1, 2}, {1, 3, 2}};
+  // Decoded: moved by at most 0.01, reordered, vertex 2 split in two copies.
+  Frame decoded;
+  decoded.positions = {Vec3(1, 1.01, 0.2), Vec3(0, 1, 0.005), Vec3(0.005, 0, 0), Vec3(1, 0, 0), Vec3(0, 1, 0.005)};
+  decoded.triangles = {{2, 3, 1}, {3, 0, 4}};
+  const auto bound = MatchedVertexBound(input, decoded, 0.05);
+  ASSERT_TRUE(bound.has_value());
+  EXPECT_NEAR(*bound, 0.01, 1e-12);
+  EvalOptions eval;
+  eval.samples = 20000;
+  eval.vertices_in_hausdorff = true;
+  auto error = CompareFrames(input, decoded, eval);
+  ASSERT_TRUE(error.ok());
+  EXPECT_LE(error->hausdorff_pct / 100 * error->diagonal, *bound + 1e-12);
+
+  Frame other_faces = decoded;
+  other_faces.triangles = {{2, 3, 1}, {3, 0, 2}};  // a face the input does not have
+  EXPECT_FALSE(MatchedVertexBound(input, other_faces, 0.05).has_value());
+  EXPECT_FALSE(MatchedVertexBound(input, decoded, 0.004).has_value()) << "vertex 0 moved 0.005: no match";
+
+  // A thin face whose far corner the grid puts on the opposite edge: it
+  // collapses to a segment. With faces across each of its edges, the
+  // segment lies on them; alone (its neighbours removed on both sides),
+  // what maps onto it is uncovered.
+  Frame sliver;
+  sliver.positions = {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0.5, 0.004, 0), Vec3(0.5, -1, 0), Vec3(0.5, 1, 0)};
+  sliver.triangles = {{0, 1, 2}, {0, 3, 1}, {1, 4, 2}, {2, 4, 0}};
+  Frame collapsed = sliver;
+  collapsed.positions[2] = Vec3(0.5, 0, 0);
+  EXPECT_TRUE(MatchedVertexBound(sliver, collapsed, 0.01).has_value()) << "the segment lies on its neighbours";
+  sliver.triangles = collapsed.triangles = {{0, 1, 2}, {0, 3, 1}};
+  EXPECT_FALSE(MatchedVertexBound(sliver, collapsed, 0.01).has_value()) << "edges 1-2 and 2-0 are no face's edges (the check is conservative)";
+  EXPECT_FALSE(MatchedVertexBound(sliver, collapsed, 0.01).has_value()) << "nothing with area holds the segment";
+}
+
 TEST(SurfaceDistance, RejectsMeshWithoutArea) {
   Frame f;
   f.positions = {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(2, 0, 0)};

@@ -217,6 +217,60 @@ TEST(BoundRestarts, EveryRemeshedFrameMeetsTheBound) {
               b->size());
 }
 
+// A remeshed keyframe (a segment of one frame, where tracking missed the
+// bound) is quantised to the bound instead of corrected: no corrections, and
+// the largest distance of a decoded vertex to the input vertex it stands for
+// (faces matched one to one) bounds the Hausdorff distance, below the
+// coarse bounds (0.25 %). Checked on a
+// figure in unwelded pieces (copies of one position along every seam, thin
+// faces that coarse grids collapse), with more samples than the encoder
+// ever takes, every vertex and centroid too.
+TEST(Keyframes, QuantisedToTheBoundNeedNoCorrectionsAndBoundTheSurface) {
+  TempDir dir;
+  const std::string frames_dir = dir.File("frames");
+  SynthOptions synth;
+  synth.frames = 4;
+  synth.triangles = 4000;
+  synth.remesh = true;
+  synth.pieces = true;
+  auto seq = MakeFigureSequence(synth);
+  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+  std::filesystem::create_directories(frames_dir);
+  for (size_t t = 0; t < seq->size(); ++t)
+    ASSERT_TRUE(WriteFrame((*seq)[t], frames_dir + "/frame_000" + std::to_string(t) + ".obj", WriteOptions{}).ok());
+  for (double bound : {0.5, 0.2, 0.1, 0.02}) {
+    EncoderOptions options;
+    options.max_error_pct = bound;
+    EncodeReport report;
+    auto bytes = EncodeToBytes(frames_dir, options, &report);
+    ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+    auto decoded = ReadContainer(*bytes);
+    ASSERT_TRUE(decoded.ok() && BindSegments(*decoded).ok());
+    size_t keyframes = 0;
+    for (const EncodedSegment& seg : decoded->segments) {
+      const FrameQuality& q = report.frame_quality[seg.first_frame];
+      if (!q.keyframe) continue;
+      ++keyframes;
+      EXPECT_EQ(seg.frame_count, 1u);
+      EXPECT_FALSE(seg.corrections.has_value()) << "a keyframe quantised to the bound has no corrections";
+      EXPECT_LE(q.max_error_pct, bound) << "frame " << seg.first_frame;
+      auto frame = DecodeFrame(*decoded, seg.first_frame, ReconstructMethod::kSkin);
+      ASSERT_TRUE(frame.ok());
+      EvalOptions eval;
+      eval.samples = 50000;
+      eval.vertices_in_hausdorff = true;
+      auto error = CompareFrames((*seq)[seg.first_frame], *frame, eval);
+      ASSERT_TRUE(error.ok());
+      EXPECT_LE(error->hausdorff_pct, q.max_error_pct * (1 + 1e-9)) << "bound " << bound << ", frame " << seg.first_frame;
+      EXPECT_GT(error->hausdorff_pct, 0.2 * q.max_error_pct) << "the bound is not loose";
+    }
+    if (bound >= 0.25)
+      EXPECT_EQ(keyframes, 0u) << "at coarse bounds a keyframe is corrected (the lower RMS for its bytes)";
+    else
+      EXPECT_GT(keyframes, 0u) << "bound " << bound << ": no keyframe, nothing was tested";
+  }
+}
+
 // The frames the encoder keeps for its restarts (read and analysed once) are
 // a speed-up only: none kept, some kept or all kept, the bytes are the same.
 TEST(BoundRestarts, KeptFramesChangeNoByte) {

@@ -21,7 +21,10 @@ nlohmann::json FrameQualityJson(const amrg::EncodeReport& rep) {
   nlohmann::json frames = nlohmann::json::array();
   for (const amrg::FrameQuality& q : rep.frame_quality)
     frames.push_back({{"max_error_pct", q.max_error_pct >= 0 ? nlohmann::json(q.max_error_pct) : nlohmann::json(nullptr)},
-                      {"measured", q.max_error_pct < 0 ? "no" : (q.sampled ? "sampled Hausdorff" : "vertex distance")},
+                      {"measured", q.max_error_pct < 0 ? "no"
+                                   : q.sampled  ? "sampled Hausdorff"
+                                   : q.keyframe ? "keyframe vertex distance"
+                                                : "vertex distance"},
                       {"correction_bytes", q.correction_bytes}});
   return frames;
 }
@@ -30,11 +33,11 @@ void PrintErrorSummary(const amrg::EncodeReport& rep, const amrg::EncoderOptions
   struct Worst {
     size_t frames = 0, frame = 0, over = 0, correction_bytes = 0;
     double value = -1;
-  } consistent, tracked;
+  } consistent, tracked, keyframes;
   for (size_t t = 0; t < rep.frame_quality.size(); ++t) {
     const amrg::FrameQuality& q = rep.frame_quality[t];
     if (q.max_error_pct < 0) continue;
-    Worst& w = q.sampled ? tracked : consistent;
+    Worst& w = q.sampled ? tracked : q.keyframe ? keyframes : consistent;
     ++w.frames;
     w.correction_bytes += q.correction_bytes;
     if (q.max_error_pct > w.value) w.value = q.max_error_pct, w.frame = t;
@@ -57,6 +60,10 @@ void PrintErrorSummary(const amrg::EncodeReport& rep, const amrg::EncoderOptions
                                          .substr(0, 5) +
                                      " bits per vertex per frame")
                                         .c_str());
+  if (keyframes.frames)
+    std::printf("error (%s): remeshed keyframes: largest vertex distance %.4f %% of the diagonal (frame %zu, %zu "
+                "frames; quantised to the bound, faces as the input's)\n",
+                bound, keyframes.value, keyframes.frame, keyframes.frames);
   if (tracked.frames)
     std::printf("error (%s): remeshed frames: Hausdorff up to %.4f %% of the diagonal (frame %zu, %zu frames, sampled; "
                 "%s)\n",
@@ -69,6 +76,8 @@ void PrintErrorSummary(const amrg::EncodeReport& rep, const amrg::EncoderOptions
                    "not cover (docs/RECONSTRUCTION.md)", tracked.over, tracked.frames, options.max_error_pct);
   if (consistent.over)  // never: the closed loop guarantees the bound (the encoder checks its own decode)
     amrg::cli::Log(amrg::cli::LogLevel::kWarning, "%zu consistent frames exceed the bound", consistent.over);
+  if (keyframes.over)  // never: a keyframe is quantised to the bound or corrected and measured
+    amrg::cli::Log(amrg::cli::LogLevel::kWarning, "%zu remeshed keyframes exceed the bound", keyframes.over);
 }
 
 }  // namespace

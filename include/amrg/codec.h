@@ -101,10 +101,13 @@ struct FrameQuality {
   // to its input vertex, % of the frame's bbox diagonal (an upper bound of
   // the Hausdorff distance: the faces are the same). Tracked frames (sampled
   // = true): the Hausdorff distance itself, by area-uniform sampling plus
-  // every vertex and decoded triangle centroid (a lower estimate). < 0: not
-  // measured.
+  // every vertex and decoded triangle centroid (a lower estimate). Remeshed
+  // keyframes quantised to the bound (keyframe = true): the largest distance
+  // of a decoded vertex to the input vertex it stands for, faces matched one
+  // to one (an upper bound, as for consistent frames). < 0: not measured.
   double max_error_pct = -1;
   bool sampled = false;
+  bool keyframe = false;
   size_t correction_bytes = 0;  // the frame's share of the CORR chunk
 };
 

@@ -122,6 +122,23 @@ struct FrameError {
 StatusOr<FrameError> CompareFrames(const Frame& original, const Frame& decoded,
                                    const EvalOptions& options, const SurfaceDistance* original_surface = nullptr);
 
+// ------------------------------------------------------------------ matched vertices
+
+// The largest distance between a vertex of `input` (one that a face uses)
+// and the vertex of `decoded` it is matched to, where the matching carries
+// the input's faces onto the decoded faces one to one (as multisets of
+// corner positions: copies of one position are one; a face of zero area on
+// one side only must lie on faces with area there); none where a vertex has
+// no match or the faces differ. Where it is given, every point of every decoded face is within it of the
+// same barycentric point of its input face and the other way round: it
+// bounds the Hausdorff distance, with no sampling. The match is the nearest
+// decoded vertex in the largest coordinate difference (within `radius`):
+// quantisation puts each vertex on its own grid point, within half a step
+// on every axis, and every other grid point at least half a step away on
+// one, so on a grid this match is the vertex's own point (Euclidean
+// nearness is not, near a cell's corner).
+std::optional<double> MatchedVertexBound(const Frame& input, const Frame& decoded, double radius);
+
 // ------------------------------------------------------------------ seams, jitter
 
 // Groups of ≥ 2 vertices with identical positions (coordinate-wise ==) (each group sorted,

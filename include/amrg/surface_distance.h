@@ -19,6 +19,10 @@ namespace amrg {
 Status CheckTriangleMesh(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles,
                          const char* what);
 
+// Whether a triangle's area is zero to rounding (|cross| <= 1e-12 · longest
+// edge²): SurfaceDistance leaves such triangles out, so the metrics do too.
+bool HasZeroArea(const Vec3& a, const Vec3& b, const Vec3& c);
+
 // Exact closest point on a triangle (Voronoi regions of its vertices, edges
 // and face; Ericson, Real-Time Collision Detection §5.1.5). Degenerate
 // triangles give a point of one of their edges.
