@@ -334,11 +334,14 @@ StatusOr<FrameError> CompareFrames(const Frame& original, const Frame& decoded,
 std::optional<double> MatchedVertexBound(const Frame& input, const Frame& decoded, double radius) {
   if (!(radius > 0) || decoded.positions.empty() || input.triangles.size() != decoded.triangles.size())
     return std::nullopt;
-  // A grid of cells of side `radius`: a match is in the 27 cells around.
+  // A grid of cells of side 2·radius: the cube of half-side `radius`
+  // around a point meets two cells per axis, its own and the one on the
+  // side of the cell it is nearer.
+  const double cell = 2 * radius;
   auto key = [&](const Vec3& p) {
-    return std::array<int64_t, 3>{static_cast<int64_t>(std::floor(p.x() / radius)),
-                                  static_cast<int64_t>(std::floor(p.y() / radius)),
-                                  static_cast<int64_t>(std::floor(p.z() / radius))};
+    return std::array<int64_t, 3>{static_cast<int64_t>(std::floor(p.x() / cell)),
+                                  static_cast<int64_t>(std::floor(p.y() / cell)),
+                                  static_cast<int64_t>(std::floor(p.z() / cell))};
   };
   struct Hash {
     size_t operator()(const std::array<int64_t, 3>& k) const {
@@ -360,10 +363,12 @@ std::optional<double> MatchedVertexBound(const Frame& input, const Frame& decode
       if (!p.allFinite()) return std::nullopt;
       const auto k = key(p);
       double nearest = radius;
-      for (int64_t dx = -1; dx <= 1; ++dx)
-        for (int64_t dy = -1; dy <= 1; ++dy)
-          for (int64_t dz = -1; dz <= 1; ++dz) {
-            const auto it = grid.find({k[0] + dx, k[1] + dy, k[2] + dz});
+      std::array<int64_t, 3> side;
+      for (int a = 0; a < 3; ++a) side[a] = p[a] / cell - static_cast<double>(k[a]) < 0.5 ? -1 : 1;
+      for (int64_t dx = 0; dx <= 1; ++dx)
+        for (int64_t dy = 0; dy <= 1; ++dy)
+          for (int64_t dz = 0; dz <= 1; ++dz) {
+            const auto it = grid.find({k[0] + dx * side[0], k[1] + dy * side[1], k[2] + dz * side[2]});
             if (it == grid.end()) continue;
             for (uint32_t c : it->second) {
               const double d = (decoded.positions[c] - p).cwiseAbs().maxCoeff();
@@ -408,18 +413,31 @@ std::optional<double> MatchedVertexBound(const Frame& input, const Frame& decode
       const uint64_t x = id[a], y = id[b];
       return std::min(x, y) << 32 | std::max(x, y);
     };
-    // A face's edges, and its corners as edges of no length (an edge of a
-    // face of zero area may be a point).
-    std::vector<uint64_t> edges;
-    for (const Triangle& t : mesh.triangles)
-      if (!zero_area(mesh, t))
-        for (int k = 0; k < 3; ++k) edges.push_back(edge(t[k], t[(k + 1) % 3])), edges.push_back(edge(t[k], t[k]));
-    std::sort(edges.begin(), edges.end());
-    for (const Triangle& t : mesh.triangles)
-      if (zero_area(mesh, t))
-        for (int k = 0; k < 3; ++k)
-          if (!std::binary_search(edges.begin(), edges.end(), edge(t[k], t[(k + 1) % 3]))) return false;
-    return true;
+    // The edges of the zero-area faces (few), each to be found among the
+    // edges of the faces with area, or their corners (an edge of a face of
+    // zero area may be a point).
+    std::vector<uint64_t> needed;
+    std::vector<uint8_t> zero(mesh.triangles.size());
+    for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+      const Triangle& t = mesh.triangles[f];
+      zero[f] = zero_area(mesh, t);
+      if (zero[f])
+        for (int k = 0; k < 3; ++k) needed.push_back(edge(t[k], t[(k + 1) % 3]));
+    }
+    if (needed.empty()) return true;
+    std::sort(needed.begin(), needed.end());
+    needed.erase(std::unique(needed.begin(), needed.end()), needed.end());
+    std::vector<uint8_t> found(needed.size(), 0);
+    auto mark = [&](uint64_t e) {
+      const auto it = std::lower_bound(needed.begin(), needed.end(), e);
+      if (it != needed.end() && *it == e) found[static_cast<size_t>(it - needed.begin())] = 1;
+    };
+    for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+      if (zero[f]) continue;
+      const Triangle& t = mesh.triangles[f];
+      for (int k = 0; k < 3; ++k) mark(edge(t[k], t[(k + 1) % 3])), mark(edge(t[k], t[k]));
+    }
+    return std::all_of(found.begin(), found.end(), [](uint8_t x) { return x != 0; });
   };
   if (!segments_covered(decoded, decoded_id) || !segments_covered(input, input_id)) return std::nullopt;
   return std::sqrt(worst2);
