@@ -94,7 +94,8 @@ int main(int argc, char** argv) {
   app.add_option("--max-error,-e", options.max_error_pct,
                  "error bound in % of each frame's bbox diagonal: every decoded frame of a consistent-connectivity "
                  "sequence is within it of its input (per vertex, so Hausdorff too); corrections are stored to meet it; "
-                 "a remeshed frame that misses it (measured) starts a new segment")
+                 "a remeshed frame that misses it (measured) starts a new segment; below 0.25 a remeshed frame alone "
+                 "in its segment (a keyframe) is quantised so that every vertex is within it, faces as the input's")
       ->check(CLI::Range(1e-4, 100.0))->capture_default_str();
   app.add_flag("--pose-only", options.pose_only, "no corrections: the pose layer alone (the paper's mode, smallest files)");
   app.add_option("--tangent-step-ratio", options.tangent_step_ratio,
