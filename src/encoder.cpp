@@ -616,6 +616,7 @@ struct Analysis {
 StatusOr<Analysis> Analyse(const Frame& frame, const std::string& name, const EncoderOptions& options,
                            EncodeReport& rep) {
   Analysis a;
+  rep.analysed_frames += 1;
   auto t0 = std::chrono::steady_clock::now();
   auto mesh = CleanFrame(frame);
   if (!mesh.ok()) return Status(mesh.status().code(), name + ": " + mesh.status().message());
@@ -1029,6 +1030,7 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
         bases.push_back({entry.frame, a.mesh.frame_to_welded, VertexNodesWithHosts(a.mesh, a.graph)});
     }
     rep.t_clean += scratch.t_clean;
+    rep.analysed_frames += scratch.analysed_frames;
     rep.t_mu += scratch.t_mu;
     rep.t_graph += scratch.t_graph;
     restart_analysis_seconds += Seconds(analysis_start);
@@ -1039,7 +1041,11 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     for (size_t s = 0; s < tracks.size(); ++s) AMRG_RETURN_IF_ERROR(pack_tracked(tracks[s], bases[s], depth));
     return Status::Ok();
   };
+  // Set by the probes (track_frame): every tracked frame a keyframe, up to
+  // where the tracker's range would have ended.
+  bool keyframes_only = false;
   auto close_tracker = [&]() -> Status {
+    keyframes_only = false;
     if (!tracker) return Status::Ok();
     auto t0 = std::chrono::steady_clock::now();
     const double analysed_before = restart_analysis_seconds;
@@ -1074,7 +1080,29 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     return Status::Ok();
   };
   double tracked_base_area = 0;  // surface area of the current tracked segment's base frame
+  // The probe: where the tracker holds one segment and it reaches its
+  // second frame, that segment is packed and its second frame measured at
+  // once (PackTrackedSegment, FinishTrackedSegment stopping at the miss).
+  // Where it misses, the packing would cut the segment to its base and track
+  // afresh from the miss (pack_tracked), so that is done now: the base is a
+  // keyframe and the tracker starts again from the frame that missed. After
+  // kMaxRestartDepth such misses in a row, as on the last restart level,
+  // every frame is a keyframe up to where the tracker's range would have
+  // ended (close_tracker: a --segment-every boundary, a consistent run, the
+  // end), and those frames are not analysed at all (no μ, no graph). The
+  // bytes are those of packing the whole range first (on the sequences of
+  // docs/RECONSTRUCTION.md); the analysis of most keyframes is spared.
+  const bool probing = !options.pose_only && options.restart_where_bound_missed && options.tracked_error_samples > 0;
+  int probe_misses = 0;  // in a row
+  auto emit_keyframe = [&](int index, const Frame& frame) -> Status {
+    AMRG_ASSIGN_OR_RETURN(EncodedSegment still, finish_still(index, frame));
+    return emit(std::move(still));
+  };
   auto track_frame = [&](int index, Frame frame) -> Status {
+    if (keyframes_only) {
+      rep.bound_restarts += 1;
+      return emit_keyframe(index, frame);
+    }
     AMRG_ASSIGN_OR_RETURN(Analysis a, Analyse(frame, files[index], options, rep));
     const double area = SurfaceArea(frame.positions, frame.triangles);
     if (tracker && std::fabs(area - tracked_base_area) > kShapeCutAreaShare * tracked_base_area) {
@@ -1089,7 +1117,35 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     if (tracker->current().first_frame == index) {  // the base frame of a new segment
       tracked_base_area = area;
       tracked_bases.push_back({std::move(frame), a.mesh.frame_to_welded, VertexNodesWithHosts(a.mesh, a.graph)});
+      return Status::Ok();
     }
+    if (!probing || tracked_bases.size() != 1 || tracker->current().first_frame != index - 1) return Status::Ok();
+    t0 = std::chrono::steady_clock::now();
+    AMRG_ASSIGN_OR_RETURN(EncodedSegment probe, PackTrackedSegment(tracker->current(), tracked_bases.back(), options));
+    AMRG_RETURN_IF_ERROR(FinishTrackedSegment(probe, files, analysed, options, 1, rep).status());
+    rep.t_measure += Seconds(t0);
+    if (!MissesTheBound(rep.frame_quality[static_cast<size_t>(index)], options)) {
+      probe_misses = 0;
+      return Status::Ok();
+    }
+    rep.bound_restarts += 1;
+    const BaseFrame base = std::move(tracked_bases.back());
+    tracker.reset();
+    tracked_bases.clear();
+    AMRG_RETURN_IF_ERROR(emit_keyframe(index - 1, base.frame));
+    if (++probe_misses >= kMaxRestartDepth) {
+      probe_misses = 0;
+      keyframes_only = true;
+      analysed.Clear();
+      return emit_keyframe(index, frame);
+    }
+    // Tracked afresh from the frame that missed: it is the new base.
+    tracker.emplace(options.tracker);
+    t0 = std::chrono::steady_clock::now();
+    AMRG_RETURN_IF_ERROR(tracker->Push(index, a.mesh, a.mu, a.graph));
+    rep.t_track += Seconds(t0);
+    tracked_base_area = area;
+    tracked_bases.push_back({std::move(frame), a.mesh.frame_to_welded, VertexNodesWithHosts(a.mesh, a.graph)});
     return Status::Ok();
   };
   auto start_consistent = [&](int index, const Frame& frame) -> Status {

@@ -271,6 +271,30 @@ TEST(Keyframes, QuantisedToTheBoundNeedNoCorrectionsAndBoundTheSurface) {
   }
 }
 
+// Where tracking keeps failing (a bound no pose layer of this figure holds),
+// the probes turn the frames into keyframes, most of them without any
+// analysis, and every one within the bound.
+TEST(Probes, AnUntrackableStretchIsKeyframesMostlyNotAnalysed) {
+  TempDir dir;
+  const std::string frames_dir = dir.File("frames");
+  auto seq = WriteRemeshedFigure(24, frames_dir);
+  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+  EncoderOptions options;
+  options.max_error_pct = 0.02;
+  EncodeReport report;
+  auto bytes = EncodeToBytes(frames_dir, options, &report);
+  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+  EXPECT_EQ(report.segments, seq->size()) << "every frame a keyframe";
+  EXPECT_LT(report.analysed_frames, seq->size() / 2) << "the keyframe runs skip the analysis";
+  EXPECT_GT(report.analysed_frames, 0u) << "the probes analyse";
+  for (size_t t = 0; t < seq->size(); ++t) {
+    EXPECT_GE(report.frame_quality[t].max_error_pct, 0) << "frame " << t << " measured";
+    EXPECT_LE(report.frame_quality[t].max_error_pct, options.max_error_pct) << "frame " << t;
+  }
+  std::printf("[ probes ] %zu frames, %zu segments, %zu analysed, %zu bytes\n", seq->size(), report.segments,
+              report.analysed_frames, bytes->size());
+}
+
 // The frames the encoder keeps for its restarts (read and analysed once) are
 // a speed-up only: none kept, some kept or all kept, the bytes are the same.
 TEST(BoundRestarts, KeptFramesChangeNoByte) {

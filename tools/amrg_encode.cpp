@@ -213,7 +213,7 @@ int main(int argc, char** argv) {
           {"frames", rep.frames}, {"first_frame", options.first_frame}, {"segments", rep.segments}, {"nodes", rep.nodes},
           {"predicted_node_frames", rep.predicted_node_frames}, {"node_frames", rep.node_frames},
           {"consistent_segments", rep.consistent_segments}, {"consistent_frames", rep.consistent_frames},
-          {"shape_cuts", rep.shape_cuts}, {"bound_restarts", rep.bound_restarts},
+          {"shape_cuts", rep.shape_cuts}, {"bound_restarts", rep.bound_restarts}, {"analysed_frames", rep.analysed_frames},
           {"input_bytes", rep.input_bytes}, {"canonical_bytes", rep.canonical_bytes}, {"warnings", rep.warnings},
           {"bytes", {{"total", rep.bytes_total}, {"base_mesh", rep.bytes_base_mesh}, {"texture", rep.bytes_texture},
                      {"binding", rep.bytes_binding}, {"tracks", rep.bytes_tracks}, {"graph", rep.bytes_graph},

@@ -124,10 +124,15 @@ struct EncodeReport {
   // Remeshed frames that started a new segment because their surface area
   // differs by more than 25 % from the segment's base frame (another shape).
   size_t shape_cuts = 0;
-  // Remeshed frames that started a new segment because, decoded with
-  // corrections, they missed the bound in the segment they were tracked in
-  // (EncoderOptions::restart_where_bound_missed).
+  // Remeshed frames that started a segment because, decoded with
+  // corrections, they (or the probe of their segment's second frame) missed
+  // the bound in the segment they were tracked in, or that came after such
+  // misses on the last restart level (EncoderOptions::restart_where_bound_missed).
   size_t bound_restarts = 0;
+  // Frame analyses (clean, μ, Reeb graph) the encoder ran, restarts
+  // included: remeshed frames encoded as keyframes after failed probes are
+  // not analysed at all.
+  size_t analysed_frames = 0;
   // Bytes per part (payloads, summed over segments).
   size_t bytes_total = 0, bytes_base_mesh = 0, bytes_texture = 0, bytes_binding = 0,
          bytes_tracks = 0, bytes_graph = 0, bytes_colors = 0, bytes_corrections = 0;
