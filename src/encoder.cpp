@@ -23,6 +23,7 @@
 #include "amrg/join.h"
 #include "amrg/materials.h"
 #include "amrg/metrics.h"
+#include "amrg/point_grid.h"
 #include "amrg/surface_corrections.h"
 #include "amrg/texture.h"
 #include "amrg/version.h"
@@ -67,32 +68,19 @@ std::vector<uint32_t> CanonicalVertexNodes(const Frame& canonical, const BaseFra
                                            const std::unordered_map<uint32_t, uint32_t>& node_to_track) {
   const auto& src = base.frame.positions;
   const double diag = std::max(BoundingBoxDiagonal(src), 1e-12);
-  const double cell = diag / 256.0;
-  auto key = [&](const Vec3& p) {
-    return std::array<int64_t, 3>{static_cast<int64_t>(std::floor(p.x() / cell)),
-                                  static_cast<int64_t>(std::floor(p.y() / cell)),
-                                  static_cast<int64_t>(std::floor(p.z() / cell))};
-  };
-  struct Hash {
-    size_t operator()(const std::array<int64_t, 3>& k) const {
-      return static_cast<size_t>(k[0] * 73856093 ^ k[1] * 19349663 ^ k[2] * 83492791);
-    }
-  };
-  std::unordered_map<std::array<int64_t, 3>, std::vector<uint32_t>, Hash> grid;
+  PointGrid grid(diag / 256.0);
   for (uint32_t v = 0; v < src.size(); ++v)
-    if (base.frame_to_welded[v] != kInvalidIndex) grid[key(src[v])].push_back(v);
+    if (base.frame_to_welded[v] != kInvalidIndex) grid.Insert(v, src[v]);
   std::vector<uint32_t> out(canonical.positions.size(), kInvalidIndex);
   for (size_t c = 0; c < canonical.positions.size(); ++c) {
     const Vec3& p = canonical.positions[c];
-    const auto k = key(p);
+    const PointGrid::Cell k = grid.CellOf(p);
     uint32_t best = kInvalidIndex;
     double best_d = 1e300;
     for (int64_t dx = -1; dx <= 1; ++dx)
       for (int64_t dy = -1; dy <= 1; ++dy)
         for (int64_t dz = -1; dz <= 1; ++dz) {
-          auto it = grid.find({k[0] + dx, k[1] + dy, k[2] + dz});
-          if (it == grid.end()) continue;
-          for (uint32_t v : it->second) {
+          for (uint32_t v : grid.Points({k[0] + dx, k[1] + dy, k[2] + dz})) {
             const double d = (src[v] - p).squaredNorm();
             if (d < best_d || (d == best_d && v < best)) best_d = d, best = v;
           }

@@ -18,6 +18,7 @@
 #include <utility>
 
 #include "amrg/io.h"
+#include "amrg/point_grid.h"
 
 namespace amrg {
 namespace {
@@ -337,21 +338,10 @@ std::optional<double> MatchedVertexBound(const Frame& input, const Frame& decode
   // A grid of cells of side 2·radius: the cube of half-side `radius`
   // around a point meets two cells per axis, its own and the one on the
   // side of the cell it is nearer.
-  const double cell = 2 * radius;
-  auto key = [&](const Vec3& p) {
-    return std::array<int64_t, 3>{static_cast<int64_t>(std::floor(p.x() / cell)),
-                                  static_cast<int64_t>(std::floor(p.y() / cell)),
-                                  static_cast<int64_t>(std::floor(p.z() / cell))};
-  };
-  struct Hash {
-    size_t operator()(const std::array<int64_t, 3>& k) const {
-      return static_cast<size_t>(k[0] * 73856093 ^ k[1] * 19349663 ^ k[2] * 83492791);
-    }
-  };
-  std::unordered_map<std::array<int64_t, 3>, std::vector<uint32_t>, Hash> grid;
+  PointGrid grid(2 * radius);
   for (uint32_t c = 0; c < decoded.positions.size(); ++c) {
     if (!decoded.positions[c].allFinite()) return std::nullopt;
-    grid[key(decoded.positions[c])].push_back(c);
+    grid.Insert(c, decoded.positions[c]);
   }
   std::vector<uint32_t> match(input.positions.size(), kInvalidIndex);
   double worst2 = 0;
@@ -361,20 +351,17 @@ std::optional<double> MatchedVertexBound(const Frame& input, const Frame& decode
       if (match[v] != kInvalidIndex) continue;
       const Vec3& p = input.positions[v];
       if (!p.allFinite()) return std::nullopt;
-      const auto k = key(p);
-      double nearest = radius;
+      const PointGrid::Cell k = grid.CellOf(p);
       std::array<int64_t, 3> side;
-      for (int a = 0; a < 3; ++a) side[a] = p[a] / cell - static_cast<double>(k[a]) < 0.5 ? -1 : 1;
+      for (int a = 0; a < 3; ++a) side[a] = p[a] / grid.side() - static_cast<double>(k[a]) < 0.5 ? -1 : 1;
+      double nearest = radius;
       for (int64_t dx = 0; dx <= 1; ++dx)
         for (int64_t dy = 0; dy <= 1; ++dy)
-          for (int64_t dz = 0; dz <= 1; ++dz) {
-            const auto it = grid.find({k[0] + dx * side[0], k[1] + dy * side[1], k[2] + dz * side[2]});
-            if (it == grid.end()) continue;
-            for (uint32_t c : it->second) {
+          for (int64_t dz = 0; dz <= 1; ++dz)
+            for (uint32_t c : grid.Points({k[0] + dx * side[0], k[1] + dy * side[1], k[2] + dz * side[2]})) {
               const double d = (decoded.positions[c] - p).cwiseAbs().maxCoeff();
               if (d < nearest || (d == nearest && c < match[v])) nearest = d, match[v] = c;
             }
-          }
       if (match[v] == kInvalidIndex) return std::nullopt;
       worst2 = std::max(worst2, (decoded.positions[match[v]] - p).squaredNorm());
     }
