@@ -126,7 +126,7 @@ int Forge(const std::string& dir, const std::vector<std::string>& seeds) {
     if (!chunks.ok()) continue;
     int index = 0;
     for (const amrg::ChunkInfo& c : *chunks) {
-      static const char* const kForged[] = {"BMSH", "CUVS", "FMAT", "GRPH", "SKIN", "TRCK", "CORR", "CORA", "FIDX"};
+      static const char* const kForged[] = {"BMSH", "CUVS", "FMAT", "GRPH", "SKIN", "TRCK", "CORR", "CORA", "CORS", "FIDX"};
       if (std::find(std::begin(kForged), std::end(kForged), c.type) == std::end(kForged)) continue;
       const std::string payload = file.substr(c.offset + 8, GetU32(file, c.offset + 4));
       const std::string tag = "s" + std::to_string(s) + "_" + c.type + std::to_string(index++);
@@ -137,8 +137,17 @@ int Forge(const std::string& dir, const std::vector<std::string>& seeds) {
         PutU32(&forged, at, 0x7fffffffu);
         emit(WithPayload(file, c.offset, forged), tag + "_int32max_" + std::to_string(at));
       }
-      if (c.type == "TRCK" || c.type == "CORR" || c.type == "CORA") {
+      if (c.type == "TRCK" || c.type == "CORR" || c.type == "CORA" || c.type == "CORS") {
         size_t pos = 0;
+        // CORS: the subdivision levels come first; forged too (0, 3, large).
+        const uint64_t levels = c.type == "CORS" ? GetVarint(payload, &pos) : 0;
+        const std::string prefix = payload.substr(0, pos);
+        if (c.type == "CORS")
+          for (uint64_t l : {uint64_t{0}, levels + 1, uint64_t{3}, uint64_t{1} << 40}) {
+            std::string forged;
+            PutVarint(&forged, l);
+            emit(WithPayload(file, c.offset, forged + payload.substr(pos)), tag + "_levels_" + std::to_string(l));
+          }
         const uint64_t items = GetVarint(payload, &pos), frames = GetVarint(payload, &pos);
         const std::string rest = payload.substr(pos);
         const uint64_t limit = c.type == "TRCK" ? amrg::ContainerLimits::kMaxNodeFrames
@@ -147,7 +156,7 @@ int Forge(const std::string& dir, const std::vector<std::string>& seeds) {
             {items, limit / std::max<uint64_t>(items, 1)}, {items, limit / std::max<uint64_t>(items, 1) + 1},
             {limit / std::max<uint64_t>(frames, 1), frames}, {2 * items, frames}, {items, 2 * frames}};
         for (const auto& [a, b] : counts) {
-          std::string forged;
+          std::string forged = prefix;
           PutVarint(&forged, a);
           PutVarint(&forged, b);
           emit(WithPayload(file, c.offset, forged + rest),

@@ -14,6 +14,7 @@
 
 #include "amrg/container.h"
 #include "amrg/io.h"
+#include "amrg/subdivision.h"
 #include "amrg/version.h"
 #include "bitstream.h"
 #include "codecs.h"
@@ -58,6 +59,7 @@ enum ChunkType : uint32_t {
   kChunkFaceMaterials = FourCc("FMAT"),  // segment: per-triangle material indices (optional; since 1.2)
   kChunkCorrections = FourCc("CORR"),  // segment: per-vertex corrections (optional; since 1.2)
   kChunkAdaptiveCorrections = FourCc("CORA"),  // segment: the same, models carried over frames (optional; since 1.5)
+  kChunkSubdividedCorrections = FourCc("CORS"),  // segment: CORA's on the subdivided base mesh (optional; since 1.6)
   kChunkFrameIndex = FourCc("FIDX"),   // where each segment starts (optional, before END; since 1.3)
   kChunkEnd = FourCc("END "),      // last chunk, empty
 };
@@ -73,7 +75,8 @@ bool IsKnownType(uint32_t t) {
     case kChunkHead: case kChunkTexture: case kChunkSegment: case kChunkBaseMesh:
     case kChunkGraph: case kChunkSkin: case kChunkTracks: case kChunkCornerUvs:
     case kChunkSkinParameters: case kChunkMaterials: case kChunkExtraTexture: case kChunkFaceMaterials:
-    case kChunkCorrections: case kChunkAdaptiveCorrections: case kChunkFrameIndex: case kChunkEnd:
+    case kChunkCorrections: case kChunkAdaptiveCorrections: case kChunkSubdividedCorrections:
+    case kChunkFrameIndex: case kChunkEnd:
       return true;
     default:
       return false;
@@ -336,10 +339,22 @@ Status ValidateSegment(const EncodedSegment& g, size_t i, uint64_t first_frame, 
     return InvalidArgument(w + ".base_mesh.face_materials in a sequence without materials");
   if (g.skin_parameters && !g.binding.vertices.empty())
     return InvalidArgument(w + " has skin_parameters and a stored binding: the parameters only say how to derive one");
-  if (g.corrections && (g.corrections->vertex_count != *vertices || g.corrections->frame_count != g.frame_count))
+  if (g.subdivision_levels > kMaxSubdivisionLevels || (g.subdivision_levels > 0 && !g.corrections))
+    return InvalidArgument(w + ".subdivision_levels " + std::to_string(g.subdivision_levels) +
+                           (g.corrections ? " (at most " + std::to_string(kMaxSubdivisionLevels) + ")"
+                                          : " without corrections"));
+  if (g.subdivision_levels > 0 && g.corrections->coding != CorrectionCoding::kAdaptive)
+    return InvalidArgument(w + ": subdivided corrections are coded as CORA's (CORS), not per frame");
+  size_t corrected_vertices = *vertices;
+  if (g.subdivision_levels > 0) {
+    auto fine = SubdivideTriangles(g.base_mesh.mesh.triangles, *vertices, g.subdivision_levels, &corrected_vertices);
+    if (!fine.ok()) return InvalidArgument(w + ".base_mesh: " + fine.status().message());
+  }
+  if (g.corrections &&
+      (g.corrections->vertex_count != corrected_vertices || g.corrections->frame_count != g.frame_count))
     return InvalidArgument(w + ".corrections are for " + std::to_string(g.corrections->vertex_count) +
                            " vertices x " + std::to_string(g.corrections->frame_count) + " frames, the segment has " +
-                           std::to_string(*vertices) + " x " + std::to_string(g.frame_count));
+                           std::to_string(corrected_vertices) + " x " + std::to_string(g.frame_count));
   if (g.binding.vertices.empty() && !AnyVertexHasANode(g.graph)) {
     return InvalidArgument(w + " stores no binding and no vertex with a node (graph.vertex_node): "
                                "no decoder could derive its skin");
@@ -539,6 +554,11 @@ uint64_t SegmentBytes(const EncodedSegment& g) {
 constexpr uint64_t kTrackDecodeBytesPerNodeFrame = 3 * 8 + 32 + 1 + sizeof(Vec3) + sizeof(Eigen::Quaterniond);
 constexpr uint64_t kCorrectionDecodeBytesPerVertexFrame = 3 * 4;
 constexpr uint64_t kCorrectionDecodeBytesPerVertex = 64;
+// What the decoder derives for a CORS segment (BindSegment: the subdivided
+// mesh, its binding and correction frames), per subdivided vertex and face.
+constexpr uint64_t kSubdividedBytesPerVertex =
+    sizeof(Vec3) + sizeof(std::array<SkinInfluence, SkinBinding::kMaxInfluences>) + sizeof(Mat3) + 4;
+constexpr uint64_t kSubdividedBytesPerFace = sizeof(Triangle);
 
 // A TRCK or CORR payload starts with two counts (nodes or vertices, then
 // frames) that size everything its decoder allocates: they must be the
@@ -546,8 +566,10 @@ constexpr uint64_t kCorrectionDecodeBytesPerVertex = 64;
 // the payload is decoded. A payload too short to hold them is left to its
 // decoder's own error.
 Status CheckDeclaredCounts(const RawChunk& c, const char* what, uint64_t expected_items, uint32_t expected_frames,
-                           uint64_t bytes_per_item_frame, uint64_t bytes_per_item, uint64_t budget_left) {
-  ByteReader r(c.payload, c.offset + 8);
+                           uint64_t bytes_per_item_frame, uint64_t bytes_per_item, uint64_t budget_left,
+                           size_t skip = 0) {
+  if (skip > c.payload.size()) return Status::Ok();
+  ByteReader r(std::string_view(c.payload).substr(skip), c.offset + 8 + skip);
   uint64_t items = 0, frames = 0;
   if (!r.ReadVarint(&items).ok() || !r.ReadVarint(&frames).ok()) return Status::Ok();
   if (items != expected_items || frames != expected_frames)
@@ -640,19 +662,42 @@ Status ContainerParser::CloseSegment() {
   if (g.binding.vertices.empty() && !AnyVertexHasANode(g.graph))
     return ChunkError(*open->grph, "no SKIN chunk and no vertex with a node: the segment cannot be decoded");
   if (open->corr) {
-    AMRG_RETURN_IF_ERROR(CheckDeclaredCounts(*open->corr, "corrections", vertices, g.frame_count,
-                                             kCorrectionDecodeBytesPerVertexFrame, kCorrectionDecodeBytesPerVertex,
-                                             budget_left()));
-    const CorrectionCoding coding = TypeOf(open->corr->type) == kChunkAdaptiveCorrections
-                                        ? CorrectionCoding::kAdaptive
-                                        : CorrectionCoding::kPerFrame;
-    auto corrections = DecodeVertexCorrections(open->corr->payload, g.base_mesh.mesh.triangles, coding);
+    const uint32_t type = TypeOf(open->corr->type);
+    const CorrectionCoding coding = type == kChunkCorrections ? CorrectionCoding::kPerFrame : CorrectionCoding::kAdaptive;
+    std::string_view payload = open->corr->payload;
+    size_t corrected_vertices = vertices;
+    std::vector<Triangle> subdivided;  // CORS: the neighbours of the subdivided mesh's vertices
+    if (type == kChunkSubdividedCorrections) {
+      ByteReader r(payload, open->corr->offset + 8);
+      uint32_t levels = 0;
+      Status read = r.ReadVarintMax32(kMaxSubdivisionLevels, "subdivision levels", &levels);
+      if (read.ok() && levels == 0) read = r.Invalid("subdivision levels 0 (CORA holds corrections on the base mesh)");
+      if (!read.ok()) return ChunkError(*open->corr, read);
+      // The finer faces (4^levels per base face) are held while the values
+      // decode, and the decoder's subdivided mesh later: charged first.
+      const uint64_t faces = g.base_mesh.mesh.triangles.size() << (2 * levels);
+      if (faces * (sizeof(Triangle) + kSubdividedBytesPerFace) > budget_left())
+        return ChunkError(*open->corr, ResourceExhausted("subdivided corrections: " + std::to_string(faces) +
+                                                         " faces exceed what the decode budget's max_memory_bytes leaves"));
+      auto fine = SubdivideTriangles(g.base_mesh.mesh.triangles, vertices, levels, &corrected_vertices);
+      if (!fine.ok()) return ChunkError(*open->corr, fine.status());
+      subdivided = std::move(fine).value();
+      g.subdivision_levels = levels;
+      payload = r.rest();
+    }
+    AMRG_RETURN_IF_ERROR(CheckDeclaredCounts(*open->corr, "corrections", corrected_vertices, g.frame_count,
+                                             kCorrectionDecodeBytesPerVertexFrame,
+                                             kCorrectionDecodeBytesPerVertex +
+                                                 (g.subdivision_levels > 0 ? kSubdividedBytesPerVertex : 0),
+                                             budget_left(), open->corr->payload.size() - payload.size()));
+    auto corrections = DecodeVertexCorrections(
+        payload, g.subdivision_levels > 0 ? subdivided : g.base_mesh.mesh.triangles, coding);
     if (!corrections.ok()) return ChunkError(*open->corr, corrections.status());
-    if (corrections->vertex_count != vertices || corrections->frame_count != g.frame_count)
+    if (corrections->vertex_count != corrected_vertices || corrections->frame_count != g.frame_count)
       return ChunkError(*open->corr, "corrections of " + std::to_string(corrections->vertex_count) + " vertices x " +
                                          std::to_string(corrections->frame_count) + " frames for a segment of " +
-                                         std::to_string(vertices) + " vertices x " + std::to_string(g.frame_count) +
-                                         " frames");
+                                         std::to_string(corrected_vertices) + " vertices x " +
+                                         std::to_string(g.frame_count) + " frames");
     g.corrections = std::move(corrections).value();
   }
   held_ += SegmentBytes(g);
@@ -799,7 +844,8 @@ Status ContainerParser::Feed(const RawChunk& c) {
     case kChunkSkinParameters:
     case kChunkFaceMaterials:
     case kChunkCorrections:
-    case kChunkAdaptiveCorrections: {
+    case kChunkAdaptiveCorrections:
+    case kChunkSubdividedCorrections: {
       if (!open_) return ChunkError(c, "segment chunk outside a segment (no SEGM before it)");
       OpenSegment& o = *open_;
       std::optional<RawChunk>& slot = type == kChunkBaseMesh ? o.bmsh
@@ -811,7 +857,7 @@ Status ContainerParser::Feed(const RawChunk& c) {
                                       : type == kChunkSkinParameters ? o.sknp
                                                                      : o.corr;
       if (slot) {
-        // CORR and CORA share one slot: a segment has one set of corrections.
+        // CORR, CORA and CORS share one slot: a segment has one set of corrections.
         const std::string what = slot->type == c.type ? PrintableType(c.type) + " chunk"
                                                       : "corrections chunk (" + PrintableType(slot->type) + " and " +
                                                             PrintableType(c.type) + ")";
@@ -1039,8 +1085,29 @@ bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const E
          d.List(n + ".tracks.positions", s.positions, t.positions) &&
          d.List(n + ".tracks.rotations", s.rotations, t.rotations, same_quat) &&
          d.List(n + ".tracks.status", s.status, t.status) && SameCorrections(d, n + ".corrections", a.corrections, b.corrections) &&
+         d.Field(n + ".subdivision_levels", a.subdivision_levels, b.subdivision_levels) &&
          SameExtras(d, n + ".extra_chunks", a.extra_chunks, b.extra_chunks);
 }
+
+}  // namespace
+
+StatusOr<std::string> EncodeSegmentCorrections(const EncodedSegment& g, std::vector<size_t>* frame_bytes) {
+  if (!g.corrections) return InvalidArgument("the segment has no corrections to encode");
+  std::string out;
+  if (g.subdivision_levels == 0) {
+    AMRG_ASSIGN_OR_RETURN(out, EncodeVertexCorrections(*g.corrections, g.base_mesh.mesh.triangles, frame_bytes));
+    return out;
+  }
+  size_t vertices = 0;
+  AMRG_ASSIGN_OR_RETURN(std::vector<Triangle> fine,
+                        SubdivideTriangles(g.base_mesh.mesh.triangles, g.base_mesh.mesh.positions.size(),
+                                           g.subdivision_levels, &vertices));
+  ByteWriter(&out).PutVarint(g.subdivision_levels);
+  AMRG_ASSIGN_OR_RETURN(std::string values, EncodeVertexCorrections(*g.corrections, fine, frame_bytes));
+  return out + values;
+}
+
+namespace {
 
 // Segment `index`'s chunks, appended to `out` in the reference order.
 Status AppendSegmentChunks(const EncodedSegment& g, uint32_t index, std::string* out) {
@@ -1066,10 +1133,12 @@ Status AppendSegmentChunks(const EncodedSegment& g, uint32_t index, std::string*
   if (!tracks.ok()) return Status(tracks.status().code(), w + "." + tracks.status().message());
   PutChunk(out, kChunkTracks, *tracks);
   if (g.corrections) {
-    auto corrections = EncodeVertexCorrections(*g.corrections, g.base_mesh.mesh.triangles);
+    auto corrections = EncodeSegmentCorrections(g);
     if (!corrections.ok()) return Status(corrections.status().code(), w + "." + corrections.status().message());
     PutChunk(out,
-             g.corrections->coding == CorrectionCoding::kAdaptive ? kChunkAdaptiveCorrections : kChunkCorrections,
+             g.subdivision_levels > 0                               ? kChunkSubdividedCorrections
+             : g.corrections->coding == CorrectionCoding::kAdaptive ? kChunkAdaptiveCorrections
+                                                                    : kChunkCorrections,
              *corrections);
   }
   for (const ExtraChunk& e : g.extra_chunks) PutChunk(out, TypeOf(e.type), e.payload);

@@ -101,11 +101,12 @@ void ApplyCorrections(const std::array<int32_t, 3>* values, const CorrectionFram
 Status ReconstructCorrected(const EncodedSegment& segment, const CorrectionFrames& frames, uint32_t frame,
                             std::vector<Vec3>& positions) {
   if (!segment.corrections) return Reconstruct(segment, frame, ReconstructMethod::kSkin, positions);
-  const Frame& base = segment.base_mesh.mesh;
+  const Frame& base = segment.CorrectedMesh();
+  const SkinBinding& binding = segment.CorrectedBinding();
   if (frame >= segment.tracks.frame_count)
     return InvalidArgument("frame " + std::to_string(frame) + " is outside the segment's " +
                            std::to_string(segment.tracks.frame_count) + " frames");
-  if (segment.binding.vertices.size() != base.positions.size())
+  if (binding.vertices.size() != base.positions.size())
     return InvalidData("segment has no skin binding for its " + std::to_string(base.positions.size()) +
                        " base vertices");
   const VertexCorrections& k = *segment.corrections;
@@ -114,7 +115,7 @@ Status ReconstructCorrected(const EncodedSegment& segment, const CorrectionFrame
     return InvalidData("corrections of " + std::to_string(k.vertex_count) + " vertices x " +
                        std::to_string(k.frame_count) + " frames do not fit the segment");
   const std::vector<RigidTransform> transforms = NodeTransforms(segment.tracks, segment.graph, frame);
-  SkinPositions(base.positions, segment.binding, transforms, positions);
+  SkinPositions(base.positions, binding, transforms, positions);
   ApplyCorrections(&k.values[size_t{frame} * k.vertex_count], frames, transforms, k.steps[frame],
                    positions);
   return Status::Ok();

@@ -7,6 +7,7 @@
 #include "amrg/io.h"
 #include "amrg/materials.h"
 #include "amrg/metrics.h"
+#include "amrg/subdivision.h"
 
 namespace amrg {
 
@@ -24,8 +25,13 @@ Status BindSegment(EncodedSegment& s, const SkinOptions& options) {
     AMRG_ASSIGN_OR_RETURN(s.binding, ComputeSkinBinding(s.base_mesh.mesh, s.graph.vertex_node, s.tracks.node_count,
                                                         SegmentSkinOptions(s, options)));
   }
-  if (s.corrections && s.correction_frames.basis.size() != s.base_mesh.mesh.positions.size())
-    s.correction_frames = ComputeCorrectionFrames(s.base_mesh.mesh, s.binding);
+  if (s.subdivision_levels > 0 && s.subdivided_binding.vertices.size() != s.corrections->vertex_count) {
+    AMRG_ASSIGN_OR_RETURN(SubdividedBase fine, SubdivideBase(s.base_mesh.mesh, s.binding, s.subdivision_levels));
+    s.subdivided_mesh = std::move(fine.mesh);
+    s.subdivided_binding = std::move(fine.binding);
+  }
+  if (s.corrections && s.correction_frames.basis.size() != s.CorrectedMesh().positions.size())
+    s.correction_frames = ComputeCorrectionFrames(s.CorrectedMesh(), s.CorrectedBinding());
   return Status::Ok();
 }
 
@@ -38,16 +44,20 @@ StatusOr<Frame> DecodeFrame(const EncodedSequence& sequence, uint32_t index, Rec
                             bool pose_only) {
   for (const EncodedSegment& s : sequence.segments) {
     if (index < s.first_frame || index >= s.first_frame + s.frame_count) continue;
-    Frame out = s.base_mesh.mesh;
+    const bool corrected = s.corrections && !pose_only && method == ReconstructMethod::kSkin;
+    if (corrected && s.subdivision_levels > 0 && s.subdivided_binding.vertices.size() != s.corrections->vertex_count)
+      return InvalidArgument("frame " + std::to_string(index) +
+                             ": its segment's subdivided mesh is not derived (BindSegments first)");
+    Frame out = corrected ? s.CorrectedMesh() : s.base_mesh.mesh;
     out.materials = SequenceMaterials(sequence);
     if (!out.materials.empty()) {
       out.material_name = out.materials[0].name;
       out.texture_path = out.materials[0].texture_path;
     }
-    if (s.corrections && !pose_only && method == ReconstructMethod::kSkin) {
+    if (corrected) {
       CorrectionFrames computed;  // only for a sequence BindSegments has not seen
-      const bool bound = s.correction_frames.basis.size() == s.base_mesh.mesh.positions.size();
-      if (!bound) computed = ComputeCorrectionFrames(s.base_mesh.mesh, s.binding);
+      const bool bound = s.correction_frames.basis.size() == out.positions.size();
+      if (!bound) computed = ComputeCorrectionFrames(s.CorrectedMesh(), s.CorrectedBinding());
       AMRG_RETURN_IF_ERROR(
           ReconstructCorrected(s, bound ? s.correction_frames : computed, index - s.first_frame, out.positions));
     } else {

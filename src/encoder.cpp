@@ -24,6 +24,7 @@
 #include "amrg/materials.h"
 #include "amrg/metrics.h"
 #include "amrg/point_grid.h"
+#include "amrg/subdivision.h"
 #include "amrg/surface_corrections.h"
 #include "amrg/texture.h"
 #include "amrg/version.h"
@@ -676,8 +677,19 @@ bool MissesTheBound(const FrameQuality& q, const EncoderOptions& options) {
 // caller packs a shorter segment). Returns the frames measured.
 StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::string>& files,
                                         const AnalysedFrames& analysed, const EncoderOptions& options,
-                                        uint32_t stop_after_miss_by, EncodeReport& rep) {
-  const size_t V = packed.base_mesh.mesh.positions.size();
+                                        uint32_t subdivision_levels, uint32_t stop_after_miss_by, EncodeReport& rep) {
+  // The corrections' mesh: the base mesh subdivided (subdivision.h) where
+  // asked and the segment's vertex-frames allow.
+  uint32_t levels = options.pose_only ? 0 : std::min(subdivision_levels, kMaxSubdivisionLevels);
+  size_t V = packed.base_mesh.mesh.positions.size();
+  for (; levels > 0; --levels) {
+    size_t fine = 0;
+    AMRG_RETURN_IF_ERROR(SubdivideTriangles(packed.base_mesh.mesh.triangles, V, levels, &fine).status());
+    if (fine * packed.frame_count <= ContainerLimits::kMaxCorrectionVertexFrames) {
+      V = fine;
+      break;
+    }
+  }
   const bool fits = V * packed.frame_count <= ContainerLimits::kMaxCorrectionVertexFrames;
   if (!options.pose_only && !fits)
     rep.warnings.push_back("the remeshed segment at frame " + std::to_string(packed.first_frame) + " (" +
@@ -694,15 +706,21 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
   CoincidentVertices coincident;
   VertexCorrections corrections;
   if (correct) {
-    frames = ComputeCorrectionFrames(seg.base_mesh.mesh, seg.binding);
-    coincident = FindCoincidentVertices(seg.base_mesh.mesh);
+    if (levels > 0) {
+      AMRG_ASSIGN_OR_RETURN(SubdividedBase fine, SubdivideBase(seg.base_mesh.mesh, seg.binding, levels));
+      seg.subdivision_levels = levels;
+      seg.subdivided_mesh = std::move(fine.mesh);
+      seg.subdivided_binding = std::move(fine.binding);
+    }
+    frames = ComputeCorrectionFrames(seg.CorrectedMesh(), seg.CorrectedBinding());
+    coincident = FindCoincidentVertices(seg.CorrectedMesh());
     corrections.vertex_count = static_cast<uint32_t>(V);
   }
   EvalOptions eval;
   eval.samples = options.tracked_error_samples;
   eval.threads = options.mu.threads;
   eval.vertices_in_hausdorff = true;
-  Frame decoded = seg.base_mesh.mesh;
+  Frame decoded = seg.CorrectedMesh();
   std::vector<uint64_t> decoded_hash;
   // What the corrections cannot remove (input the base mesh does not cover,
   // triangles across a fold): the previous frame's measured RMS, absolute.
@@ -747,8 +765,8 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
   }
   if (!correct) return seg.frame_count;
   std::vector<size_t> correction_bytes;
-  AMRG_RETURN_IF_ERROR(EncodeVertexCorrections(corrections, seg.base_mesh.mesh.triangles, &correction_bytes).status());
   seg.corrections = std::move(corrections);
+  AMRG_RETURN_IF_ERROR(EncodeSegmentCorrections(seg, &correction_bytes).status());
   // The closed loop's proof, as for a consistent segment: the decoder's path
   // gives bit for bit what the corrections were quantised against.
   AMRG_RETURN_IF_ERROR(CheckClosedLoop(seg, frames, decoded_hash));
@@ -757,6 +775,7 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
     rep.bytes_corrections += correction_bytes[t];
   }
   packed.corrections = std::move(seg.corrections);
+  packed.subdivision_levels = seg.subdivision_levels;
   return seg.frame_count;
 }
 
@@ -813,9 +832,12 @@ Status StoreMaterials(const Frame& frame, const EncoderOptions& options, EncodeR
   return Status::Ok();
 }
 
-// How deep segments restart where frames miss the bound (EncodeFramesToSink):
-// the third level makes every frame from the first miss on a segment alone.
+// How segments restart where frames miss the bound (EncodeFramesToSink):
+// after this many restarts in a row whose segment kept its base alone, every
+// frame from the miss on is a segment alone; so it is too after
+// kMaxRestartNesting restarts of one range (the restarts recurse).
 constexpr int kMaxRestartDepth = 3;
+constexpr int kMaxRestartNesting = 64;
 
 // The frames after a tracked segment's base, up to `last_measured`, that
 // miss the bound (MissesTheBound).
@@ -886,19 +908,17 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
   std::optional<std::pair<int, Frame>> pending;
   std::vector<Material> sequence_materials;  // the first frame's, when it has several
 
-  // A tracked segment leaves packed, corrected and measured. Where frames
-  // after its base miss the bound (FramesMissingTheBound), it ends before the
-  // first of them, and each of them starts a segment tracked afresh from it
-  // up to the next one (track_afresh), checked in turn; kMaxRestartDepth
-  // levels down, every frame from the first miss on is a segment alone
-  // (its base mesh is the frame itself). A frame is re-analysed at most once
-  // per level (and not at all while `analysed` holds it). Two cases need
-  // only the first miss, so the measure stops there: on the last level, and
-  // where the segment's second frame misses (the segment is cut to its base,
-  // and the frames after it are tracked afresh from the miss, as one range:
-  // a pose layer that fails at once says nothing of where later frames
-  // would fail).
-  std::function<Status(int, int, int)> track_afresh;
+  // A tracked segment leaves packed, corrected and measured. Its measure
+  // stops at the first frame after its base that misses the bound
+  // (FramesMissingTheBound); the segment ends before it, and the frames from
+  // it to the segment's end are tracked afresh as one range (track_afresh)
+  // with the miss as its base: the old pose layer's later misses say nothing
+  // of where the new one's will be. `depth` counts the restarts in a row
+  // whose segment kept its base alone; kMaxRestartDepth of them (or
+  // kMaxRestartNesting restarts of one range, `nesting`) make every frame
+  // from the miss on a segment alone (its base mesh is the frame itself).
+  // A frame is re-analysed only where `analysed` no longer holds it.
+  std::function<Status(int, int, int, int)> track_afresh;
   double restart_analysis_seconds = 0;  // of track_afresh's time, what is counted as read, clean, mu, graph, track
   // A segment of one frame: still (PackStillSegment), packed and finished.
   // Below the coarse bounds, quantised to the bound where that is proven
@@ -925,24 +945,38 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     }
     AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeTrackedBaseMesh(frame, options));
     AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackStillSegment(frame_index, frame, std::move(base_mesh), options));
-    AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, analysed, options, 0, rep).status());
+    AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, analysed, options, 0, 0, rep).status());
     rep.t_measure += Seconds(t0);
     return seg;
   };
-  auto pack_tracked = [&](TrackSegment& track, const BaseFrame& base, int depth) -> Status {
+  // FinishTrackedSegment on the base mesh itself and, where the segment's
+  // second frame misses the bound there, subdivided once more (up to
+  // options.subdivision_levels): a miss at once is mostly the chords between
+  // the corrected vertices, which a pose layer that drifts later is not.
+  // `levels`: those of the last try, which `seg` holds.
+  auto finish_subdividing = [&](EncodedSegment& seg, uint32_t& levels, uint32_t stop_after_miss_by) -> StatusOr<uint32_t> {
+    const EncodedSegment packed = seg;
+    for (levels = 0;; ++levels) {
+      AMRG_ASSIGN_OR_RETURN(const uint32_t measured,
+                            FinishTrackedSegment(seg, files, analysed, options, levels, stop_after_miss_by, rep));
+      const bool missed_at_once = measured == 2 && MissesTheBound(rep.frame_quality[seg.first_frame + 1], options);
+      if (!missed_at_once || levels >= std::min(options.subdivision_levels, kMaxSubdivisionLevels))
+        return measured;
+      seg = packed;
+    }
+  };
+  auto pack_tracked = [&](TrackSegment& track, const BaseFrame& base, int depth, int nesting) -> Status {
     if (track.frame_count() == 1) {
       AMRG_ASSIGN_OR_RETURN(EncodedSegment still, finish_still(track.first_frame, base.frame));
       return emit(std::move(still));
     }
     AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackTrackedSegment(track, base, options));
     const size_t correction_bytes_before = rep.bytes_corrections;
-    const bool last_level = depth + 1 >= kMaxRestartDepth;
     auto t1 = std::chrono::steady_clock::now();
+    uint32_t levels = 0;
     AMRG_ASSIGN_OR_RETURN(const uint32_t measured,
-                          FinishTrackedSegment(seg, files, analysed, options,
-                                               last_level ? std::numeric_limits<uint32_t>::max() : 1, rep));
+                          finish_subdividing(seg, levels, std::numeric_limits<uint32_t>::max()));
     rep.t_measure += Seconds(t1);
-    const bool stopped = measured < seg.frame_count;
     const std::vector<int> misses =
         FramesMissingTheBound(track, track.first_frame + static_cast<int>(measured) - 1, rep, options);
     const int tracked_last = track.last_frame;
@@ -956,27 +990,23 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
       } else {
         AMRG_ASSIGN_OR_RETURN(seg, PackTrackedSegment(track, base, options));
         t1 = std::chrono::steady_clock::now();
-        AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, analysed, options, 0, rep).status());
+        AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, analysed, options, levels, 0, rep).status());
         rep.t_measure += Seconds(t1);
       }
     }
     rep.predicted_node_frames += track.predicted_node_frames();
+    const bool kept_base_alone = track.frame_count() == 1;
     AMRG_RETURN_IF_ERROR(emit(std::move(seg)));
     if (misses.empty()) return Status::Ok();
-    if (last_level) {
+    const int next_depth = kept_base_alone ? depth + 1 : 0;
+    if (next_depth >= kMaxRestartDepth || nesting + 1 >= kMaxRestartNesting) {
       rep.bound_restarts += static_cast<size_t>(tracked_last - misses.front() + 1);
-      for (int f = misses.front(); f <= tracked_last; ++f) AMRG_RETURN_IF_ERROR(track_afresh(f, f, depth + 1));
+      for (int f = misses.front(); f <= tracked_last; ++f)
+        AMRG_RETURN_IF_ERROR(track_afresh(f, f, next_depth, nesting + 1));
       return Status::Ok();
     }
-    if (stopped) {
-      rep.bound_restarts += 1;
-      return track_afresh(misses.front(), tracked_last, depth + 1);
-    }
-    rep.bound_restarts += misses.size();
-    for (size_t k = 0; k < misses.size(); ++k)
-      AMRG_RETURN_IF_ERROR(
-          track_afresh(misses[k], k + 1 < misses.size() ? misses[k + 1] - 1 : tracked_last, depth + 1));
-    return Status::Ok();
+    rep.bound_restarts += 1;
+    return track_afresh(misses.front(), tracked_last, next_depth, nesting + 1);
   };
   // A frame alone needs no analysis: it is a still segment.
   auto pack_still = [&](int frame_index) -> Status {
@@ -992,7 +1022,7 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, finish_still(frame_index, frame));
     return emit(std::move(seg));
   };
-  track_afresh = [&](int from, int to, int depth) -> Status {
+  track_afresh = [&](int from, int to, int depth, int nesting) -> Status {
     if (from == to) return pack_still(from);
     Tracker afresh(options.tracker);
     std::vector<BaseFrame> bases;
@@ -1026,7 +1056,7 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     if (tracks.size() != bases.size())
       return Internal("encoder: " + std::to_string(tracks.size()) + " segments tracked again but " +
                       std::to_string(bases.size()) + " base frames kept");
-    for (size_t s = 0; s < tracks.size(); ++s) AMRG_RETURN_IF_ERROR(pack_tracked(tracks[s], bases[s], depth));
+    for (size_t s = 0; s < tracks.size(); ++s) AMRG_RETURN_IF_ERROR(pack_tracked(tracks[s], bases[s], depth, nesting));
     return Status::Ok();
   };
   // Set by the probes (track_frame): every tracked frame a keyframe, up to
@@ -1041,7 +1071,7 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     if (tracks.size() != tracked_bases.size())
       return Internal("encoder: " + std::to_string(tracks.size()) + " segments tracked but " +
                       std::to_string(tracked_bases.size()) + " base frames kept");
-    for (size_t s = 0; s < tracks.size(); ++s) AMRG_RETURN_IF_ERROR(pack_tracked(tracks[s], tracked_bases[s], 0));
+    for (size_t s = 0; s < tracks.size(); ++s) AMRG_RETURN_IF_ERROR(pack_tracked(tracks[s], tracked_bases[s], 0, 0));
     tracker.reset();
     tracked_bases.clear();
     analysed.Clear();
@@ -1110,7 +1140,8 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     if (!probing || tracked_bases.size() != 1 || tracker->current().first_frame != index - 1) return Status::Ok();
     t0 = std::chrono::steady_clock::now();
     AMRG_ASSIGN_OR_RETURN(EncodedSegment probe, PackTrackedSegment(tracker->current(), tracked_bases.back(), options));
-    AMRG_RETURN_IF_ERROR(FinishTrackedSegment(probe, files, analysed, options, 1, rep).status());
+    uint32_t levels = 0;
+    AMRG_RETURN_IF_ERROR(finish_subdividing(probe, levels, 1).status());
     rep.t_measure += Seconds(t0);
     if (!MissesTheBound(rep.frame_quality[static_cast<size_t>(index)], options)) {
       probe_misses = 0;
@@ -1276,7 +1307,7 @@ class PartCounter {
       else if (type == "SKIN") binding_ += length;
       else if (type == "TRCK") tracks_ += length;
       else if (type == "GRPH") graph_ += length;
-      else if (type == "CORR" || type == "CORA") corrections_ += length;
+      else if (type == "CORR" || type == "CORA" || type == "CORS") corrections_ += length;
       pos += 12 + uint64_t{length};
     }
   }
@@ -1350,7 +1381,7 @@ StatusOr<PartSizes> MeasureParts(const EncodedSequence& sequence) {
     p.tracks += tracks.size();
     p.graph += graph.size();
     if (s.corrections) {
-      AMRG_ASSIGN_OR_RETURN(std::string corrections, EncodeVertexCorrections(*s.corrections, s.base_mesh.mesh.triangles));
+      AMRG_ASSIGN_OR_RETURN(std::string corrections, EncodeSegmentCorrections(s));
       p.corrections += corrections.size();
     }
     if (!s.binding.vertices.empty()) {

@@ -161,9 +161,13 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
                      const GltfOptions& options, tinygltf::Model* model, BufferBuilder* buffers, tinygltf::Animation* animation,
                      GltfReport* report) {
   const EncodedSegment& segment = sequence.segments[segment_index];
-  const Frame& base = segment.base_mesh.mesh;
+  // A segment whose corrections are on its subdivided base mesh (CORS)
+  // exports that mesh, so that the morph targets carry them; the pose layer
+  // of its base mesh is the same surface, sampled more finely.
+  const Frame& base = segment.corrections ? segment.CorrectedMesh() : segment.base_mesh.mesh;
+  const SkinBinding& binding = segment.corrections ? segment.CorrectedBinding() : segment.binding;
   const size_t V = base.positions.size();
-  if (segment.binding.vertices.size() != V)
+  if (binding.vertices.size() != V)
     return InvalidArgument("glTF export: segment " + std::to_string(segment_index) + " is not bound (BindSegments)");
   if (segment.tracks.frame_count != segment.frame_count || segment.tracks.node_count > segment.graph.nodes.size())
     return InvalidData("glTF export: segment " + std::to_string(segment_index) + " has inconsistent tracks");
@@ -261,7 +265,7 @@ Status ExportSegment(const EncodedSequence& sequence, size_t segment_index, doub
   joints16.reserve(G * 4);
   weights.reserve(G * 4);
   for (uint32_t g = 0; g < G; ++g) {
-    std::array<SkinInfluence, SkinBinding::kMaxInfluences> in = segment.binding.vertices[source[g]];
+    std::array<SkinInfluence, SkinBinding::kMaxInfluences> in = binding.vertices[source[g]];
     std::stable_sort(in.begin(), in.end(), [](const SkinInfluence& a, const SkinInfluence& b) { return a.weight > b.weight; });
     double total = 0;
     for (const SkinInfluence& i : in)

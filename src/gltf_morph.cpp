@@ -54,12 +54,13 @@ double WorstVertex(const Eigen::MatrixXf& r) {
 }  // namespace
 
 StatusOr<MorphTargets> CorrectionMorphTargets(const EncodedSegment& segment, double tolerance, size_t max_targets) {
-  const Frame& base = segment.base_mesh.mesh;
+  const Frame& base = segment.CorrectedMesh();
+  const SkinBinding& binding = segment.CorrectedBinding();
   const size_t V = base.positions.size(), T = segment.frame_count;
   if (!segment.corrections) return InvalidArgument("glTF morph targets: the segment has no corrections");
   const VertexCorrections& k = *segment.corrections;
   if (k.vertex_count != V || k.frame_count != T || k.steps.size() != T || k.values.size() != V * T ||
-      segment.binding.vertices.size() != V || segment.tracks.frame_count != T)
+      binding.vertices.size() != V || segment.tracks.frame_count != T)
     return InvalidData("glTF morph targets: corrections of " + std::to_string(k.vertex_count) + " vertices x " +
                        std::to_string(k.frame_count) + " frames do not fit the segment");
   MorphTargets out;
@@ -69,7 +70,7 @@ StatusOr<MorphTargets> CorrectionMorphTargets(const EncodedSegment& segment, dou
   // The exact bind-space displacements, one column per frame.
   const CorrectionFrames frames = segment.correction_frames.basis.size() == V
                                       ? segment.correction_frames
-                                      : ComputeCorrectionFrames(base, segment.binding);
+                                      : ComputeCorrectionFrames(base, binding);
   Eigen::MatrixXf d = Eigen::MatrixXf::Zero(static_cast<Eigen::Index>(3 * V), static_cast<Eigen::Index>(T));
   double largest_correction = 0, solve_error = 0;
   for (size_t t = 0; t < T; ++t) {
@@ -79,7 +80,7 @@ StatusOr<MorphTargets> CorrectionMorphTargets(const EncodedSegment& segment, dou
       const std::array<int32_t, 3>& q = k.values[t * V + v];
       if (q[0] == 0 && q[1] == 0 && q[2] == 0) continue;
       const Vec3 c = LocalFrame(frames, transforms, v) * Vec3(q[0] * step.tangent, q[1] * step.tangent, q[2] * step.normal);
-      const Mat3 m = BlendedRotation(segment.binding, transforms, v);
+      const Mat3 m = BlendedRotation(binding, transforms, v);
       const Vec3 bind = SolveBlend(m, c);
       largest_correction = std::max(largest_correction, c.norm());
       const double left = (m * bind - c).norm();

@@ -140,16 +140,17 @@ StatusOr<std::vector<Vec3>> AppendSurfaceCorrectionFrame(const EncodedSegment& s
                                                          const SurfaceDistance& input, const CorrectionSteps& steps,
                                                          double slack, const SurfaceFitOptions& fit,
                                                          VertexCorrections* corrections) {
-  const Frame& base = segment.base_mesh.mesh;
+  const Frame& base = segment.CorrectedMesh();
+  const SkinBinding& binding = segment.CorrectedBinding();
   const size_t V = base.positions.size();
-  if (segment.binding.vertices.size() != V || frames.basis.size() != V || corrections->vertex_count != V ||
+  if (binding.vertices.size() != V || frames.basis.size() != V || corrections->vertex_count != V ||
       coincident.representative.size() != V || corrections->frame_count != t ||
       t >= segment.tracks.frame_count)
     return Internal("surface corrections: frame " + std::to_string(t) + " does not fit the segment");
   // The decoder's pose layer (ReconstructCorrected: the same transforms for both).
   const std::vector<RigidTransform> transforms = NodeTransforms(segment.tracks, segment.graph, t);
   std::vector<Vec3> decoded;
-  SkinPositions(base.positions, segment.binding, transforms, decoded);
+  SkinPositions(base.positions, binding, transforms, decoded);
   std::vector<Vec3> normals(V);
   for (size_t v = 0; v < V; ++v) normals[v] = LocalFrame(frames, transforms, v).col(2);
   // Copies of one position (a crack or a split vertex of the input) search

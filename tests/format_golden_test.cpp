@@ -14,6 +14,7 @@
 #include "amrg/io.h"
 #include "amrg/synth.h"
 #include "amrg/version.h"
+#include "synth_test_util.h"
 #include "test_util.h"
 
 namespace amrg {
@@ -78,10 +79,10 @@ std::string ReadAll(const std::string& path) {
   return s.str();
 }
 
-// The golden figure of this version has 3 materials (1.2: MATL, TEXA, FMAT).
-TEST(FormatGolden, EncoderReproducesTheGoldenFileAndDecodeMatchesItsChecksum) {
-  const std::string amrg = GoldenPath("figure_4f.amrg"), sum = GoldenPath("figure_4f.checksum");
-  const std::string bytes = EncodeGoldenSequence(/*materials=*/3);
+// `bytes` must be the golden file `name`.amrg of this version, and decoding
+// it must give `name`.checksum; AMRG_UPDATE_GOLDEN=1 writes both instead.
+void ExpectGolden(const std::string& name, const std::string& bytes) {
+  const std::string amrg = GoldenPath(name + ".amrg"), sum = GoldenPath(name + ".checksum");
   ASSERT_FALSE(bytes.empty());
   if (std::getenv("AMRG_UPDATE_GOLDEN")) {
     auto seq = ReadContainer(bytes);
@@ -100,6 +101,32 @@ TEST(FormatGolden, EncoderReproducesTheGoldenFileAndDecodeMatchesItsChecksum) {
   std::ostringstream actual;
   actual << std::hex << DecodedChecksum(*seq) << "\n";
   EXPECT_EQ(actual.str(), ReadAll(sum)) << "decoding the golden file changed";
+}
+
+// The golden figure of this version has 3 materials (1.2: MATL, TEXA, FMAT).
+TEST(FormatGolden, EncoderReproducesTheGoldenFileAndDecodeMatchesItsChecksum) {
+  ExpectGolden("figure_4f", EncodeGoldenSequence(/*materials=*/3));
+}
+
+// The remeshed golden figure (1.6): 4 frames tessellated anew each, 20k
+// triangles, at a bound where one tracked segment holds them with its
+// corrections on the subdivided base mesh (CORS).
+std::string EncodeRemeshedGoldenSequence() {
+  test::TempDir dir;
+  auto seq = test::WriteRemeshedFigure(4, 20000, dir.path());
+  EXPECT_TRUE(seq.ok()) << seq.status().ToString();
+  if (!seq.ok()) return {};
+  EncoderOptions encoder;
+  encoder.max_error_pct = 0.3;
+  auto bytes = EncodeToBytes(dir.path(), encoder);
+  EXPECT_TRUE(bytes.ok()) << bytes.status().ToString();
+  return bytes.ok() ? *bytes : std::string();
+}
+
+TEST(FormatGolden, RemeshedGoldenFileHasSubdividedCorrectionsAndDecodesToItsChecksum) {
+  const std::string bytes = EncodeRemeshedGoldenSequence();
+  ExpectGolden("figure_remeshed_4f", bytes);
+  EXPECT_GT(test::CountChunks(bytes, "CORS"), 0u) << "the remeshed golden figure holds no CORS chunk: 1.6 is not covered";
 }
 
 // A sequence of one material (here none) has none of the material chunks.

@@ -12,6 +12,7 @@
 #include "amrg/metrics.h"
 #include "amrg/surface_corrections.h"
 #include "amrg/synth.h"
+#include "synth_test_util.h"
 #include "test_util.h"
 
 namespace amrg {
@@ -32,18 +33,7 @@ Frame Plane() {
 
 // A remeshed figure of `frames` frames (4000 triangles) written to `dir`.
 StatusOr<std::vector<Frame>> WriteRemeshedFigure(int frames, const std::string& dir) {
-  SynthOptions options;
-  options.frames = frames;
-  options.triangles = 4000;
-  options.remesh = true;
-  AMRG_ASSIGN_OR_RETURN(std::vector<Frame> seq, MakeFigureSequence(options));
-  std::filesystem::create_directories(dir);
-  for (size_t t = 0; t < seq.size(); ++t) {
-    char name[64];
-    std::snprintf(name, sizeof name, "/frame_%04zu.obj", t);
-    AMRG_RETURN_IF_ERROR(WriteFrame(seq[t], dir + name, WriteOptions{}));
-  }
-  return seq;
+  return test::WriteRemeshedFigure(frames, 4000, dir);
 }
 
 TEST(NormalOffsets, LandOnThePlaneAlongTheNormalAndRespectTheLimit) {

@@ -146,4 +146,28 @@ inline std::string WithoutFrameIndex(const std::string& bytes) {
   return out;
 }
 
+// How many chunks of `type` the file holds (0 where it does not parse).
+inline size_t CountChunks(const std::string& bytes, const std::string& type) {
+  auto chunks = ListChunks(bytes);
+  size_t n = 0;
+  if (chunks.ok())
+    for (const ChunkInfo& c : *chunks) n += c.type == type;
+  return n;
+}
+
+// `bytes` with the payload of chunk `c` (one of ListChunks(bytes)) replaced
+// by `payload`, its length and CRC rewritten. Use on a file without a frame
+// index (WithoutFrameIndex): the index would no longer match.
+inline std::string WithChunkPayload(const std::string& bytes, const ChunkInfo& c, const std::string& payload) {
+  std::string chunk = bytes.substr(c.offset, 4);
+  const uint32_t length = static_cast<uint32_t>(payload.size());
+  for (int i = 0; i < 4; ++i) chunk.push_back(static_cast<char>((length >> (8 * i)) & 0xFF));
+  chunk += payload;
+  uLong crc = crc32(0L, Z_NULL, 0);
+  crc = crc32(crc, reinterpret_cast<const Bytef*>(chunk.data()), 4);
+  crc = crc32(crc, reinterpret_cast<const Bytef*>(payload.data()), length);
+  for (int i = 0; i < 4; ++i) chunk.push_back(static_cast<char>((crc >> (8 * i)) & 0xFF));
+  return bytes.substr(0, c.offset) + chunk + bytes.substr(c.offset + 12 + uint64_t{c.length});
+}
+
 }  // namespace amrg::test

@@ -107,6 +107,11 @@ int main(int argc, char** argv) {
                  "prediction while within the bound (1 = plain rounding; 0 = by the bound: 2 for consistent input "
                  "at --max-error 0.25 and more, else 1)")
       ->check(CLI::Range(0.0, 16.0))->capture_default_str();
+  app.add_option("--subdivide", options.subdivision_levels,
+                 "remeshed input: the corrections move the base mesh subdivided this many times (midpoints, each "
+                 "level 4x the triangles, at most 2) onto each tracked frame's surface, so that the surface between "
+                 "the corrected vertices follows the frame's more closely; 0 = the base mesh itself")
+      ->check(CLI::Range(0, 2))->capture_default_str();
   app.add_flag("--slack-per-vertex", options.correction_slack_per_vertex,
                "corrections (consistent input): a vertex's three components share the bound instead of a box each; "
                "smaller files at the same bound, the errors nearer it (higher RMS at equal bytes)");

@@ -52,6 +52,11 @@ struct EncoderOptions {
   // files smaller (samba E 0.5: 181 → 140 KB), but the errors sit nearer
   // the bound: the surface RMS at equal bytes is higher.
   bool correction_slack_per_vertex = false;
+  // Tracked (remeshed) segments: their corrections move the base mesh
+  // subdivided this many times (subdivision.h, at most 2; the CORS chunk of
+  // 1.6) onto each frame's surface, which halves per level the chords
+  // between the corrected vertices. 0: the base mesh itself (CORA).
+  uint32_t subdivision_levels = 1;
   // Tracked (remeshed) frames: samples per surface with which the encoder
   // measures each decoded frame's Hausdorff distance to its input (the
   // frames are read a second time); 0 = not measured.

@@ -241,11 +241,23 @@ struct EncodedSegment {
   SkinBinding binding;        // empty or one entry per canonical base vertex
   std::optional<SkinParameters> skin_parameters;  // SKNP; only without a stored binding
   NodeTracks tracks;          // frame_count = this->frame_count
-  std::optional<VertexCorrections> corrections;  // CORR; consistent-connectivity segments only
+  std::optional<VertexCorrections> corrections;  // CORR, CORA or CORS
+  // Since 1.6 (CORS): the corrections are on the base mesh subdivided this
+  // many times (subdivision.h; 1..kMaxSubdivisionLevels, CORA's coding), and
+  // the corrected frames have the subdivided mesh's vertices and faces.
+  // 0: on the base mesh itself (CORR, CORA).
+  uint32_t subdivision_levels = 0;
   // Derived by BindSegments for a segment with corrections (not stored):
-  // ComputeCorrectionFrames(base_mesh.mesh, binding), so that decoding a
-  // frame does not recompute the base mesh's normals.
+  // ComputeCorrectionFrames(CorrectedMesh(), its binding), so that decoding
+  // a frame does not recompute the normals; with subdivision_levels > 0 the
+  // subdivided mesh and binding too (SubdivideBase).
   CorrectionFrames correction_frames;
+  Frame subdivided_mesh;
+  SkinBinding subdivided_binding;
+  // What the corrections apply to: the subdivided mesh and its binding when
+  // subdivision_levels > 0 (after BindSegments), else the base mesh's.
+  const Frame& CorrectedMesh() const { return subdivision_levels > 0 ? subdivided_mesh : base_mesh.mesh; }
+  const SkinBinding& CorrectedBinding() const { return subdivision_levels > 0 ? subdivided_binding : binding; }
   std::vector<ExtraChunk> extra_chunks;  // written after the segment's chunks
 };
 
@@ -430,6 +442,12 @@ StatusOr<std::vector<uint32_t>> DecodeFaceMaterials(std::string_view bytes, size
 StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& corrections,
                                               const std::vector<Triangle>& triangles,
                                               std::vector<size_t>* frame_bytes = nullptr);
+// The payload of a segment's corrections chunk: CORR or CORA
+// (EncodeVertexCorrections over the base mesh's triangles), or with
+// subdivision_levels > 0 CORS (the levels, then CORA's payload over the
+// subdivided mesh's triangles). `frame_bytes` as above.
+StatusOr<std::string> EncodeSegmentCorrections(const EncodedSegment& segment,
+                                               std::vector<size_t>* frame_bytes = nullptr);
 StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, const std::vector<Triangle>& triangles,
                                                     CorrectionCoding coding);
 // The encoder's quantiser (closed loop: the values are final when it
