@@ -7,6 +7,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <atomic>
 #include <array>
 #include <cmath>
 #include <filesystem>
@@ -249,26 +250,39 @@ VertexError VertexToVertex(const std::vector<Vec3>& original, const std::vector<
 }  // namespace
 
 namespace {
-std::vector<Vec3> TriangleCentroids(const Frame& f) {
+// Per triangle its centroid and its three edge midpoints (a shared edge's
+// twice: cheaper than finding which are shared).
+std::vector<Vec3> TriangleInteriorPoints(const Frame& f) {
   std::vector<Vec3> c;
-  c.reserve(f.triangles.size());
-  for (const Triangle& t : f.triangles)
-    c.push_back((f.positions[t[0]] + f.positions[t[1]] + f.positions[t[2]]) / 3.0);
+  c.reserve(4 * f.triangles.size());
+  for (const Triangle& t : f.triangles) {
+    const Vec3 &a = f.positions[t[0]], &b = f.positions[t[1]], &d = f.positions[t[2]];
+    c.push_back((a + b + d) / 3.0);
+    c.push_back(0.5 * (a + b));
+    c.push_back(0.5 * (b + d));
+    c.push_back(0.5 * (d + a));
+  }
   return c;
 }
 
 // The largest distance of `points` to `surface` (parallel).
 double LargestDistance(const std::vector<Vec3>& points, const SurfaceDistance& surface) {
+  // The largest squared distance any block has found: every block's floor.
+  std::atomic<double> found{0.0};
   return tbb::parallel_reduce(
       tbb::blocked_range<size_t>(0, points.size(), 512), 0.0,
       [&](const tbb::blocked_range<size_t>& r, double worst) {
         // Consecutive vertices (and centroids) are close: each answer bounds
-        // the next search.
+        // the next search, and a point within the largest distance so far of
+        // the last answer's triangle cannot raise it (no search).
         SurfaceDistance::Closest c = surface.Query(points[r.begin()]);
-        double worst2 = c.squared_distance;
+        double worst2 = std::max(c.squared_distance, found.load(std::memory_order_relaxed));
         for (size_t i = r.begin() + 1; i < r.end(); ++i) {
-          c = surface.Query(points[i], c);
+          c = surface.QueryBeyond(points[i], c, worst2);
           worst2 = std::max(worst2, c.squared_distance);
+        }
+        for (double seen = found.load(std::memory_order_relaxed);
+             worst2 > seen && !found.compare_exchange_weak(seen, worst2, std::memory_order_relaxed);) {
         }
         return std::max(worst, std::sqrt(worst2));
       },
@@ -316,7 +330,8 @@ StatusOr<FrameError> CompareFrames(const Frame& original, const Frame& decoded,
   fe.hausdorff_pct = std::max(ab.hausdorff, ba.hausdorff) * pct;
   if (options.vertices_in_hausdorff) {
     const double worst = std::max({LargestDistance(original.positions, *sb), LargestDistance(decoded.positions, *sa),
-                                   LargestDistance(TriangleCentroids(decoded), *sa)});
+                                   LargestDistance(TriangleInteriorPoints(decoded), *sa),
+                                   LargestDistance(TriangleInteriorPoints(original), *sb)});
     fe.hausdorff_pct = std::max(fe.hausdorff_pct, worst * pct);
   }
   fe.rms_pct = std::max(ab.rms, ba.rms) * pct;

@@ -141,7 +141,7 @@ StatusOr<SurfaceDistance> SurfaceDistance::Build(const std::vector<Vec3>& positi
   return s;
 }
 
-SurfaceDistance::Closest SurfaceDistance::Search(const Vec3& p, Closest best) const {
+SurfaceDistance::Closest SurfaceDistance::Search(const Vec3& p, Closest best, double squared_floor) const {
   uint32_t best_slot = best.triangle == kInvalidIndex ? kInvalidIndex : slot_[best.triangle];
   struct Entry {
     uint32_t node;
@@ -161,6 +161,7 @@ SurfaceDistance::Closest SurfaceDistance::Search(const Vec3& p, Closest best) co
         const double d2 = (q - p).squaredNorm();
         if (d2 < best.squared_distance) best.point = q, best.squared_distance = d2, best_slot = k;
       }
+      if (best.squared_distance <= squared_floor) break;  // within the floor: enough (QueryBeyond)
       continue;
     }
     const uint32_t near_child = e.node + 1, far_child = node.first;
@@ -187,6 +188,10 @@ SurfaceDistance::Closest SurfaceDistance::Query(const Vec3& p) const {
 }
 
 SurfaceDistance::Closest SurfaceDistance::Query(const Vec3& p, const Closest& near) const {
+  return QueryBeyond(p, near, -1.0);  // no floor: always searched
+}
+
+SurfaceDistance::Closest SurfaceDistance::QueryBeyond(const Vec3& p, const Closest& near, double squared_floor) const {
   // The hint's triangle, measured from p, is the first bound.
   if (near.triangle >= slot_.size() || slot_[near.triangle] == kInvalidIndex) return Query(p);
   const Corners& t = corners_[slot_[near.triangle]];
@@ -194,7 +199,7 @@ SurfaceDistance::Closest SurfaceDistance::Query(const Vec3& p, const Closest& ne
   start.point = ClosestPointOnTriangle(p, t.a, t.b, t.c);
   start.squared_distance = (start.point - p).squaredNorm();
   start.triangle = near.triangle;
-  return Search(p, start);
+  return start.squared_distance <= squared_floor ? start : Search(p, start, squared_floor);
 }
 
 double SurfaceDistance::Distance(const Vec3& p) const { return std::sqrt(Query(p).squared_distance); }

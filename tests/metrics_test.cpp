@@ -152,6 +152,17 @@ TEST(SurfaceDistance, DeepTreesAndHintsAgreeWithBruteForce) {
       EXPECT_NEAR((ClosestPointOnTriangle(p, soup.positions[t[0]], soup.positions[t[1]], soup.positions[t[2]]) -
                    got.point).norm(), 0.0, 1e-12);
     }
+    // With a floor: exact beyond it, some surface point within it below.
+    for (double floor : {0.25 * best, best, 4.0 * best}) {
+      const SurfaceDistance::Closest got = tree->QueryBeyond(p, previous, floor);
+      ASSERT_LT(got.triangle, degenerate);
+      if (best > floor) {
+        EXPECT_NEAR(got.squared_distance, best, 1e-12 * std::max(best, 1e-3)) << "beyond the floor: exact";
+      } else {
+        EXPECT_LE(got.squared_distance, floor) << "within the floor: a point within it";
+        EXPECT_GE(got.squared_distance, best * (1 - 1e-12));
+      }
+    }
     previous = tree->Query(p);
   }
 }
@@ -323,7 +334,7 @@ TEST(CompareFrames, OneSidedDefectIsSymmetrisedByTheLargerSide) {
 
 // A spike one vertex wide, a sliver, a triangle bridging a step: too small for 50
 // samples, found by the encoder's measure (vertices_in_hausdorff).
-TEST(CompareFrames, VerticesAndCentroidsCatchWhatFewSamplesMiss) {
+TEST(CompareFrames, VerticesAndInteriorPointsCatchWhatFewSamplesMiss) {
   const Frame a = MakeSquare(40);  // the unit square, 40 x 40 cells
   Frame spike = a;
   spike.positions[20 * 41 + 20].z() = 0.2;
@@ -343,7 +354,8 @@ TEST(CompareFrames, VerticesAndCentroidsCatchWhatFewSamplesMiss) {
     EXPECT_EQ(checked->rms_pct, sampled->rms_pct) << "the samples' alone";
   }
   // A sliver from the square up to a ledge 0.1 above it, every vertex on the
-  // original: its centroid is a third of the way up, 0.1/3 from both.
+  // original: its centroid is a third of the way up, 0.1/3 from both, the
+  // midpoints of its long edges halfway, 0.05 from both (the true largest).
   Frame ledge = a;
   const uint32_t m = static_cast<uint32_t>(ledge.positions.size());
   for (double y : {0.29, 0.31})
@@ -356,7 +368,7 @@ TEST(CompareFrames, VerticesAndCentroidsCatchWhatFewSamplesMiss) {
   ASSERT_TRUE(sampled.ok() && checked.ok());
   const double ledge_diagonal = BoundingBoxDiagonal(ledge.positions);
   EXPECT_LT(sampled->hausdorff_pct, 0.5 * 100.0 * (0.1 / 3) / ledge_diagonal);
-  EXPECT_NEAR(checked->hausdorff_pct, 100.0 * (0.1 / 3) / ledge_diagonal, 1e-9) << "the centroid";
+  EXPECT_NEAR(checked->hausdorff_pct, 100.0 * 0.05 / ledge_diagonal, 1e-9) << "its long edges' midpoints";
 }
 
 TEST(CompareFrames, DeterministicAcrossRuns) {

@@ -69,11 +69,12 @@ struct EvalOptions {
   size_t samples = 100000;      // points per surface per frame
   uint64_t seed = 0x616D7267;   // sampling seed ("amrg")
   int threads = 0;              // 0 = all cores (TBB default)
-  // Also every vertex of each mesh and every decoded triangle's centroid
-  // against the other surface, in the Hausdorff distance only (RMS and the
-  // rest stay the samples'): a spike narrower than the samples' spacing ends
-  // at a vertex, and a decoded triangle bridging a fold of the original is
-  // farthest inside. The encoder's own measure uses it; amrg-eval does not.
+  // Also every vertex, every triangle's centroid and its edges' midpoints,
+  // of each mesh against the other surface, in the Hausdorff distance only
+  // (RMS and the rest stay the samples'): a spike narrower than the
+  // samples' spacing ends at a vertex, and a triangle bridging a fold of the
+  // other surface is farthest inside, a sliver along its long edges. The
+  // encoder's own measure uses it; amrg-eval does not.
   bool vertices_in_hausdorff = false;
 };
 

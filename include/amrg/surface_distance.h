@@ -53,6 +53,10 @@ class SurfaceDistance {
   // triangle's distance to p is the first bound. Ties between equidistant
   // triangles may resolve to another of them.
   Closest Query(const Vec3& p, const Closest& near) const;
+  // For a largest distance: the closest point where p is farther than
+  // sqrt(squared_floor) from the surface; else some surface point within
+  // that (`near`'s triangle's or the first found: the search stops there).
+  Closest QueryBeyond(const Vec3& p, const Closest& near, double squared_floor) const;
   double Distance(const Vec3& p) const;
 
   static constexpr uint32_t kLeafTriangles = 4;
@@ -68,7 +72,8 @@ class SurfaceDistance {
     Vec3 a, b, c;
   };
   SurfaceDistance() = default;
-  Closest Search(const Vec3& p, Closest best) const;
+  // Stops once the best is within sqrt(squared_floor) (never for < 0).
+  Closest Search(const Vec3& p, Closest best, double squared_floor = -1.0) const;
 
   std::vector<Node> nodes_;
   std::vector<Corners> corners_;        // in leaf order
