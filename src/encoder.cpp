@@ -838,6 +838,9 @@ Status StoreMaterials(const Frame& frame, const EncoderOptions& options, EncodeR
 // kMaxRestartNesting restarts of one range (the restarts recurse).
 constexpr int kMaxRestartDepth = 3;
 constexpr int kMaxRestartNesting = 64;
+// A tracked segment whose second frame misses the bound by less than this
+// factor is tried on its base mesh subdivided once more (finish_subdividing).
+constexpr double kSubdivisionReach = 2.0;
 
 // The frames after a tracked segment's base, up to `last_measured`, that
 // miss the bound (MissesTheBound).
@@ -950,17 +953,22 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     return seg;
   };
   // FinishTrackedSegment on the base mesh itself and, where the segment's
-  // second frame misses the bound there, subdivided once more (up to
-  // options.subdivision_levels): a miss at once is mostly the chords between
-  // the corrected vertices, which a pose layer that drifts later is not.
-  // `levels`: those of the last try, which `seg` holds.
+  // second frame misses the bound there by less than kSubdivisionReach,
+  // subdivided once more (up to options.subdivision_levels): a miss at once
+  // is mostly the chords between the corrected vertices, which a level
+  // halves at best (measured: 0.24 → 0.12–0.17 % on the generated figure),
+  // and a pose layer that drifts later is not. `levels`: those of the last
+  // try, which `seg` holds.
   auto finish_subdividing = [&](EncodedSegment& seg, uint32_t& levels, uint32_t stop_after_miss_by) -> StatusOr<uint32_t> {
     const EncodedSegment packed = seg;
     for (levels = 0;; ++levels) {
       AMRG_ASSIGN_OR_RETURN(const uint32_t measured,
                             FinishTrackedSegment(seg, files, analysed, options, levels, stop_after_miss_by, rep));
-      const bool missed_at_once = measured == 2 && MissesTheBound(rep.frame_quality[seg.first_frame + 1], options);
-      if (!missed_at_once || levels >= std::min(options.subdivision_levels, kMaxSubdivisionLevels))
+      const FrameQuality& second = rep.frame_quality[seg.first_frame + 1];
+      const bool within_reach =
+          measured == 2 && MissesTheBound(second, options) &&
+          second.max_error_pct <= kSubdivisionReach * kMeasuredShareOfBound * options.max_error_pct;
+      if (!within_reach || levels >= std::min(options.subdivision_levels, kMaxSubdivisionLevels))
         return measured;
       seg = packed;
     }
