@@ -674,10 +674,24 @@ bool MissesTheBound(const FrameQuality& q, const EncoderOptions& options) {
 // its input, which the report must give (nothing bounds it for a remeshed
 // frame). Where a frame t in 1..stop_after_miss_by (of the segment) misses
 // the bound, the pass stops after it and leaves `packed` as it was (the
-// caller packs a shorter segment). Returns the frames measured.
+// caller packs a shorter segment), and `before_miss`, if given, gets the
+// corrections of frames 0..t-1. Returns the frames measured.
+//
+// `reuse`: such corrections of an earlier pass whose segment this one cuts
+// short at its miss. The corrections look back only, so they are this
+// segment's where the decoder's pose layer of its frames is the same; the
+// closed loop's check proves it (else every frame is done again), and the
+// frames' measures stand.
+struct CorrectedPrefix {
+  uint32_t levels = 0;
+  VertexCorrections corrections;
+  std::vector<uint64_t> decoded_hash;
+};
 StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::string>& files,
                                         const AnalysedFrames& analysed, const EncoderOptions& options,
-                                        uint32_t subdivision_levels, uint32_t stop_after_miss_by, EncodeReport& rep) {
+                                        uint32_t subdivision_levels, uint32_t stop_after_miss_by, EncodeReport& rep,
+                                        CorrectedPrefix* before_miss = nullptr,
+                                        const CorrectedPrefix* reuse = nullptr) {
   // The corrections' mesh: the base mesh subdivided (subdivision.h) where
   // asked and the segment's vertex-frames allow.
   uint32_t levels = options.pose_only ? 0 : std::min(subdivision_levels, kMaxSubdivisionLevels);
@@ -722,12 +736,20 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
   eval.vertices_in_hausdorff = true;
   Frame decoded = seg.CorrectedMesh();
   std::vector<uint64_t> decoded_hash;
+  bool reused = false;
+  if (correct && reuse != nullptr && reuse->levels == levels && reuse->corrections.vertex_count == V &&
+      reuse->corrections.frame_count == seg.frame_count) {
+    seg.corrections = reuse->corrections;
+    reused = CheckClosedLoop(seg, frames, reuse->decoded_hash).ok();
+    if (reused) corrections = reuse->corrections;
+    seg.corrections.reset();
+  }
   // What the corrections cannot remove (input the base mesh does not cover,
   // triangles across a fold): the previous frame's measured RMS, absolute.
   // Steps finer than it buy bits and no accuracy, so a frame's bound is at
   // least that (quantisation then adds about 2 % to the RMS in quadrature).
   double floor = 0;
-  for (uint32_t t = 0; t < seg.frame_count; ++t) {
+  for (uint32_t t = 0; t < (reused ? 0 : seg.frame_count); ++t) {
     const AnalysedFrames::Entry* kept = analysed.Find(static_cast<int>(seg.first_frame + t));
     Frame read;
     if (kept == nullptr) {
@@ -759,8 +781,19 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
       rep.frame_quality[seg.first_frame + t].max_error_pct = error.hausdorff_pct;
       rep.frame_quality[seg.first_frame + t].sampled = true;
       floor = error.rms_pct / 100.0 * diagonal;
-      if (t >= 1 && t <= stop_after_miss_by && MissesTheBound(rep.frame_quality[seg.first_frame + t], options))
+      if (t >= 1 && t <= stop_after_miss_by && MissesTheBound(rep.frame_quality[seg.first_frame + t], options)) {
+        if (before_miss != nullptr && correct) {
+          before_miss->levels = levels;
+          before_miss->corrections = std::move(corrections);
+          VertexCorrections& k = before_miss->corrections;
+          k.frame_count = t;
+          k.steps.resize(t);
+          k.modes.resize(t);
+          k.values.resize(size_t{t} * V);
+          before_miss->decoded_hash.assign(decoded_hash.begin(), decoded_hash.begin() + t);
+        }
         return t + 1;
+      }
     }
   }
   if (!correct) return seg.frame_count;
@@ -769,7 +802,7 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
   AMRG_RETURN_IF_ERROR(EncodeSegmentCorrections(seg, &correction_bytes).status());
   // The closed loop's proof, as for a consistent segment: the decoder's path
   // gives bit for bit what the corrections were quantised against.
-  AMRG_RETURN_IF_ERROR(CheckClosedLoop(seg, frames, decoded_hash));
+  if (!reused) AMRG_RETURN_IF_ERROR(CheckClosedLoop(seg, frames, decoded_hash));
   for (size_t t = 0; t < correction_bytes.size(); ++t) {
     rep.frame_quality[seg.first_frame + t].correction_bytes = correction_bytes[t];
     rep.bytes_corrections += correction_bytes[t];
@@ -959,11 +992,12 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
   // halves at best (measured: 0.24 → 0.12–0.17 % on the generated figure),
   // and a pose layer that drifts later is not. `levels`: those of the last
   // try, which `seg` holds.
-  auto finish_subdividing = [&](EncodedSegment& seg, uint32_t& levels, uint32_t stop_after_miss_by) -> StatusOr<uint32_t> {
+  auto finish_subdividing = [&](EncodedSegment& seg, uint32_t& levels, uint32_t stop_after_miss_by,
+                                CorrectedPrefix* before_miss) -> StatusOr<uint32_t> {
     const EncodedSegment packed = seg;
     for (levels = 0;; ++levels) {
-      AMRG_ASSIGN_OR_RETURN(const uint32_t measured,
-                            FinishTrackedSegment(seg, files, analysed, options, levels, stop_after_miss_by, rep));
+      AMRG_ASSIGN_OR_RETURN(const uint32_t measured, FinishTrackedSegment(seg, files, analysed, options, levels,
+                                                                          stop_after_miss_by, rep, before_miss));
       const FrameQuality& second = rep.frame_quality[seg.first_frame + 1];
       const bool within_reach =
           measured == 2 && MissesTheBound(second, options) &&
@@ -982,8 +1016,9 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     const size_t correction_bytes_before = rep.bytes_corrections;
     auto t1 = std::chrono::steady_clock::now();
     uint32_t levels = 0;
+    CorrectedPrefix before_miss;  // what the truncated segment below can keep
     AMRG_ASSIGN_OR_RETURN(const uint32_t measured,
-                          finish_subdividing(seg, levels, std::numeric_limits<uint32_t>::max()));
+                          finish_subdividing(seg, levels, std::numeric_limits<uint32_t>::max(), &before_miss));
     rep.t_measure += Seconds(t1);
     const std::vector<int> misses =
         FramesMissingTheBound(track, track.first_frame + static_cast<int>(measured) - 1, rep, options);
@@ -998,7 +1033,8 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
       } else {
         AMRG_ASSIGN_OR_RETURN(seg, PackTrackedSegment(track, base, options));
         t1 = std::chrono::steady_clock::now();
-        AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, analysed, options, levels, 0, rep).status());
+        AMRG_RETURN_IF_ERROR(
+            FinishTrackedSegment(seg, files, analysed, options, levels, 0, rep, nullptr, &before_miss).status());
         rep.t_measure += Seconds(t1);
       }
     }
@@ -1149,7 +1185,7 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     t0 = std::chrono::steady_clock::now();
     AMRG_ASSIGN_OR_RETURN(EncodedSegment probe, PackTrackedSegment(tracker->current(), tracked_bases.back(), options));
     uint32_t levels = 0;
-    AMRG_RETURN_IF_ERROR(finish_subdividing(probe, levels, 1).status());
+    AMRG_RETURN_IF_ERROR(finish_subdividing(probe, levels, 1, nullptr).status());
     rep.t_measure += Seconds(t0);
     if (!MissesTheBound(rep.frame_quality[static_cast<size_t>(index)], options)) {
       probe_misses = 0;
