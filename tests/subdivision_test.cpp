@@ -182,9 +182,10 @@ TEST(SubdividedCorrections, HoldTheBoundWhereTheBaseMeshsChordsMissIt) {
               subdivided_report.segments, a->size(), plain_report.segments, b->size());
 }
 
-// CORS's round trip and its damage: the same sequence back, every
-// truncation and every flipped levels value refused with an error.
-TEST(SubdividedCorrections, RoundTripAndDamagedChunksAreRefused) {
+// CORS's round trip, an older reader's view and damage: the same sequence
+// back byte for byte; skipped as unknown, the pose layer; every truncation
+// and every bad levels value refused with an error naming the chunk.
+TEST(SubdividedCorrections, RoundTripSkippedAsUnknownAndDamagedChunksRefused) {
   test::TempDir dir;
   const std::string frames_dir = dir.File("frames");
   ASSERT_TRUE(WriteRemeshedFigure(3, frames_dir).ok());
@@ -214,6 +215,24 @@ TEST(SubdividedCorrections, RoundTripAndDamagedChunksAreRefused) {
     auto read = ReadContainer(test::WithChunkPayload(plain, *cors, damaged));
     ASSERT_FALSE(read.ok()) << "levels " << int(levels);
     EXPECT_NE(read.status().message().find("CORS"), std::string::npos) << read.status().ToString();
+  }
+  // What a 1.5 reader sees: CORS as an unknown chunk (here renamed to one),
+  // kept aside; the segment decodes as its pose layer on the base mesh.
+  {
+    std::string renamed = plain;
+    renamed.replace(cors->offset, 4, "cors");
+    auto unknown = ReadContainer(test::WithChunkPayload(renamed, *cors, payload));
+    ASSERT_TRUE(unknown.ok()) << unknown.status().ToString();
+    ASSERT_TRUE(BindSegments(*unknown).ok());
+    auto pose = ReadContainer(plain);
+    ASSERT_TRUE(pose.ok() && BindSegments(*pose).ok());
+    for (uint32_t t = 0; t < unknown->frame_count; ++t) {
+      auto skipped = DecodeFrame(*unknown, t, ReconstructMethod::kSkin);
+      auto pose_only = DecodeFrame(*pose, t, ReconstructMethod::kSkin, /*pose_only=*/true);
+      ASSERT_TRUE(skipped.ok() && pose_only.ok());
+      EXPECT_EQ(skipped->positions, pose_only->positions) << "frame " << t;
+      EXPECT_EQ(skipped->triangles, pose_only->triangles) << "frame " << t;
+    }
   }
   for (size_t keep = 0; keep < cors->length; keep += std::max<size_t>(1, cors->length / 97)) {
     auto read = ReadContainer(test::WithChunkPayload(plain, *cors, payload.substr(0, keep)));
