@@ -966,22 +966,35 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
   // at fine ones the two lie on one curve (E 0.1 quantised: 13.71 bpvf at
   // 0.0172 %; corrected, E 0.2: 13.82 at 0.0173 %), and the quantised one
   // costs a fifth of the time and holds the bound by construction.
+  // A corrected keyframe that misses the bound (a coarse grid's chords
+  // across a fold: `amrg-synth --remesh --pieces --seed 3` at E 0.3 had one
+  // at 0.33 %) has no segment to restart in: the quantised one replaces it
+  // where it is proven.
   auto finish_still = [&](int frame_index, const Frame& frame) -> StatusOr<EncodedSegment> {
     const auto t0 = std::chrono::steady_clock::now();
-    if (!options.pose_only && !CoarseBound(options)) {
+    FrameQuality& q = rep.frame_quality[static_cast<size_t>(frame_index)];
+    q.correction_bytes = 0;  // what an earlier segment's pass over this frame left is not counted
+    auto bounded_keyframe = [&]() -> StatusOr<std::optional<EncodedSegment>> {
       AMRG_ASSIGN_OR_RETURN(std::optional<BoundedKeyframe> bounded, PackBoundedKeyframe(frame_index, frame, options));
-      if (bounded) {
-        FrameQuality& q = rep.frame_quality[static_cast<size_t>(frame_index)];
-        q = FrameQuality();
-        q.max_error_pct = 100.0 * bounded->vertex_distance / BoundingBoxDiagonal(frame.positions);
-        q.keyframe = true;
-        rep.t_measure += Seconds(t0);
-        return std::move(bounded->segment);
-      }
+      if (!bounded) return std::optional<EncodedSegment>();
+      rep.bytes_corrections -= q.correction_bytes;  // those of a corrected keyframe it replaces, if any
+      q = FrameQuality();
+      q.max_error_pct = 100.0 * bounded->vertex_distance / BoundingBoxDiagonal(frame.positions);
+      q.keyframe = true;
+      rep.t_measure += Seconds(t0);
+      return std::optional<EncodedSegment>(std::move(bounded->segment));
+    };
+    if (!options.pose_only && !CoarseBound(options)) {
+      AMRG_ASSIGN_OR_RETURN(std::optional<EncodedSegment> bounded, bounded_keyframe());
+      if (bounded) return std::move(*bounded);
     }
     AMRG_ASSIGN_OR_RETURN(EncodedBaseMesh base_mesh, EncodeTrackedBaseMesh(frame, options));
     AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackStillSegment(frame_index, frame, std::move(base_mesh), options));
     AMRG_RETURN_IF_ERROR(FinishTrackedSegment(seg, files, analysed, options, 0, 0, rep).status());
+    if (!options.pose_only && CoarseBound(options) && MissesTheBound(q, options)) {
+      AMRG_ASSIGN_OR_RETURN(std::optional<EncodedSegment> bounded, bounded_keyframe());
+      if (bounded) return std::move(*bounded);
+    }
     rep.t_measure += Seconds(t0);
     return seg;
   };

@@ -254,10 +254,17 @@ TEST(Keyframes, QuantisedToTheBoundNeedNoCorrectionsAndBoundTheSurface) {
       EXPECT_LE(error->hausdorff_pct, q.max_error_pct * (1 + 1e-9)) << "bound " << bound << ", frame " << seg.first_frame;
       EXPECT_GT(error->hausdorff_pct, 0.2 * q.max_error_pct) << "the bound is not loose";
     }
-    if (bound >= 0.25)
-      EXPECT_EQ(keyframes, 0u) << "at coarse bounds a keyframe is corrected (the lower RMS for its bytes)";
-    else
-      EXPECT_GT(keyframes, 0u) << "bound " << bound << ": no keyframe, nothing was tested";
+    EXPECT_GT(keyframes, 0u) << "bound " << bound << ": no keyframe, nothing was tested";
+    // At coarse bounds a segment of one frame is corrected (the lower RMS
+    // for its bytes) unless that misses the restart threshold (0.8 of the
+    // bound), which on this coarse figure every one does: then it is
+    // quantised, as below them.
+    for (const EncodedSegment& seg : decoded->segments) {
+      const FrameQuality& q = report.frame_quality[seg.first_frame];
+      if (seg.frame_count == 1 && !q.keyframe) {
+        EXPECT_LE(q.max_error_pct, 0.8 * bound) << "a corrected keyframe over the threshold, frame " << seg.first_frame;
+      }
+    }
   }
 }
 
