@@ -134,12 +134,13 @@ SkinBinding SubdivideBinding(const SkinBinding& binding, const std::vector<std::
     for (const auto& e : summed) total += e.second;
     if (total > 0) {
       // Floors of the rescaled weights; what rounding leaves goes to the
-      // largest. A weight that floors to 0 is dropped (entries stay > 0).
+      // largest. A weight after the first that floors to 0 is dropped
+      // (entries stay > 0; the first gets at least what the floors leave).
       uint32_t sum = 0;
       int used = 0;
       for (const auto& e : summed) {
         const uint32_t w = static_cast<uint32_t>(uint64_t{e.second} * binding.weight_one / total);
-        if (w == 0) continue;
+        if (w == 0 && used > 0) continue;
         entry[used++] = {e.first, static_cast<uint16_t>(w)};
         sum += w;
       }

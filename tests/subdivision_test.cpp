@@ -126,6 +126,14 @@ TEST(Subdivision, AMidpointsBindingIsItsParentsCombined) {
   EXPECT_EQ(out.vertices[5][0].node, 9u) << "a parent without influence adds nothing";
   EXPECT_EQ(out.vertices[5][0].weight, 1000);
   EXPECT_EQ(out.vertices[6][0].weight, 0) << "no influence from either parent: none";
+  // weight_one 1: every rescaled weight floors to 0; the largest keeps it all.
+  SkinBinding coarse;
+  coarse.weight_one = 1;
+  coarse.vertices = {{{{5, 1}}}, {{{6, 1}}}};
+  const SkinBinding one = SubdivideBinding(coarse, {{0, 1}});
+  EXPECT_EQ(one.vertices[2][0].node, 5u) << "equal weights: the smaller node";
+  EXPECT_EQ(one.vertices[2][0].weight, 1);
+  EXPECT_EQ(one.vertices[2][1].weight, 0);
 }
 
 // A remeshed figure of `frames` frames written to `dir` (20k triangles: fine

@@ -22,7 +22,7 @@
 //   mean, each child the parent's material;
 // - the binding of a midpoint: its endpoints' weights summed per node, the
 //   four largest kept (ties: the smaller node), rescaled to weight_one
-//   (SubdivideBinding).
+//   (SubdivideBinding; FORMAT.md §CORS has the rounding).
 // A second level subdivides the first level's result.
 #pragma once
 
