@@ -1098,12 +1098,19 @@ StatusOr<std::string> EncodeSegmentCorrections(const EncodedSegment& g, std::vec
     AMRG_ASSIGN_OR_RETURN(out, EncodeVertexCorrections(*g.corrections, g.base_mesh.mesh.triangles, frame_bytes));
     return out;
   }
-  size_t vertices = 0;
-  AMRG_ASSIGN_OR_RETURN(std::vector<Triangle> fine,
-                        SubdivideTriangles(g.base_mesh.mesh.triangles, g.base_mesh.mesh.positions.size(),
-                                           g.subdivision_levels, &vertices));
   ByteWriter(&out).PutVarint(g.subdivision_levels);
-  AMRG_ASSIGN_OR_RETURN(std::string values, EncodeVertexCorrections(*g.corrections, fine, frame_bytes));
+  // The subdivided faces: derived already where the segment is bound.
+  std::vector<Triangle> derived;
+  const bool bound = g.subdivided_mesh.positions.size() == g.corrections->vertex_count &&
+                     g.subdivided_mesh.triangles.size() == g.base_mesh.mesh.triangles.size() << (2 * g.subdivision_levels);
+  if (!bound) {
+    size_t vertices = 0;
+    AMRG_ASSIGN_OR_RETURN(derived, SubdivideTriangles(g.base_mesh.mesh.triangles, g.base_mesh.mesh.positions.size(),
+                                                      g.subdivision_levels, &vertices));
+  }
+  AMRG_ASSIGN_OR_RETURN(std::string values, EncodeVertexCorrections(
+                                                *g.corrections, bound ? g.subdivided_mesh.triangles : derived,
+                                                frame_bytes));
   return out + values;
 }
 

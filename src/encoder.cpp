@@ -692,18 +692,7 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
                                         uint32_t subdivision_levels, uint32_t stop_after_miss_by, EncodeReport& rep,
                                         CorrectedPrefix* before_miss = nullptr,
                                         const CorrectedPrefix* reuse = nullptr) {
-  // The corrections' mesh: the base mesh subdivided (subdivision.h) where
-  // asked and the segment's vertex-frames allow.
-  uint32_t levels = options.pose_only ? 0 : std::min(subdivision_levels, kMaxSubdivisionLevels);
   size_t V = packed.base_mesh.mesh.positions.size();
-  for (; levels > 0; --levels) {
-    size_t fine = 0;
-    AMRG_RETURN_IF_ERROR(SubdivideTriangles(packed.base_mesh.mesh.triangles, V, levels, &fine).status());
-    if (fine * packed.frame_count <= ContainerLimits::kMaxCorrectionVertexFrames) {
-      V = fine;
-      break;
-    }
-  }
   const bool fits = V * packed.frame_count <= ContainerLimits::kMaxCorrectionVertexFrames;
   if (!options.pose_only && !fits)
     rep.warnings.push_back("the remeshed segment at frame " + std::to_string(packed.first_frame) + " (" +
@@ -719,13 +708,19 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
   CorrectionFrames frames;
   CoincidentVertices coincident;
   VertexCorrections corrections;
+  uint32_t levels = 0;
   if (correct) {
-    if (levels > 0) {
+    // The corrections' mesh: the base mesh subdivided (subdivision.h) where
+    // asked and the segment's vertex-frames allow.
+    for (levels = std::min(subdivision_levels, kMaxSubdivisionLevels); levels > 0; --levels) {
       AMRG_ASSIGN_OR_RETURN(SubdividedBase fine, SubdivideBase(seg.base_mesh.mesh, seg.binding, levels));
+      if (fine.mesh.positions.size() * seg.frame_count > ContainerLimits::kMaxCorrectionVertexFrames) continue;
       seg.subdivision_levels = levels;
       seg.subdivided_mesh = std::move(fine.mesh);
       seg.subdivided_binding = std::move(fine.binding);
+      break;
     }
+    V = seg.CorrectedMesh().positions.size();
     frames = ComputeCorrectionFrames(seg.CorrectedMesh(), seg.CorrectedBinding());
     coincident = FindCoincidentVertices(seg.CorrectedMesh());
     corrections.vertex_count = static_cast<uint32_t>(V);
