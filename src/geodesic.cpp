@@ -13,9 +13,13 @@
 #include <string>
 #include <utility>
 
+#include "bucket_sort.h"
+
 namespace amrg {
 
 namespace {
+
+using internal::BucketSort;
 
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
@@ -57,20 +61,33 @@ std::vector<uint32_t> FarthestPointSample(const CleanMesh& mesh, const std::vect
   return picked;
 }
 
-// Sorts items by (lo(x), then less) with a counting pass on lo ∈ [0, n) and
-// tiny per-bucket sorts: linear in practice, where one std::sort over all
-// edges was a fifth of μ's time.
-template <typename T, typename Lo, typename Less>
-void BucketSort(std::vector<T>& items, size_t n, Lo lo, Less less) {
-  std::vector<uint32_t> start(n + 1, 0);
-  for (const T& x : items) ++start[lo(x) + 1];
-  for (size_t i = 0; i < n; ++i) start[i + 1] += start[i];
-  std::vector<uint32_t> cursor(start.begin(), start.end() - 1);
-  std::vector<T> out(items.size());
-  for (const T& x : items) out[cursor[lo(x)]++] = x;
-  for (size_t i = 0; i < n; ++i)
-    if (start[i + 1] - start[i] > 1) std::sort(out.begin() + start[i], out.begin() + start[i + 1], less);
-  items.swap(out);
+}  // namespace
+
+namespace {
+
+struct Edge { uint32_t a, b; double length; };
+
+// Compressed rows from undirected edges, the shortest length kept per vertex
+// pair, rows in a fixed order.
+EdgeGraph EdgesToGraph(std::vector<Edge>& edges, size_t n) {
+  BucketSort(edges, n, [](const Edge& e) { return static_cast<size_t>(e.a); }, [](const Edge& l, const Edge& r) {
+    return l.b != r.b ? l.b < r.b : l.length < r.length;
+  });
+  edges.erase(std::unique(edges.begin(), edges.end(),
+                          [](const Edge& l, const Edge& r) { return l.a == r.a && l.b == r.b; }),
+              edges.end());
+  EdgeGraph g;
+  g.offsets.assign(n + 1, 0);
+  for (const Edge& e : edges) ++g.offsets[e.a + 1], ++g.offsets[e.b + 1];
+  for (size_t i = 0; i < n; ++i) g.offsets[i + 1] += g.offsets[i];
+  g.targets.resize(g.offsets[n]);
+  g.lengths.resize(g.offsets[n]);
+  std::vector<uint32_t> cursor(g.offsets.begin(), g.offsets.end() - 1);
+  for (const Edge& e : edges) {
+    g.targets[cursor[e.a]] = e.b, g.lengths[cursor[e.a]++] = e.length;
+    g.targets[cursor[e.b]] = e.a, g.lengths[cursor[e.b]++] = e.length;
+  }
+  return g;
 }
 
 }  // namespace
@@ -83,7 +100,6 @@ EdgeGraph BuildEdgeGraph(const CleanMesh& mesh) {
   // Those shortcuts cut Dijkstra's metrication error (paths bound to mesh
   // edges overestimate geodesics by up to ~15%) to a few percent, which is
   // what makes μ stable under remeshing.
-  struct Edge { uint32_t a, b; double length; };
   std::vector<Edge> edges;
   edges.reserve(mesh.triangles.size() * 5);
   std::vector<std::pair<uint64_t, uint32_t>> edge_opposite;  // (edge key, opposite corner)
@@ -123,26 +139,108 @@ EdgeGraph BuildEdgeGraph(const CleanMesh& mesh) {
   }
   // Gap bridges: the walk from one piece to the next across the gap.
   for (const GapBridge& b : mesh.bridges) edges.push_back({b.a, b.b, b.length});
-  // Keep the shortest length per vertex pair, in a fixed order.
-  BucketSort(edges, n, [](const Edge& e) { return static_cast<size_t>(e.a); }, [](const Edge& l, const Edge& r) {
-    return l.b != r.b ? l.b < r.b : l.length < r.length;
-  });
-  edges.erase(std::unique(edges.begin(), edges.end(),
-                          [](const Edge& l, const Edge& r) { return l.a == r.a && l.b == r.b; }),
-              edges.end());
+  return EdgesToGraph(edges, n);
+}
 
+EdgeGraph BuildMeshEdgeGraph(const CleanMesh& mesh) {
+  // Each vertex's neighbours are the other corners of its triangles, each
+  // once (a stamp per vertex), in triangle order.
+  const size_t n = mesh.positions.size();
+  std::vector<uint32_t> start(n + 1, 0);
+  for (const Triangle& t : mesh.triangles)
+    for (int c = 0; c < 3; ++c) start[t[c] + 1] += 2;
+  for (size_t v = 0; v < n; ++v) start[v + 1] += start[v];
+  std::vector<uint32_t> candidates(start[n]);
+  {
+    std::vector<uint32_t> cursor(start.begin(), start.end() - 1);
+    for (const Triangle& t : mesh.triangles)
+      for (int c = 0; c < 3; ++c) {
+        candidates[cursor[t[c]]++] = t[(c + 1) % 3];
+        candidates[cursor[t[c]]++] = t[(c + 2) % 3];
+      }
+  }
   EdgeGraph g;
   g.offsets.assign(n + 1, 0);
-  for (const Edge& e : edges) ++g.offsets[e.a + 1], ++g.offsets[e.b + 1];
-  for (size_t i = 0; i < n; ++i) g.offsets[i + 1] += g.offsets[i];
-  g.targets.resize(g.offsets[n]);
-  g.lengths.resize(g.offsets[n]);
-  std::vector<uint32_t> cursor(g.offsets.begin(), g.offsets.end() - 1);
-  for (const Edge& e : edges) {
-    g.targets[cursor[e.a]] = e.b, g.lengths[cursor[e.a]++] = e.length;
-    g.targets[cursor[e.b]] = e.a, g.lengths[cursor[e.b]++] = e.length;
+  g.targets.reserve(start[n] / 2 + n);
+  std::vector<uint32_t> stamp(n, kInvalidIndex);
+  for (uint32_t v = 0; v < n; ++v) {
+    for (uint32_t k = start[v]; k < start[v + 1]; ++k) {
+      const uint32_t w = candidates[k];
+      if (w == v || stamp[w] == v) continue;
+      stamp[w] = v;
+      g.targets.push_back(w);
+    }
+    g.offsets[v + 1] = static_cast<uint32_t>(g.targets.size());
   }
+  g.lengths.resize(g.targets.size());
+  for (uint32_t v = 0; v < n; ++v)
+    for (uint32_t k = g.offsets[v]; k < g.offsets[v + 1]; ++k)
+      g.lengths[k] = (mesh.positions[v] - mesh.positions[g.targets[k]]).norm();
   return g;
+}
+
+MuProxy BuildMuProxy(const CleanMesh& mesh, const EdgeGraph& mesh_edges, const std::vector<uint32_t>& base_points) {
+  const size_t n = mesh.positions.size();
+  MuProxy proxy;
+  proxy.cluster.assign(n, kInvalidIndex);
+  // A vertex not yet in a cluster seeds one and takes its free neighbours:
+  // the base points first (so each Dijkstra starts exactly at its point),
+  // then the rest in id order, which depends on the connectivity alone.
+  auto seed = [&](uint32_t v) {
+    if (proxy.cluster[v] != kInvalidIndex) return;
+    const uint32_t node = static_cast<uint32_t>(proxy.seed.size());
+    proxy.seed.push_back(v);
+    proxy.cluster[v] = node;
+    for (uint32_t e = mesh_edges.offsets[v]; e < mesh_edges.offsets[v + 1]; ++e)
+      if (proxy.cluster[mesh_edges.targets[e]] == kInvalidIndex) proxy.cluster[mesh_edges.targets[e]] = node;
+  };
+  for (uint32_t b : base_points) seed(b);
+  for (uint32_t v = 0; v < n; ++v) seed(v);
+
+  auto seed_position = [&](uint32_t node) -> const Vec3& { return mesh.positions[proxy.seed[node]]; };
+  // What each vertex reaches in one step: the seeds of its own cluster and
+  // of its neighbours' clusters, each once.
+  proxy.reach_offsets.assign(n + 1, 0);
+  proxy.reach_nodes.reserve(n * 4);
+  proxy.reach_lengths.reserve(n * 4);
+  for (uint32_t v = 0; v < n; ++v) {
+    const size_t first = proxy.reach_nodes.size();
+    auto add = [&](uint32_t node) {
+      for (size_t k = first; k < proxy.reach_nodes.size(); ++k)
+        if (proxy.reach_nodes[k] == node) return;
+      proxy.reach_nodes.push_back(node);
+      proxy.reach_lengths.push_back((mesh.positions[v] - seed_position(node)).norm());
+    };
+    add(proxy.cluster[v]);
+    for (uint32_t e = mesh_edges.offsets[v]; e < mesh_edges.offsets[v + 1]; ++e) add(proxy.cluster[mesh_edges.targets[e]]);
+    proxy.reach_offsets[v + 1] = static_cast<uint32_t>(proxy.reach_nodes.size());
+  }
+
+  // Nodes are joined where one vertex reaches both (their clusters touch,
+  // or meet at the vertex), by the straight line between their seeds, a
+  // chord of two to four mesh edges: the joins go in more directions than
+  // the touching alone, which keeps the paths' zigzag (metrication) small.
+  // Bridges join by their own length plus the way from each end to its seed.
+  const size_t m = proxy.seed.size();
+  std::vector<Edge> edges;
+  edges.reserve(n * 6);
+  for (uint32_t v = 0; v < n; ++v) {
+    for (uint32_t i = proxy.reach_offsets[v]; i < proxy.reach_offsets[v + 1]; ++i) {
+      for (uint32_t j = i + 1; j < proxy.reach_offsets[v + 1]; ++j) {
+        const uint32_t p = proxy.reach_nodes[i], q = proxy.reach_nodes[j];
+        edges.push_back({std::min(p, q), std::max(p, q), (seed_position(p) - seed_position(q)).norm()});
+      }
+    }
+  }
+  for (const GapBridge& b : mesh.bridges) {
+    const uint32_t ca = proxy.cluster[b.a], cb = proxy.cluster[b.b];
+    if (ca == cb) continue;
+    const double length = b.length + (mesh.positions[b.a] - seed_position(ca)).norm() +
+                          (mesh.positions[b.b] - seed_position(cb)).norm();
+    edges.push_back({std::min(ca, cb), std::max(ca, cb), length});
+  }
+  proxy.graph = EdgesToGraph(edges, m);
+  return proxy;
 }
 
 namespace {
@@ -176,6 +274,8 @@ class VertexHeap {
     return top;
   }
   bool Done(uint32_t v) const { return slot_[v] == kDone; }
+  // Ready for another run over the same vertices, without reallocating.
+  void Reset() { std::fill(slot_.begin(), slot_.end(), kAbsent); }
 
  private:
   static constexpr uint32_t kAbsent = 0xffffffffu, kDone = 0xfffffffeu;
@@ -215,10 +315,10 @@ class VertexHeap {
 
 }  // namespace
 
-void DijkstraDistances(const EdgeGraph& graph, uint32_t source, std::vector<double>& distance) {
-  const size_t n = graph.offsets.size() - 1;
-  distance.assign(n, kInfinity);
-  VertexHeap heap(n);
+namespace {
+
+void RunDijkstra(const EdgeGraph& graph, uint32_t source, std::vector<double>& distance, VertexHeap& heap) {
+  distance.assign(graph.offsets.size() - 1, kInfinity);
   distance[source] = 0;
   heap.Push(source, distance);
   while (!heap.empty()) {
@@ -234,6 +334,32 @@ void DijkstraDistances(const EdgeGraph& graph, uint32_t source, std::vector<doub
     }
   }
 }
+
+}  // namespace
+
+void DijkstraDistances(const EdgeGraph& graph, uint32_t source, std::vector<double>& distance) {
+  VertexHeap heap(graph.offsets.size() - 1);
+  RunDijkstra(graph, source, distance, heap);
+}
+
+namespace {
+
+// The trivial proxy: every vertex its own node, on the full edge graph.
+MuProxy IdentityProxy(EdgeGraph graph) {
+  const size_t n = graph.offsets.size() - 1;
+  MuProxy proxy;
+  proxy.seed.resize(n);
+  for (uint32_t v = 0; v < n; ++v) proxy.seed[v] = v;
+  proxy.cluster = proxy.seed;
+  proxy.graph = std::move(graph);
+  proxy.reach_offsets.resize(n + 1);
+  for (uint32_t v = 0; v <= n; ++v) proxy.reach_offsets[v] = v;
+  proxy.reach_nodes = proxy.seed;
+  proxy.reach_lengths.assign(n, 0.0);
+  return proxy;
+}
+
+}  // namespace
 
 std::vector<double> VertexAreas(const CleanMesh& mesh) {
   std::vector<double> area(mesh.positions.size(), 0.0);
@@ -274,14 +400,30 @@ StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options) {
     }
   }
 
-  // The hot loop: one Dijkstra per base point, each into its own slot.
-  const EdgeGraph graph = BuildEdgeGraph(mesh);
+  // The hot loop: one Dijkstra per base point over the proxy's nodes (or
+  // every vertex), stored node-major: node_distance[node * K + i].
   const size_t K = field.base_points.size();
-  std::vector<std::vector<double>> distance(K);
+  const bool use_proxy = n >= static_cast<size_t>(options.proxy_min_vertices_per_base_point) * K;
+  EdgeGraph mesh_edges;
+  MuProxy proxy;
+  if (use_proxy) {
+    mesh_edges = BuildMeshEdgeGraph(mesh);
+    proxy = BuildMuProxy(mesh, mesh_edges, field.base_points);
+  } else {
+    proxy = IdentityProxy(BuildEdgeGraph(mesh));
+  }
+  const EdgeGraph& smoothing_graph = use_proxy ? mesh_edges : proxy.graph;
+  const size_t m = proxy.seed.size();
+  std::vector<double> node_distance(m * K);
   auto run = [&] {
     tbb::parallel_for(tbb::blocked_range<size_t>(0, K, 1), [&](const tbb::blocked_range<size_t>& range) {
-      for (size_t i = range.begin(); i < range.end(); ++i)
-        DijkstraDistances(graph, field.base_points[i], distance[i]);
+      std::vector<double> d;
+      VertexHeap heap(m);
+      for (size_t i = range.begin(); i < range.end(); ++i) {
+        heap.Reset();
+        RunDijkstra(proxy.graph, proxy.cluster[field.base_points[i]], d, heap);
+        for (size_t node = 0; node < m; ++node) node_distance[node * K + i] = d[node];
+      }
     });
   };
   if (options.threads > 0) {
@@ -291,14 +433,28 @@ StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options) {
     run();
   }
 
+  // g(v, b_i), carried back: the least, over the nodes v reaches, of the
+  // node's distance plus the way to its seed (on the identity proxy, the
+  // vertex's own distance).
+  std::vector<double> g(K);
+  auto carry_back = [&](uint32_t v) {
+    std::fill(g.begin(), g.end(), kInfinity);
+    for (uint32_t k = proxy.reach_offsets[v]; k < proxy.reach_offsets[v + 1]; ++k) {
+      const double* d = &node_distance[static_cast<size_t>(proxy.reach_nodes[k]) * K];
+      const double length = proxy.reach_lengths[k];
+      for (size_t i = 0; i < K; ++i) g[i] = std::min(g[i], d[i] + length);
+    }
+  };
+
   // area(b_i): the vertex areas of the geodesic Voronoi cell of b_i
   // (nearest base point, ties to the lowest i).
   field.base_point_area.assign(K, 0.0);
   for (uint32_t v = 0; v < n; ++v) {
+    carry_back(v);
     double best = kInfinity;
     size_t arg = K;
     for (size_t i = 0; i < K; ++i)
-      if (distance[i][v] < best) best = distance[i][v], arg = i;
+      if (g[i] < best) best = g[i], arg = i;
     if (arg < K) field.base_point_area[arg] += vertex_area[v];
   }
 
@@ -307,30 +463,32 @@ StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options) {
   // disc of the cell's area, ≈ sqrt(g² + (2ρ/3)²) with ρ = sqrt(area/π):
   // g far away, 2ρ/3 at the centre. The bare g would put a cone tip at every
   // base point, i.e. a spurious local minimum wherever μ is flat (a cube's
-  // faces, a sphere), and each such minimum becomes a terminal node.
+  // faces, a sphere), and each such minimum becomes a terminal node. Only
+  // b_i of v's own component reach it (g is infinite elsewhere).
+  std::vector<double> h(K);
+  for (size_t i = 0; i < K; ++i) h[i] = (2.0 / 3.0) * std::sqrt(field.base_point_area[i] / M_PI);
   field.mu_raw.assign(n, 0.0);
-  for (size_t i = 0; i < K; ++i) {
-    const double a = field.base_point_area[i];
-    const double h = (2.0 / 3.0) * std::sqrt(a / M_PI);
-    const uint32_t c = base_component[i];
-    const std::vector<double>& d = distance[i];
-    for (uint32_t v : members[c])
-      if (std::isfinite(d[v])) field.mu_raw[v] += a * std::sqrt(d[v] * d[v] + h * h);
+  for (uint32_t v = 0; v < n; ++v) {
+    carry_back(v);
+    double sum = 0;
+    for (size_t i = 0; i < K; ++i)
+      if (std::isfinite(g[i])) sum += field.base_point_area[i] * std::sqrt(g[i] * g[i] + h[i] * h[i]);
+    field.mu_raw[v] = sum;
   }
 
   // Low-pass: the sum over K point sources ripples at the base-point spacing
   // (≈ shallow extrema between sources wherever μ is flat). μ is an integral
   // and smooth by nature, so the ripple is removed by diffusion on the edge
-  // graph: Jacobi steps μ ← (μ + mean of neighbours)/2, enough of them to
+  // graph (the mesh's edges under the proxy): Jacobi steps μ ← (μ + mean of neighbours)/2, enough of them to
   // spread over about one base-point spacing.
   // One step spreads by variance ≈ ⟨ℓ²⟩/2 (ℓ: graph edge lengths), so S steps
   // reach σ = sqrt(S⟨ℓ²⟩/2); S is chosen for σ = smoothing x spacing, with
   // spacing = sqrt(graph area / K).
   int steps = 0;
-  if (options.smoothing > 0 && !graph.lengths.empty()) {
+  if (options.smoothing > 0 && !smoothing_graph.lengths.empty()) {
     double sum_sq = 0;
-    for (double l : graph.lengths) sum_sq += l * l;
-    const double mean_sq = sum_sq / graph.lengths.size();
+    for (double l : smoothing_graph.lengths) sum_sq += l * l;
+    const double mean_sq = sum_sq / smoothing_graph.lengths.size();
     const double sigma = options.smoothing * std::sqrt(graph_area / K);
     steps = std::min(options.max_smoothing_steps, static_cast<int>(std::lround(2.0 * sigma * sigma / mean_sq)));
   }
@@ -338,10 +496,10 @@ StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options) {
     std::vector<double> next(n);
     for (int step = 0; step < steps; ++step) {
       for (uint32_t v = 0; v < n; ++v) {
-        const uint32_t b = graph.offsets[v], e = graph.offsets[v + 1];
+        const uint32_t b = smoothing_graph.offsets[v], e = smoothing_graph.offsets[v + 1];
         if (b == e) { next[v] = field.mu_raw[v]; continue; }
         double sum = 0;
-        for (uint32_t k = b; k < e; ++k) sum += field.mu_raw[graph.targets[k]];
+        for (uint32_t k = b; k < e; ++k) sum += field.mu_raw[smoothing_graph.targets[k]];
         next[v] = 0.5 * field.mu_raw[v] + 0.5 * sum / (e - b);
       }
       field.mu_raw.swap(next);

@@ -11,6 +11,7 @@
 #include <string>
 #include <utility>
 
+#include "bucket_sort.h"
 #include "point_grid.h"
 
 namespace amrg {
@@ -262,7 +263,9 @@ StatusOr<ReebGraph> BuildReebGraph(const CleanMesh& mesh, const MuField& mu, con
         edge_faces.emplace_back((static_cast<uint64_t>(a) << 32) | b, static_cast<uint32_t>(t));
       }
     }
-    std::sort(edge_faces.begin(), edge_faces.end());
+    internal::BucketSort(edge_faces, mesh.positions.size(),
+                         [](const std::pair<uint64_t, uint32_t>& e) { return static_cast<size_t>(e.first >> 32); },
+                         [](const std::pair<uint64_t, uint32_t>& l, const std::pair<uint64_t, uint32_t>& r) { return l < r; });
     for (size_t i = 0; i < edge_faces.size();) {
       size_t j = i + 1;
       while (j < edge_faces.size() && edge_faces[j].first == edge_faces[i].first) ++j;

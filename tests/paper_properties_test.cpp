@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <numeric>
 
 #include "amrg/clean.h"
@@ -211,6 +212,81 @@ TEST(PaperProperties, EveryVertexBelongsToANodeOfItsInterval) {
     const ReebNode& rn = a.graph.finest().nodes[node];
     EXPECT_GE(a.mu.mu[v], rn.mu_min - 1.0 / n - 1e-12);
     EXPECT_LE(a.mu.mu[v], rn.mu_max + 1e-12);
+  }
+}
+
+// μ's proxy (geodesic.h) against the full edge graph with its shortcuts:
+// the normalised fields agree within the bound the remeshing test allows,
+// and the graphs keep their terminals. Would fail if the carry-back or the
+// clusters' joins were wrong (a missing join makes detours, a wrong seed
+// shifts whole regions).
+void ExpectProxyCloseToFullGraph(const Frame& frame, const char* name) {
+  auto clean = CleanFrame(frame);
+  ASSERT_TRUE(clean.ok()) << clean.status().ToString();
+  MuOptions proxy, full;
+  proxy.proxy_min_vertices_per_base_point = 0;
+  full.proxy_min_vertices_per_base_point = std::numeric_limits<int>::max();
+  auto a = ComputeMu(*clean, proxy), b = ComputeMu(*clean, full);
+  ASSERT_TRUE(a.ok() && b.ok());
+  double sum = 0, worst = 0;
+  for (size_t v = 0; v < a->mu.size(); ++v) {
+    const double d = std::abs(a->mu[v] - b->mu[v]);
+    sum += d, worst = std::max(worst, d);
+  }
+  const double mean = sum / a->mu.size();
+  std::printf("[ proxy ] %-12s %zu vertices: mean |dmu| %.4f worst %.4f\n", name, a->mu.size(), mean, worst);
+  EXPECT_LT(mean, 0.02) << name;
+  EXPECT_LT(worst, 0.06) << name;
+  ReebOptions ro;
+  ro.levels = 4;
+  auto ga = BuildReebGraph(*clean, *a, ro), gb = BuildReebGraph(*clean, *b, ro);
+  ASSERT_TRUE(ga.ok() && gb.ok());
+  EXPECT_EQ(ga->level[0].nodes[0].up_e, gb->level[0].nodes[0].up_e) << name << ": maximal terminals";
+}
+
+// The proxy's structure: a cluster is its seed and some of the seed's
+// neighbours, base points seed their own clusters, the nodes are a few times
+// fewer than the vertices, and every vertex reaches its own node at the
+// distance to its seed.
+TEST(MuProxy, ClustersAreASeedAndItsNeighbours) {
+  auto clean = CleanFrame(MakeStarFigure(5));
+  ASSERT_TRUE(clean.ok());
+  const CleanMesh& mesh = *clean;
+  const EdgeGraph edges = BuildMeshEdgeGraph(mesh);
+  const std::vector<uint32_t> base_points = {7, 500, 9000};
+  const MuProxy proxy = BuildMuProxy(mesh, edges, base_points);
+  const size_t n = mesh.positions.size(), m = proxy.seed.size();
+  std::printf("[ proxy ] %zu vertices, %zu nodes, %zu joins\n", n, m, proxy.graph.targets.size() / 2);
+  EXPECT_GT(m, n / 6);
+  EXPECT_LT(m, n / 2);
+  for (size_t i = 0; i < base_points.size(); ++i) {
+    EXPECT_EQ(proxy.cluster[base_points[i]], i) << "base point " << i << " seeds node " << i;
+    EXPECT_EQ(proxy.seed[i], base_points[i]);
+  }
+  for (uint32_t v = 0; v < n; ++v) {
+    const uint32_t s = proxy.seed[proxy.cluster[v]];
+    const bool neighbour =
+        std::find(edges.targets.begin() + edges.offsets[v], edges.targets.begin() + edges.offsets[v + 1], s) !=
+        edges.targets.begin() + edges.offsets[v + 1];
+    ASSERT_TRUE(s == v || neighbour) << "vertex " << v << " is not next to its seed";
+    ASSERT_GT(proxy.reach_offsets[v + 1], proxy.reach_offsets[v]);
+    EXPECT_EQ(proxy.reach_nodes[proxy.reach_offsets[v]], proxy.cluster[v]);
+    EXPECT_DOUBLE_EQ(proxy.reach_lengths[proxy.reach_offsets[v]], (mesh.positions[v] - mesh.positions[s]).norm());
+  }
+  // One connected shape, one connected proxy.
+  std::vector<double> d;
+  DijkstraDistances(proxy.graph, 0, d);
+  for (size_t node = 0; node < m; ++node) ASSERT_TRUE(std::isfinite(d[node])) << "node " << node;
+}
+
+TEST(MuProxy, IsCloseToTheFullGraph) {
+  ExpectProxyCloseToFullGraph(MakeStarFigure(5), "star_fine");
+  for (const char* sequence : {"samba", "samba_tvm", "cesiumman_walk", "cesiumman_walk_tvm"}) {
+    const std::string path = std::string(AMRG_SHARED_DATA_DIR) + "/" + sequence + "/frame_0000.obj.gz";
+    if (!std::filesystem::exists(path)) continue;
+    auto frame = ReadFrame(path);
+    ASSERT_TRUE(frame.ok()) << frame.status().ToString();
+    ExpectProxyCloseToFullGraph(*frame, sequence);
   }
 }
 

@@ -15,6 +15,15 @@
 // component gets K · area share of them (at least 4). The K Dijkstra runs are
 // independent and run in parallel; each writes its own slot and slots are
 // summed in base-point order, so the result is identical for any thread count.
+//
+// The proxy (the default): the Dijkstra runs are most of μ's time, so they
+// run on a coarser graph, clusters of a vertex and its free neighbours
+// (about a quarter of the vertices), joined where clusters touch. Each
+// vertex's distance is carried back by one more step: the least, over the
+// seeds of its own and its neighbours' clusters, of the seed's distance plus
+// the straight way to it. μ is an integral of those distances, so the
+// coarser graph's errors mostly average out, and the low-pass then runs on
+// the mesh's edges (tests: PaperProperties.*, Mu.ProxyIsCloseToTheFullGraph).
 #pragma once
 
 #include <vector>
@@ -26,6 +35,12 @@ namespace amrg {
 
 struct MuOptions {
   int base_points = 32;  // K over the whole surface
+  // Dijkstra on the proxy (above) where the mesh has at least this many
+  // vertices per base point; on every vertex, with shortcuts, below (a
+  // small mesh is fast anyway, and its clusters would be coarse against its
+  // features: the 2.5k-vertex star differs by up to 0.1 in μ_N). 0: always
+  // the proxy; a huge value: never.
+  int proxy_min_vertices_per_base_point = 128;
   int threads = 0;       // 0: all hardware threads
   // μ is diffused over σ = smoothing x base-point spacing to remove the
   // ripple of the K-point quadrature (see geodesic.cpp); 0 disables.
@@ -52,6 +67,20 @@ struct EdgeGraph {
   std::vector<double> lengths;
 };
 EdgeGraph BuildEdgeGraph(const CleanMesh& mesh);
+
+// Mesh edges alone, each once per direction, with their lengths.
+EdgeGraph BuildMeshEdgeGraph(const CleanMesh& mesh);
+
+// The proxy graph μ's Dijkstra runs on (see above).
+struct MuProxy {
+  std::vector<uint32_t> seed;           // node -> welded vertex it sits at
+  std::vector<uint32_t> cluster;        // #W welded vertex -> node
+  EdgeGraph graph;                      // over nodes: clusters that touch, bridges
+  std::vector<uint32_t> reach_offsets;  // #W+1: the nodes a vertex reaches in one step
+  std::vector<uint32_t> reach_nodes;
+  std::vector<double> reach_lengths;    // |vertex − seed|
+};
+MuProxy BuildMuProxy(const CleanMesh& mesh, const EdgeGraph& mesh_edges, const std::vector<uint32_t>& base_points);
 
 // Single-source Dijkstra distances (infinity where unreachable).
 void DijkstraDistances(const EdgeGraph& graph, uint32_t source, std::vector<double>& distance);
