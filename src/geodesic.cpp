@@ -220,26 +220,59 @@ MuProxy BuildMuProxy(const CleanMesh& mesh, const EdgeGraph& mesh_edges, const s
   // or meet at the vertex), by the straight line between their seeds, a
   // chord of two to four mesh edges: the joins go in more directions than
   // the touching alone, which keeps the paths' zigzag (metrication) small.
-  // Bridges join by their own length plus the way from each end to its seed.
+  // Bridges join by their own length plus the way from each end to its seed
+  // (the shorter where a chord joins the same two). Built node by node from
+  // the vertices that reach it, without a list of every pair to sort.
   const size_t m = proxy.seed.size();
-  std::vector<Edge> edges;
-  edges.reserve(n * 6);
-  for (uint32_t v = 0; v < n; ++v) {
-    for (uint32_t i = proxy.reach_offsets[v]; i < proxy.reach_offsets[v + 1]; ++i) {
-      for (uint32_t j = i + 1; j < proxy.reach_offsets[v + 1]; ++j) {
-        const uint32_t p = proxy.reach_nodes[i], q = proxy.reach_nodes[j];
-        edges.push_back({std::min(p, q), std::max(p, q), (seed_position(p) - seed_position(q)).norm()});
-      }
-    }
+  std::vector<uint32_t> reached_offsets(m + 1, 0);
+  for (uint32_t node : proxy.reach_nodes) ++reached_offsets[node + 1];
+  for (size_t p = 0; p < m; ++p) reached_offsets[p + 1] += reached_offsets[p];
+  std::vector<uint32_t> reached_by(proxy.reach_nodes.size());
+  {
+    std::vector<uint32_t> cursor(reached_offsets.begin(), reached_offsets.end() - 1);
+    for (uint32_t v = 0; v < n; ++v)
+      for (uint32_t k = proxy.reach_offsets[v]; k < proxy.reach_offsets[v + 1]; ++k)
+        reached_by[cursor[proxy.reach_nodes[k]]++] = v;
   }
+  std::vector<Edge> bridge_joins;  // both directions, by node
   for (const GapBridge& b : mesh.bridges) {
     const uint32_t ca = proxy.cluster[b.a], cb = proxy.cluster[b.b];
     if (ca == cb) continue;
     const double length = b.length + (mesh.positions[b.a] - seed_position(ca)).norm() +
                           (mesh.positions[b.b] - seed_position(cb)).norm();
-    edges.push_back({std::min(ca, cb), std::max(ca, cb), length});
+    bridge_joins.push_back({ca, cb, length});
+    bridge_joins.push_back({cb, ca, length});
   }
-  proxy.graph = EdgesToGraph(edges, m);
+  std::sort(bridge_joins.begin(), bridge_joins.end(), [](const Edge& l, const Edge& r) {
+    return l.a != r.a ? l.a < r.a : l.b != r.b ? l.b < r.b : l.length < r.length;
+  });
+  EdgeGraph& g = proxy.graph;
+  g.offsets.assign(m + 1, 0);
+  g.targets.reserve(m * 12);
+  g.lengths.reserve(m * 12);
+  std::vector<uint32_t> stamp(m, kInvalidIndex), where(m);
+  size_t bridge = 0;
+  for (uint32_t p = 0; p < m; ++p) {
+    auto join = [&](uint32_t q, double length) {
+      if (stamp[q] == p) {
+        g.lengths[where[q]] = std::min(g.lengths[where[q]], length);
+        return;
+      }
+      stamp[q] = p, where[q] = static_cast<uint32_t>(g.targets.size());
+      g.targets.push_back(q);
+      g.lengths.push_back(length);
+    };
+    stamp[p] = p;  // no join to itself
+    for (uint32_t k = reached_offsets[p]; k < reached_offsets[p + 1]; ++k) {
+      const uint32_t u = reached_by[k];
+      for (uint32_t r = proxy.reach_offsets[u]; r < proxy.reach_offsets[u + 1]; ++r) {
+        const uint32_t q = proxy.reach_nodes[r];
+        if (stamp[q] != p) join(q, (seed_position(p) - seed_position(q)).norm());
+      }
+    }
+    for (; bridge < bridge_joins.size() && bridge_joins[bridge].a == p; ++bridge) join(bridge_joins[bridge].b, bridge_joins[bridge].length);
+    g.offsets[p + 1] = static_cast<uint32_t>(g.targets.size());
+  }
   return proxy;
 }
 
