@@ -35,6 +35,7 @@
 
 #include "amrg/mesh.h"
 #include "amrg/status.h"
+#include "amrg/track_status.h"
 #include "amrg/types.h"
 
 namespace amrg {
@@ -65,12 +66,6 @@ struct ContainerLimits {
 // ---------------------------------------------------------------------------
 // Data model (plain structs).
 // ---------------------------------------------------------------------------
-
-// Per node-frame track status. On-disk values: must not change.
-enum class TrackStatus : uint8_t {
-  kMatched = 0,    // the node was matched in this frame
-  kPredicted = 1,  // the node lost its match; position predicted (tracking stage)
-};
 
 // The texture image as given (or transcoded by the encoder).
 struct EncodedTexture {

@@ -30,11 +30,11 @@
 #include <vector>
 
 #include "amrg/clean.h"
-#include "amrg/container.h"
 #include "amrg/geodesic.h"
 #include "amrg/matching.h"
 #include "amrg/reeb_graph.h"
 #include "amrg/status.h"
+#include "amrg/track_status.h"
 #include "amrg/types.h"
 
 namespace amrg {
@@ -82,7 +82,7 @@ struct TrackerOptions {
   int segment_bad_frames = 5;
 };
 
-// TrackStatus (kMatched / kPredicted) is the container's on-disk enum (container.h).
+// TrackStatus (kMatched / kPredicted): track_status.h, stored as it is by the container.
 const char* TrackStatusName(TrackStatus status);  // "matched" / "predicted"
 
 struct NodePose {
