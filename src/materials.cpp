@@ -7,6 +7,8 @@
 #include <cmath>
 #include <map>
 
+#include "amrg/container.h"
+
 namespace amrg {
 
 void MapFrameMaterials(const std::vector<Material>& sequence_materials, Frame* frame,

@@ -8,6 +8,7 @@
 #include <array>
 #include <cmath>
 
+#include "amrg/container.h"
 #include "amrg/corrections.h"
 #include "amrg/reconstruct.h"
 

@@ -30,7 +30,7 @@
 #include <array>
 #include <vector>
 
-#include "amrg/container.h"
+#include "amrg/encoded_sequence.h"
 #include "amrg/reconstruct.h"
 #include "amrg/status.h"
 
@@ -41,7 +41,7 @@ namespace amrg {
 // index out of range or a non-finite cross product are skipped.
 std::vector<Vec3> AreaWeightedNormalSums(const Frame& mesh);
 
-// The CorrectionFrames (container.h) of a base mesh and its binding.
+// The CorrectionFrames (encoded_sequence.h) of a base mesh and its binding.
 // Deterministic from the two, on both sides.
 CorrectionFrames ComputeCorrectionFrames(const Frame& base, const SkinBinding& binding);
 

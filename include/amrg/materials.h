@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "amrg/container.h"
+#include "amrg/encoded_sequence.h"
 #include "amrg/mesh.h"
 #include "amrg/status.h"
 

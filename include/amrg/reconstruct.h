@@ -19,7 +19,7 @@
 
 #include <vector>
 
-#include "amrg/container.h"
+#include "amrg/encoded_sequence.h"
 #include "amrg/mesh.h"
 #include "amrg/status.h"
 

@@ -30,7 +30,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "amrg/container.h"
+#include "amrg/encoded_sequence.h"
 #include "amrg/mesh.h"
 #include "amrg/status.h"
 

@@ -22,7 +22,7 @@
 
 #include <vector>
 
-#include "amrg/container.h"
+#include "amrg/encoded_sequence.h"
 #include "amrg/metrics.h"
 #include "amrg/mesh.h"
 #include "amrg/status.h"
