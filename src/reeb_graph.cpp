@@ -194,33 +194,39 @@ StatusOr<ReebGraph> BuildReebGraph(const CleanMesh& mesh, const MuField& mu, con
     return piece_offset[t] + static_cast<uint32_t>(k - first_interval[t]);
   };
 
-  std::vector<Moments> piece_moments(pieces);
   std::vector<int> piece_interval(pieces);
   std::vector<uint32_t> piece_triangle(pieces);
-  for (size_t t = 0; t < T; ++t) {
-    if (piece_count[t] == 0) continue;
-    const Triangle& tri = mesh.triangles[t];
-    Polygon whole;
-    whole.size = 3;
-    Vec3 color = Vec3::Zero();
-    for (int c = 0; c < 3; ++c) {
-      whole.p[c] = mesh.positions[tri[c]];
-      whole.m[c] = mu.mu[tri[c]];
-      if (has_color) color += Vec3(mesh.colors[tri[c]].r, mesh.colors[tri[c]].g, mesh.colors[tri[c]].b) / (3 * 255.0);
-    }
+  for (size_t t = 0; t < T; ++t)
     for (int i = 0; i < piece_count[t]; ++i) {
-      const int k = first_interval[t] + i;
-      Polygon poly = whole;
-      if (piece_count[t] > 1) {
-        poly = ClipHalf(poly, k * width, +1.0);
-        poly = ClipHalf(poly, (k + 1) * width, -1.0);
-      }
-      const uint32_t id = piece_offset[t] + static_cast<uint32_t>(i);
-      piece_moments[id] = PolygonMoments(poly, color);
-      piece_interval[id] = k;
-      piece_triangle[id] = static_cast<uint32_t>(t);
+      piece_interval[piece_offset[t] + i] = first_interval[t] + i;
+      piece_triangle[piece_offset[t] + i] = static_cast<uint32_t>(t);
     }
-  }
+  // A piece's geometry: the triangle clipped to its interval. Computed where
+  // its moments are summed into its node (below), so that no per-piece
+  // moments are kept (144 B a piece, most of the graph's memory).
+  auto for_each_piece_moments = [&](auto&& visit) {
+    for (size_t t = 0; t < T; ++t) {
+      if (piece_count[t] == 0) continue;
+      const Triangle& tri = mesh.triangles[t];
+      Polygon whole;
+      whole.size = 3;
+      Vec3 color = Vec3::Zero();
+      for (int c = 0; c < 3; ++c) {
+        whole.p[c] = mesh.positions[tri[c]];
+        whole.m[c] = mu.mu[tri[c]];
+        if (has_color) color += Vec3(mesh.colors[tri[c]].r, mesh.colors[tri[c]].g, mesh.colors[tri[c]].b) / (3 * 255.0);
+      }
+      for (int i = 0; i < piece_count[t]; ++i) {
+        const int k = first_interval[t] + i;
+        Polygon poly = whole;
+        if (piece_count[t] > 1) {
+          poly = ClipHalf(poly, k * width, +1.0);
+          poly = ClipHalf(poly, (k + 1) * width, -1.0);
+        }
+        visit(t, piece_offset[t] + static_cast<uint32_t>(i), PolygonMoments(poly, color));
+      }
+    }
+  };
 
   // The piece each vertex belongs to: an incident piece in the vertex's own
   // interval (all such pieces are connected through the edges at the
@@ -319,13 +325,20 @@ StatusOr<ReebGraph> BuildReebGraph(const CleanMesh& mesh, const MuField& mu, con
     if (a != b) contacts.push_back({std::min(a, b), std::max(a, b), 0.0});
   }
 
+  // Node moments: the pieces' in piece order. Each triangle goes to the node
+  // of its largest piece (the first of equal ones; below).
   std::vector<Moments> node_moments(node_count);
   std::vector<int> node_interval(node_count);
   std::vector<uint32_t> node_component(node_count);
-  for (uint32_t p = 0; p < pieces; ++p) {
-    node_moments[piece_node[p]].Add(piece_moments[p]);
-    node_interval[piece_node[p]] = piece_interval[p];
-    node_component[piece_node[p]] = mesh.component[mesh.triangles[piece_triangle[p]][0]];
+  std::vector<uint32_t> triangle_piece(T, kInvalidIndex);
+  {
+    std::vector<double> largest(T, -1.0);
+    for_each_piece_moments([&](size_t t, uint32_t p, const Moments& moments) {
+      node_moments[piece_node[p]].Add(moments);
+      node_interval[piece_node[p]] = piece_interval[p];
+      node_component[piece_node[p]] = mesh.component[mesh.triangles[piece_triangle[p]][0]];
+      if (moments.area > largest[t]) largest[t] = moments.area, triangle_piece[t] = p;
+    });
   }
 
   // --- Fragments: small leaves merged into their only neighbour (one pass).
@@ -462,13 +475,8 @@ StatusOr<ReebGraph> BuildReebGraph(const CleanMesh& mesh, const MuField& mu, con
 
   // --- Which finest node each vertex and triangle belongs to.
   graph.triangle_node.assign(T, kInvalidIndex);
-  for (size_t t = 0; t < T; ++t) {
-    double best = -1;
-    for (int i = 0; i < piece_count[t]; ++i) {
-      const uint32_t id = piece_offset[t] + i;
-      if (piece_moments[id].area > best) best = piece_moments[id].area, graph.triangle_node[t] = piece_node[id];
-    }
-  }
+  for (size_t t = 0; t < T; ++t)
+    if (triangle_piece[t] != kInvalidIndex) graph.triangle_node[t] = piece_node[triangle_piece[t]];
   graph.vertex_node.assign(mesh.positions.size(), kInvalidIndex);
   for (size_t v = 0; v < mesh.positions.size(); ++v)
     if (vertex_piece[v] != kInvalidIndex) graph.vertex_node[v] = piece_node[vertex_piece[v]];
