@@ -448,18 +448,19 @@ StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options) {
   const EdgeGraph& smoothing_graph = use_proxy ? mesh_edges : proxy.graph;
   const size_t m = proxy.seed.size();
   std::vector<double> node_distance(m * K);
-  auto run = [&] {
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, K, 1), [&](const tbb::blocked_range<size_t>& range) {
-      std::vector<double> d;
-      VertexHeap heap(m);
-      for (size_t i = range.begin(); i < range.end(); ++i) {
-        heap.Reset();
-        RunDijkstra(proxy.graph, proxy.cluster[field.base_points[i]], d, heap);
-        for (size_t node = 0; node < m; ++node) node_distance[node * K + i] = d[node];
-      }
-    });
+  auto distances_from = [&](const tbb::blocked_range<size_t>& range) {
+    std::vector<double> d;
+    VertexHeap heap(m);
+    for (size_t i = range.begin(); i < range.end(); ++i) {
+      heap.Reset();
+      RunDijkstra(proxy.graph, proxy.cluster[field.base_points[i]], d, heap);
+      for (size_t node = 0; node < m; ++node) node_distance[node * K + i] = d[node];
+    }
   };
-  if (options.threads > 0) {
+  auto run = [&] { tbb::parallel_for(tbb::blocked_range<size_t>(0, K, 1), distances_from); };
+  if (options.threads == 1) {
+    distances_from(tbb::blocked_range<size_t>(0, K));  // one thread: no scheduler to start
+  } else if (options.threads > 0) {
     tbb::task_arena arena(options.threads);
     arena.execute(run);
   } else {
