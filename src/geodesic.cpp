@@ -184,18 +184,23 @@ MuProxy BuildMuProxy(const CleanMesh& mesh, const EdgeGraph& mesh_edges, const s
   MuProxy proxy;
   proxy.cluster.assign(n, kInvalidIndex);
   // A vertex not yet in a cluster seeds one and takes its free neighbours:
-  // the base points first (so each Dijkstra starts exactly at its point),
-  // then the rest in id order, which depends on the connectivity alone.
-  auto seed = [&](uint32_t v) {
-    if (proxy.cluster[v] != kInvalidIndex) return;
-    const uint32_t node = static_cast<uint32_t>(proxy.seed.size());
-    proxy.seed.push_back(v);
-    proxy.cluster[v] = node;
+  // the base points first, each its own node even where two are neighbours
+  // (a small component's), so that each Dijkstra starts exactly at its
+  // point; then the rest in id order, which depends on the connectivity alone.
+  auto take_free_neighbours = [&](uint32_t v) {
     for (uint32_t e = mesh_edges.offsets[v]; e < mesh_edges.offsets[v + 1]; ++e)
-      if (proxy.cluster[mesh_edges.targets[e]] == kInvalidIndex) proxy.cluster[mesh_edges.targets[e]] = node;
+      if (proxy.cluster[mesh_edges.targets[e]] == kInvalidIndex) proxy.cluster[mesh_edges.targets[e]] = proxy.cluster[v];
+  };
+  auto seed = [&](uint32_t v) {
+    if (proxy.cluster[v] != kInvalidIndex) return false;
+    proxy.cluster[v] = static_cast<uint32_t>(proxy.seed.size());
+    proxy.seed.push_back(v);
+    return true;
   };
   for (uint32_t b : base_points) seed(b);
-  for (uint32_t v = 0; v < n; ++v) seed(v);
+  for (uint32_t b : base_points) take_free_neighbours(b);
+  for (uint32_t v = 0; v < n; ++v)
+    if (seed(v)) take_free_neighbours(v);
 
   auto seed_position = [&](uint32_t node) -> const Vec3& { return mesh.positions[proxy.seed[node]]; };
   // What each vertex reaches in one step: the seeds of its own cluster and

@@ -253,7 +253,10 @@ TEST(MuProxy, ClustersAreASeedAndItsNeighbours) {
   ASSERT_TRUE(clean.ok());
   const CleanMesh& mesh = *clean;
   const EdgeGraph edges = BuildMeshEdgeGraph(mesh);
-  const std::vector<uint32_t> base_points = {7, 500, 9000};
+  // The last is a neighbour of the first (as a small component's base
+  // points can be): each still seeds its own node.
+  ASSERT_GT(edges.offsets[8], edges.offsets[7]);
+  const std::vector<uint32_t> base_points = {7, 500, 9000, edges.targets[edges.offsets[7]]};
   const MuProxy proxy = BuildMuProxy(mesh, edges, base_points);
   const size_t n = mesh.positions.size(), m = proxy.seed.size();
   std::printf("[ proxy ] %zu vertices, %zu nodes, %zu joins\n", n, m, proxy.graph.targets.size() / 2);
