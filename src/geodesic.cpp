@@ -427,15 +427,11 @@ StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options) {
 
   // Base points per graph component, K times its share of the area, >= 4.
   MuField field;
-  std::vector<uint32_t> base_component;
   for (size_t c = 0; c < component_count; ++c) {
     if (!mesh.component_in_graph[c]) continue;
     const int k = std::max(4, static_cast<int>(std::lround(options.base_points *
                                                            mesh.component_area[c] / graph_area)));
-    for (uint32_t b : FarthestPointSample(mesh, members[c], vertex_area, k)) {
-      field.base_points.push_back(b);
-      base_component.push_back(static_cast<uint32_t>(c));
-    }
+    for (uint32_t b : FarthestPointSample(mesh, members[c], vertex_area, k)) field.base_points.push_back(b);
   }
 
   // The hot loop: one Dijkstra per base point over the proxy's nodes (or
@@ -518,8 +514,8 @@ StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options) {
   // Low-pass: the sum over K point sources ripples at the base-point spacing
   // (≈ shallow extrema between sources wherever μ is flat). μ is an integral
   // and smooth by nature, so the ripple is removed by diffusion on the edge
-  // graph (the mesh's edges under the proxy): Jacobi steps μ ← (μ + mean of neighbours)/2, enough of them to
-  // spread over about one base-point spacing.
+  // graph (the mesh's edges under the proxy): Jacobi steps μ ← (μ + mean of
+  // neighbours)/2, enough of them to spread over about one base-point spacing.
   // One step spreads by variance ≈ ⟨ℓ²⟩/2 (ℓ: graph edge lengths), so S steps
   // reach σ = sqrt(S⟨ℓ²⟩/2); S is chosen for σ = smoothing x spacing, with
   // spacing = sqrt(graph area / K).
