@@ -16,14 +16,15 @@
 // independent and run in parallel; each writes its own slot and slots are
 // summed in base-point order, so the result is identical for any thread count.
 //
-// The proxy (the default): the Dijkstra runs are most of μ's time, so they
-// run on a coarser graph, clusters of a vertex and its free neighbours
-// (about a quarter of the vertices), joined where clusters touch. Each
-// vertex's distance is carried back by one more step: the least, over the
-// seeds of its own and its neighbours' clusters, of the seed's distance plus
-// the straight way to it. μ is an integral of those distances, so the
-// coarser graph's errors mostly average out, and the low-pass then runs on
-// the mesh's edges (tests: PaperProperties.*, Mu.ProxyIsCloseToTheFullGraph).
+// The proxy (meshes of at least 128 vertices per base point): the Dijkstra
+// runs were most of μ's time, so they run on a coarser graph, clusters of a
+// vertex and its free neighbours (about a quarter of the vertices), joined
+// wherever one vertex reaches both. Each vertex's distance is carried back
+// by one more step: the least, over the seeds of its own and its
+// neighbours' clusters, of the seed's distance plus the straight way to it.
+// μ is an integral of those distances, so the coarser graph's errors mostly
+// average out; the low-pass then runs on the mesh's edges (docs/GRAPH.md;
+// tests: PaperProperties.*, MuProxy.*).
 #pragma once
 
 #include <vector>
