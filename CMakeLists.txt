@@ -104,8 +104,8 @@ if(AMRG_BUILD_BENCH)
   file(GLOB AMRG_BENCH_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/bench/bench_*.cpp)
   foreach(src ${AMRG_BENCH_SOURCES})
     get_filename_component(name ${src} NAME_WE)
-    add_executable(${name} ${src})
-    target_link_libraries(${name} PRIVATE amrg benchmark::benchmark amrg_warnings)
+    add_executable(${name} ${src} ${PROJECT_SOURCE_DIR}/bench/tool_allocator.cpp)
+    target_link_libraries(${name} PRIVATE amrg amrg_cli benchmark::benchmark amrg_warnings)
     target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)  # a stage measured alone
     target_compile_definitions(${name} PRIVATE
       AMRG_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

@@ -86,22 +86,12 @@ std::string OneLine(std::string s) {
 }
 }  // namespace
 
-namespace {
-
-// Every frame's analysis frees buffers of the same sizes that the next one
-// allocates again. glibc serves those above 128 KB with mmap and returns
-// them at free, so each frame faulted its pages in anew (a fifth of
-// amrg-graph's time on a 20k-triangle frame). Kept in the heap instead, a
-// freed buffer is reused as it is; the peak is the same, since what is kept
-// was in use before (docs/PERFORMANCE.md).
 void KeepFreedMemory() {
   constexpr int kKeep = 256 << 20;
   mallopt(M_MMAP_THRESHOLD, kKeep);
   mallopt(M_TRIM_THRESHOLD, kKeep);
   mallopt(M_TOP_PAD, 16 << 20);
 }
-
-}  // namespace
 
 int RunTool(int argc, char** argv, CLI::App& app, const std::function<Status()>& body) {
   try {

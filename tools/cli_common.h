@@ -69,6 +69,16 @@ void AddBudgetOptions(CLI::App& app, DecodeBudget* budget);
 // kNotFound, kInvalidData, kUnsupported, kResourceExhausted), 1 otherwise.
 int ExitCodeFor(const Status& status);
 
+// Keeps freed memory in the heap (glibc's mmap and trim thresholds at
+// 256 MB). Every frame's analysis frees buffers of the same sizes that the
+// next one allocates again; glibc served those above 128 KB with mmap and
+// returned them at free, so each frame faulted its pages in anew (a fifth of
+// amrg-graph's time on a 20k-triangle frame). Kept, a freed buffer is
+// reused as it is; the peak is the same, since what is kept was in use
+// before (docs/PERFORMANCE.md). RunTool calls it; the benchmarks too
+// (bench/tool_allocator.cpp), so that they measure what a tool sees.
+void KeepFreedMemory();
+
 // Parses argv (CLI11 errors/--help handled as CLI11 does), applies the common
 // options found in `app` (if AddCommonOptions was called), runs `body`,
 // prints "error: ..." for a failed Status or an escaped exception, and
