@@ -470,7 +470,8 @@ StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options) {
 
   // g(v, b_i), carried back: the least, over the nodes v reaches, of the
   // node's distance plus the way to its seed (on the identity proxy, the
-  // vertex's own distance).
+  // vertex's own distance). Derived twice per vertex, for the cells and for
+  // the sum, rather than held for all n × K (a few reach entries each).
   std::vector<double> g(K);
   auto carry_back = [&](uint32_t v) {
     std::fill(g.begin(), g.end(), kInfinity);

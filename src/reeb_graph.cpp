@@ -195,38 +195,8 @@ StatusOr<ReebGraph> BuildReebGraph(const CleanMesh& mesh, const MuField& mu, con
   };
 
   std::vector<int> piece_interval(pieces);
-  std::vector<uint32_t> piece_triangle(pieces);
   for (size_t t = 0; t < T; ++t)
-    for (int i = 0; i < piece_count[t]; ++i) {
-      piece_interval[piece_offset[t] + i] = first_interval[t] + i;
-      piece_triangle[piece_offset[t] + i] = static_cast<uint32_t>(t);
-    }
-  // A piece's geometry: the triangle clipped to its interval. Computed where
-  // its moments are summed into its node (below), so that no per-piece
-  // moments are kept (144 B a piece, most of the graph's memory).
-  auto for_each_piece_moments = [&](auto&& visit) {
-    for (size_t t = 0; t < T; ++t) {
-      if (piece_count[t] == 0) continue;
-      const Triangle& tri = mesh.triangles[t];
-      Polygon whole;
-      whole.size = 3;
-      Vec3 color = Vec3::Zero();
-      for (int c = 0; c < 3; ++c) {
-        whole.p[c] = mesh.positions[tri[c]];
-        whole.m[c] = mu.mu[tri[c]];
-        if (has_color) color += Vec3(mesh.colors[tri[c]].r, mesh.colors[tri[c]].g, mesh.colors[tri[c]].b) / (3 * 255.0);
-      }
-      for (int i = 0; i < piece_count[t]; ++i) {
-        const int k = first_interval[t] + i;
-        Polygon poly = whole;
-        if (piece_count[t] > 1) {
-          poly = ClipHalf(poly, k * width, +1.0);
-          poly = ClipHalf(poly, (k + 1) * width, -1.0);
-        }
-        visit(t, piece_offset[t] + static_cast<uint32_t>(i), PolygonMoments(poly, color));
-      }
-    }
-  };
+    for (int i = 0; i < piece_count[t]; ++i) piece_interval[piece_offset[t] + i] = first_interval[t] + i;
 
   // The piece each vertex belongs to: an incident piece in the vertex's own
   // interval (all such pieces are connected through the edges at the
@@ -325,20 +295,40 @@ StatusOr<ReebGraph> BuildReebGraph(const CleanMesh& mesh, const MuField& mu, con
     if (a != b) contacts.push_back({std::min(a, b), std::max(a, b), 0.0});
   }
 
-  // Node moments: the pieces' in piece order. Each triangle goes to the node
-  // of its largest piece (the first of equal ones; below).
+  // Node moments: each piece's (the triangle clipped to its interval),
+  // summed in piece order where they are computed, so that none is kept
+  // (144 B a piece, most of the graph's memory). Each triangle goes to the
+  // node of its largest piece (the first of equal ones; below).
   std::vector<Moments> node_moments(node_count);
   std::vector<int> node_interval(node_count);
   std::vector<uint32_t> node_component(node_count);
   std::vector<uint32_t> triangle_piece(T, kInvalidIndex);
-  {
-    std::vector<double> largest(T, -1.0);
-    for_each_piece_moments([&](size_t t, uint32_t p, const Moments& moments) {
+  for (size_t t = 0; t < T; ++t) {
+    if (piece_count[t] == 0) continue;
+    const Triangle& tri = mesh.triangles[t];
+    Polygon whole;
+    whole.size = 3;
+    Vec3 color = Vec3::Zero();
+    for (int c = 0; c < 3; ++c) {
+      whole.p[c] = mesh.positions[tri[c]];
+      whole.m[c] = mu.mu[tri[c]];
+      if (has_color) color += Vec3(mesh.colors[tri[c]].r, mesh.colors[tri[c]].g, mesh.colors[tri[c]].b) / (3 * 255.0);
+    }
+    double largest = -1;
+    for (int i = 0; i < piece_count[t]; ++i) {
+      const int k = first_interval[t] + i;
+      Polygon poly = whole;
+      if (piece_count[t] > 1) {
+        poly = ClipHalf(poly, k * width, +1.0);
+        poly = ClipHalf(poly, (k + 1) * width, -1.0);
+      }
+      const Moments moments = PolygonMoments(poly, color);
+      const uint32_t p = piece_offset[t] + static_cast<uint32_t>(i);
       node_moments[piece_node[p]].Add(moments);
-      node_interval[piece_node[p]] = piece_interval[p];
-      node_component[piece_node[p]] = mesh.component[mesh.triangles[piece_triangle[p]][0]];
-      if (moments.area > largest[t]) largest[t] = moments.area, triangle_piece[t] = p;
-    });
+      node_interval[piece_node[p]] = k;
+      node_component[piece_node[p]] = mesh.component[tri[0]];
+      if (moments.area > largest) largest = moments.area, triangle_piece[t] = p;
+    }
   }
 
   // --- Fragments: small leaves merged into their only neighbour (one pass).
