@@ -807,10 +807,13 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
   return seg.frame_count;
 }
 
-StatusOr<EncodedTexture> StoreTexture(const std::string& path, const EncoderOptions& options, EncodeReport& rep) {
+// `largest_side`: the largest width or height of the textures stored so far.
+StatusOr<EncodedTexture> StoreTexture(const std::string& path, const EncoderOptions& options, EncodeReport& rep,
+                                      int& largest_side) {
   AMRG_ASSIGN_OR_RETURN(TextureInfo info, InspectTexture(path));
   rep.texture_width = info.width;
   rep.texture_height = info.height;
+  largest_side = std::max({largest_side, info.width, info.height});
   auto bytes = options.texture_quality > 0 ? TranscodeTextureToJpeg(path, options.texture_quality)
                                            : ReadFileMaybeGzip(path);
   if (!bytes.ok()) return IoError("texture " + path + ": " + bytes.status().message());
@@ -825,7 +828,8 @@ StatusOr<EncodedTexture> StoreTexture(const std::string& path, const EncoderOpti
 // A first frame of several materials: every material, and every texture they
 // name once (the first as TEXR, so that a 1.1 reader shows it), under
 // distinct file names.
-Status StoreMaterials(const Frame& frame, const EncoderOptions& options, EncodeReport& rep, EncodedSequence* seq) {
+Status StoreMaterials(const Frame& frame, const EncoderOptions& options, EncodeReport& rep, EncodedSequence* seq,
+                      int& largest_side) {
   std::vector<std::string> paths;
   int first_width = 0, first_height = 0;
   for (size_t i = 0; i < frame.materials.size(); ++i) {
@@ -836,7 +840,7 @@ Status StoreMaterials(const Frame& frame, const EncoderOptions& options, EncodeR
       auto it = std::find(paths.begin(), paths.end(), m.texture_path);
       e.texture = static_cast<uint32_t>(it - paths.begin());
       if (it == paths.end()) {
-        AMRG_ASSIGN_OR_RETURN(EncodedTexture tex, StoreTexture(m.texture_path, options, rep));
+        AMRG_ASSIGN_OR_RETURN(EncodedTexture tex, StoreTexture(m.texture_path, options, rep, largest_side));
         const std::string stem = std::filesystem::path(tex.file_name).stem().string();
         const std::string ext = std::filesystem::path(tex.file_name).extension().string();
         auto taken = [&](const std::string& n) {
@@ -858,6 +862,22 @@ Status StoreMaterials(const Frame& frame, const EncoderOptions& options, EncodeR
     seq->materials.push_back(std::move(e));
   }
   return Status::Ok();
+}
+
+// The base meshes' UV bits (EncoderOptions::uv_bits): the fewest with 2^bits
+// at least the texels of the largest texture that the first frame's UV
+// range spans, so that the step (range / (2^bits − 1)) is one texel or
+// less to 0.1 % and every decoded UV is within half a texel of its input.
+int UvBits(const Frame& first_frame, int largest_texture_side, const EncoderOptions& options) {
+  if (options.uv_bits > 0) return options.uv_bits;
+  if (largest_texture_side <= 0 || !first_frame.has_uvs()) return options.base_mesh.uv_bits;
+  Vec2 lo = Vec2::Constant(std::numeric_limits<double>::max()), hi = -lo;
+  for (const Vec2& uv : first_frame.uvs)
+    if (uv.allFinite()) lo = lo.cwiseMin(uv), hi = hi.cwiseMax(uv);
+  const double texels = std::max(hi.x() - lo.x(), hi.y() - lo.y()) * largest_texture_side;
+  if (!(texels > 0) || !std::isfinite(texels)) return options.base_mesh.uv_bits;
+  constexpr int kMinUvBits = 6, kMaxUvBits = 30;
+  return std::clamp(static_cast<int>(std::ceil(std::log2(texels) - 1e-9)), kMinUvBits, kMaxUvBits);
 }
 
 // How segments restart where frames miss the bound (EncodeFramesToSink):
@@ -892,8 +912,10 @@ void TruncateTrack(int last_frame, TrackSegment* track) {
 // starts (or continues) a consistent segment; any other frame goes to the
 // tracker. Deciding needs one frame of lookahead: a frame waits as `pending`
 // until the next one shows whether it is the base of a consistent run.
-StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, const EncoderOptions& options,
+StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, const EncoderOptions& requested,
                                              const SegmentSink& sink, EncodeReport* report) {
+  // What the sequence's first frame decides (the UV bits) is set in a copy.
+  EncoderOptions options = requested;
   EncodeReport local;
   EncodeReport& rep = report ? *report : local;
   rep = EncodeReport();
@@ -1256,14 +1278,19 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
   };
   // The texture and the materials are the directory's first frame's, for a
   // chunk too: every chunk of a sequence then carries the same ones.
+  // The UV bits follow the texture (EncoderOptions::uv_bits), set here
+  // before any base mesh is coded.
   auto store_sequence_parts = [&](const Frame& first_frame) -> Status {
+    int largest_side = 0;
     if (first_frame.materials.size() > 1) {
-      AMRG_RETURN_IF_ERROR(StoreMaterials(first_frame, options, rep, &seq));
+      AMRG_RETURN_IF_ERROR(StoreMaterials(first_frame, options, rep, &seq, largest_side));
       sequence_materials = first_frame.materials;
     } else if (!first_frame.texture_path.empty()) {
-      AMRG_ASSIGN_OR_RETURN(EncodedTexture tex, StoreTexture(first_frame.texture_path, options, rep));
+      AMRG_ASSIGN_OR_RETURN(EncodedTexture tex, StoreTexture(first_frame.texture_path, options, rep, largest_side));
       seq.texture = std::move(tex);
     }
+    options.base_mesh.uv_bits = UvBits(first_frame, largest_side, requested);
+    rep.uv_bits = first_frame.has_uvs() ? options.base_mesh.uv_bits : 0;
     return Status::Ok();
   };
   if (first > 0) {

@@ -127,6 +127,10 @@ int main(int argc, char** argv) {
   app.add_option("--base-points,-k", options.mu.base_points, "base points K for mu")->check(CLI::Range(4, 4096))->capture_default_str();
   app.add_option("--position-bits", options.base_mesh.position_bits, "base mesh position quantisation bits")
       ->check(CLI::Range(8, 24))->capture_default_str();
+  app.add_option("--uv-bits", options.uv_bits,
+                 "texture coordinate quantisation bits (0 = by the texture: a step of about one texel, each UV "
+                 "within half a texel; 12 without a texture image)")
+      ->check(CLI::Range(0, 30))->capture_default_str();
   app.add_option("--track-step", options.track_step_share, "track quantisation step, share of the bbox diagonal")
       ->check(CLI::Range(1e-7, 1e-2))->capture_default_str();
   app.add_option("--segment-share", options.tracker.segment_predicted_share,
@@ -209,6 +213,7 @@ int main(int argc, char** argv) {
                 rep.frames ? 1000.0 * seconds / rep.frames : 0.0);
     if (rep.bytes_texture)
       std::printf("texture: %d x %d, %zu bytes\n", rep.texture_width, rep.texture_height, rep.bytes_texture);
+    if (rep.uv_bits > 0) std::printf("texture coordinates: %d bits\n", rep.uv_bits);
     if (rep.duplicated_vertices || rep.degenerate_faces || rep.nonfinite_vertices || rep.tiny_components)
       std::printf("repairs: %zu duplicated (non-manifold) vertices, %zu degenerate faces, %zu non-finite vertices, "
                   "%zu tiny components\n",
@@ -225,6 +230,7 @@ int main(int argc, char** argv) {
                      {"corrections", rep.bytes_corrections}}},
           {"max_error_pct", options.pose_only ? nlohmann::json(nullptr) : nlohmann::json(options.max_error_pct)},
           {"pose_only", options.pose_only},
+          {"uv_bits", rep.uv_bits},
           {"frame_quality", FrameQualityJson(rep)},
           {"ratio_input", double(rep.input_bytes) / rep.bytes_total},
           {"ratio_canonical", double(rep.canonical_bytes) / rep.bytes_total},

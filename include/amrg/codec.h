@@ -76,6 +76,14 @@ struct EncoderOptions {
   double fps = 0;                  // 0 = unknown
   // 0: store the texture file as given; 1..100: transcode to JPEG at that quality.
   int texture_quality = 0;
+  // Bits of the base meshes' texture coordinates (quantised over the UVs'
+  // range). 0: by the texture, the fewest bits with 2^bits at least the
+  // texels of the largest texture that the first frame's UV range spans, so
+  // that a step is about one texel and a decoded UV within half a texel (10
+  // bits for a 1024-texel texture over [0, 1], as Draco's default);
+  // base_mesh.uv_bits where the sequence has UVs but no texture image.
+  // 1..30: those bits.
+  int uv_bits = 0;
   // Called after each frame is analysed (frame index, frame count).
   std::function<void(size_t, size_t)> progress;
 
@@ -147,6 +155,7 @@ struct EncodeReport {
   double t_measure = 0;  // of t_pack: measuring tracked frames' error
   // Per-frame repairs reported by the reader and the cleaner.
   int texture_width = 0, texture_height = 0;  // of the stored texture's source
+  int uv_bits = 0;  // of the base meshes' texture coordinates (0: the frames have none)
   size_t duplicated_vertices = 0, degenerate_faces = 0, nonfinite_vertices = 0, tiny_components = 0;
   // What the reader (and the encoder) ignored or worked around, each
   // distinct line once (every frame of a sequence repeats its MTL's).
