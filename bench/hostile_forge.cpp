@@ -126,7 +126,7 @@ int Forge(const std::string& dir, const std::vector<std::string>& seeds) {
     if (!chunks.ok()) continue;
     int index = 0;
     for (const amrg::ChunkInfo& c : *chunks) {
-      static const char* const kForged[] = {"BMSH", "CUVS", "FMAT", "GRPH", "SKIN", "TRCK", "CORR", "CORA", "CORS", "FIDX"};
+      static const char* const kForged[] = {"BMSH", "CUVS", "FMAT", "GRPH", "SKIN", "TRCK", "CORR", "CORA", "CORS", "CORW", "FIDX"};
       if (std::find(std::begin(kForged), std::end(kForged), c.type) == std::end(kForged)) continue;
       const std::string payload = file.substr(c.offset + 8, GetU32(file, c.offset + 4));
       const std::string tag = "s" + std::to_string(s) + "_" + c.type + std::to_string(index++);
@@ -137,12 +137,13 @@ int Forge(const std::string& dir, const std::vector<std::string>& seeds) {
         PutU32(&forged, at, 0x7fffffffu);
         emit(WithPayload(file, c.offset, forged), tag + "_int32max_" + std::to_string(at));
       }
-      if (c.type == "TRCK" || c.type == "CORR" || c.type == "CORA" || c.type == "CORS") {
+      if (c.type == "TRCK" || amrg::IsCorrectionsChunk(c.type)) {
         size_t pos = 0;
-        // CORS: the subdivision levels come first; forged too (0, 3, large).
-        const uint64_t levels = c.type == "CORS" ? GetVarint(payload, &pos) : 0;
+        // CORS, CORW: the subdivision levels come first; forged too (0, 3, large).
+        const bool levelled = c.type == "CORS" || c.type == "CORW";
+        const uint64_t levels = levelled ? GetVarint(payload, &pos) : 0;
         const std::string prefix = payload.substr(0, pos);
-        if (c.type == "CORS")
+        if (levelled)
           for (uint64_t l : {uint64_t{0}, levels + 1, uint64_t{3}, uint64_t{1} << 40}) {
             std::string forged;
             PutVarint(&forged, l);

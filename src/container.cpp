@@ -60,6 +60,7 @@ enum ChunkType : uint32_t {
   kChunkCorrections = FourCc("CORR"),  // segment: per-vertex corrections (optional; since 1.2)
   kChunkAdaptiveCorrections = FourCc("CORA"),  // segment: the same, models carried over frames (optional; since 1.5)
   kChunkSubdividedCorrections = FourCc("CORS"),  // segment: CORA's on the subdivided base mesh (optional; since 1.6)
+  kChunkWeldedCorrections = FourCc("CORW"),  // segment: CORS's at levels 0..2, copies welded (optional; since 1.7)
   kChunkFrameIndex = FourCc("FIDX"),   // where each segment starts (optional, before END; since 1.3)
   kChunkEnd = FourCc("END "),      // last chunk, empty
 };
@@ -76,7 +77,7 @@ bool IsKnownType(uint32_t t) {
     case kChunkGraph: case kChunkSkin: case kChunkTracks: case kChunkCornerUvs:
     case kChunkSkinParameters: case kChunkMaterials: case kChunkExtraTexture: case kChunkFaceMaterials:
     case kChunkCorrections: case kChunkAdaptiveCorrections: case kChunkSubdividedCorrections:
-    case kChunkFrameIndex: case kChunkEnd:
+    case kChunkWeldedCorrections: case kChunkFrameIndex: case kChunkEnd:
       return true;
     default:
       return false;
@@ -345,6 +346,8 @@ Status ValidateSegment(const EncodedSegment& g, size_t i, uint64_t first_frame, 
                                           : " without corrections"));
   if (g.subdivision_levels > 0 && g.corrections->coding != CorrectionCoding::kAdaptive)
     return InvalidArgument(w + ": subdivided corrections are coded as CORA's (CORS), not per frame");
+  if (g.welded_corrections && (!g.corrections || g.corrections->coding != CorrectionCoding::kAdaptive))
+    return InvalidArgument(w + ": welded corrections (CORW) need corrections coded as CORA's");
   size_t corrected_vertices = *vertices;
   if (g.subdivision_levels > 0) {
     auto fine = SubdivideTriangles(g.base_mesh.mesh.triangles, *vertices, g.subdivision_levels, &corrected_vertices);
@@ -666,13 +669,15 @@ Status ContainerParser::CloseSegment() {
     const CorrectionCoding coding = type == kChunkCorrections ? CorrectionCoding::kPerFrame : CorrectionCoding::kAdaptive;
     std::string_view payload = open->corr->payload;
     size_t corrected_vertices = vertices;
-    std::vector<Triangle> subdivided;  // CORS: the neighbours of the subdivided mesh's vertices
-    if (type == kChunkSubdividedCorrections) {
+    std::vector<Triangle> subdivided;  // CORS, CORW: the neighbours of the subdivided mesh's vertices
+    if (type == kChunkSubdividedCorrections || type == kChunkWeldedCorrections) {
       ByteReader r(payload, open->corr->offset + 8);
       uint32_t levels = 0;
       Status read = r.ReadVarintMax32(kMaxSubdivisionLevels, "subdivision levels", &levels);
-      if (read.ok() && levels == 0) read = r.Invalid("subdivision levels 0 (CORA holds corrections on the base mesh)");
+      if (read.ok() && levels == 0 && type == kChunkSubdividedCorrections)
+        read = r.Invalid("subdivision levels 0 (CORA holds corrections on the base mesh)");
       if (!read.ok()) return ChunkError(*open->corr, read);
+      g.welded_corrections = type == kChunkWeldedCorrections;
       // The finer faces (4^levels per base face) are held while the values
       // decode, and the decoder's subdivided mesh later: charged first.
       const uint64_t faces = g.base_mesh.mesh.triangles.size() << (2 * levels);
@@ -845,7 +850,8 @@ Status ContainerParser::Feed(const RawChunk& c) {
     case kChunkFaceMaterials:
     case kChunkCorrections:
     case kChunkAdaptiveCorrections:
-    case kChunkSubdividedCorrections: {
+    case kChunkSubdividedCorrections:
+    case kChunkWeldedCorrections: {
       if (!open_) return ChunkError(c, "segment chunk outside a segment (no SEGM before it)");
       OpenSegment& o = *open_;
       std::optional<RawChunk>& slot = type == kChunkBaseMesh ? o.bmsh
@@ -857,7 +863,7 @@ Status ContainerParser::Feed(const RawChunk& c) {
                                       : type == kChunkSkinParameters ? o.sknp
                                                                      : o.corr;
       if (slot) {
-        // CORR, CORA and CORS share one slot: a segment has one set of corrections.
+        // CORR, CORA, CORS and CORW share one slot: a segment has one set of corrections.
         const std::string what = slot->type == c.type ? PrintableType(c.type) + " chunk"
                                                       : "corrections chunk (" + PrintableType(slot->type) + " and " +
                                                             PrintableType(c.type) + ")";
@@ -1086,6 +1092,7 @@ bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const E
          d.List(n + ".tracks.rotations", s.rotations, t.rotations, same_quat) &&
          d.List(n + ".tracks.status", s.status, t.status) && SameCorrections(d, n + ".corrections", a.corrections, b.corrections) &&
          d.Field(n + ".subdivision_levels", a.subdivision_levels, b.subdivision_levels) &&
+         d.Field(n + ".welded_corrections", a.welded_corrections, b.welded_corrections) &&
          SameExtras(d, n + ".extra_chunks", a.extra_chunks, b.extra_chunks);
 }
 
@@ -1094,11 +1101,16 @@ bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const E
 StatusOr<std::string> EncodeSegmentCorrections(const EncodedSegment& g, std::vector<size_t>* frame_bytes) {
   if (!g.corrections) return InvalidArgument("the segment has no corrections to encode");
   std::string out;
-  if (g.subdivision_levels == 0) {
+  if (g.subdivision_levels == 0 && !g.welded_corrections) {
     AMRG_ASSIGN_OR_RETURN(out, EncodeVertexCorrections(*g.corrections, g.base_mesh.mesh.triangles, frame_bytes));
     return out;
   }
   ByteWriter(&out).PutVarint(g.subdivision_levels);
+  if (g.subdivision_levels == 0) {
+    AMRG_ASSIGN_OR_RETURN(std::string values,
+                          EncodeVertexCorrections(*g.corrections, g.base_mesh.mesh.triangles, frame_bytes));
+    return out + values;
+  }
   // The subdivided faces: derived already where the segment is bound.
   std::vector<Triangle> derived;
   const bool bound = g.subdivided_mesh.positions.size() == g.corrections->vertex_count &&
@@ -1143,7 +1155,8 @@ Status AppendSegmentChunks(const EncodedSegment& g, uint32_t index, std::string*
     auto corrections = EncodeSegmentCorrections(g);
     if (!corrections.ok()) return Status(corrections.status().code(), w + "." + corrections.status().message());
     PutChunk(out,
-             g.subdivision_levels > 0                               ? kChunkSubdividedCorrections
+             g.welded_corrections                                   ? kChunkWeldedCorrections
+             : g.subdivision_levels > 0                             ? kChunkSubdividedCorrections
              : g.corrections->coding == CorrectionCoding::kAdaptive ? kChunkAdaptiveCorrections
                                                                     : kChunkCorrections,
              *corrections);
@@ -1328,6 +1341,10 @@ StatusOr<ContainerHeader> ReadContainerHeader(std::string_view bytes) {
   ContainerHeader h;
   AMRG_RETURN_IF_ERROR(CheckFileHeader(bytes, &h));
   return h;
+}
+
+bool IsCorrectionsChunk(std::string_view type) {
+  return type == "CORR" || type == "CORA" || type == "CORS" || type == "CORW";
 }
 
 StatusOr<std::vector<ChunkInfo>> ListChunks(std::string_view bytes, std::vector<ChunkInfo>* partial) {

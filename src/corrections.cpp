@@ -52,7 +52,25 @@ CorrectionFrames ComputeCorrectionFrames(const Frame& base, const SkinBinding& b
     for (const SkinInfluence& in : binding.vertices[v])
       if (in.weight > best) best = in.weight, frames.node[v] = in.node;  // first of equal weights wins
   }
+  const bool finite = std::all_of(base.positions.begin(), base.positions.end(),
+                                  [](const Vec3& p) { return p.allFinite(); });
+  if (finite) frames.coincident = CoincidentVertexGroups(base.positions);
   return frames;
+}
+
+void WeldCopies(const CorrectionFrames& frames, std::vector<Vec3>& positions) {
+  for (const std::vector<uint32_t>& group : frames.coincident) {
+    // The mean, summed in the group's order (the same bits on every side).
+    Vec3 sum = Vec3::Zero();
+    bool inside = true;
+    for (uint32_t v : group) {
+      if (v >= positions.size()) inside = false;
+      else sum += positions[v];
+    }
+    if (!inside) continue;
+    const Vec3 mean = sum / static_cast<double>(group.size());
+    for (uint32_t v : group) positions[v] = mean;
+  }
 }
 
 CorrectionSteps StepsForBound(double bound, double tangent_ratio) {
@@ -118,6 +136,7 @@ Status ReconstructCorrected(const EncodedSegment& segment, const CorrectionFrame
   SkinPositions(base.positions, binding, transforms, positions);
   ApplyCorrections(&k.values[size_t{frame} * k.vertex_count], frames, transforms, k.steps[frame],
                    positions);
+  if (segment.welded_corrections) WeldCopies(frames, positions);
   return Status::Ok();
 }
 

@@ -721,6 +721,7 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
       break;
     }
     V = seg.CorrectedMesh().positions.size();
+    seg.welded_corrections = true;
     frames = ComputeCorrectionFrames(seg.CorrectedMesh(), seg.CorrectedBinding());
     coincident = FindCoincidentVertices(seg.CorrectedMesh());
     corrections.vertex_count = static_cast<uint32_t>(V);
@@ -804,6 +805,7 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
   }
   packed.corrections = std::move(seg.corrections);
   packed.subdivision_levels = seg.subdivision_levels;
+  packed.welded_corrections = seg.welded_corrections;
   return seg.frame_count;
 }
 
@@ -1386,7 +1388,7 @@ class PartCounter {
       else if (type == "SKIN") binding_ += length;
       else if (type == "TRCK") tracks_ += length;
       else if (type == "GRPH") graph_ += length;
-      else if (type == "CORR" || type == "CORA" || type == "CORS") corrections_ += length;
+      else if (IsCorrectionsChunk(type)) corrections_ += length;
       pos += 12 + uint64_t{length};
     }
   }

@@ -76,10 +76,19 @@ StatusOr<MorphTargets> CorrectionMorphTargets(const EncodedSegment& segment, dou
   for (size_t t = 0; t < T; ++t) {
     const std::vector<RigidTransform> transforms = NodeTransforms(segment.tracks, segment.graph, static_cast<uint32_t>(t));
     const CorrectionSteps& step = k.steps[t];
+    // The world-space corrections; welded (CORW): each group's mean, as the
+    // decoder puts every copy at the mean of their positions, and copies
+    // share one skin position (the binding is the welded surface's).
+    std::vector<Vec3> world(V, Vec3::Zero());
     for (size_t v = 0; v < V; ++v) {
       const std::array<int32_t, 3>& q = k.values[t * V + v];
       if (q[0] == 0 && q[1] == 0 && q[2] == 0) continue;
-      const Vec3 c = LocalFrame(frames, transforms, v) * Vec3(q[0] * step.tangent, q[1] * step.tangent, q[2] * step.normal);
+      world[v] = LocalFrame(frames, transforms, v) * Vec3(q[0] * step.tangent, q[1] * step.tangent, q[2] * step.normal);
+    }
+    if (segment.welded_corrections) WeldCopies(frames, world);
+    for (size_t v = 0; v < V; ++v) {
+      const Vec3& c = world[v];
+      if (c.isZero(0.0)) continue;
       const Mat3 m = BlendedRotation(binding, transforms, v);
       const Vec3 bind = SolveBlend(m, c);
       largest_correction = std::max(largest_correction, c.norm());

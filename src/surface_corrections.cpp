@@ -69,6 +69,37 @@ std::vector<LineLanding> LandAlongNormals(const std::vector<Vec3>& posed, const 
   return landing;
 }
 
+// A welded group decodes at the mean of its vertices' corrected positions
+// (WeldCopies), and the copies share one goal. Each vertex after the first
+// aims where the mean of the group so far comes to the goal: vertex i of n
+// targets (i + 1)·goal − (the vertices before it, as they will round). The
+// mean is then off the goal by the last vertex's rounding over n, not by
+// each one's, which at a crease lies along the other copies' normals. With
+// plain rounding (slack ½ step) a value is its target's nearest integer,
+// so the vertices before are known before the frame is quantised.
+void CompensateWeldedCopies(const CorrectionFrames& frames, const std::vector<RigidTransform>& transforms,
+                            const CorrectionSteps& steps, const std::vector<Vec3>& posed,
+                            const std::vector<Vec3>& goal, std::vector<std::array<double, 3>>& target) {
+  const double step[3] = {steps.tangent, steps.tangent, steps.normal};
+  for (const std::vector<uint32_t>& group : frames.coincident) {
+    const Vec3& shared = goal[group[0]];
+    if (!shared.allFinite()) continue;
+    Vec3 sum = Vec3::Zero();
+    for (size_t i = 0; i < group.size(); ++i) {
+      const uint32_t v = group[i];
+      const Mat3 frame = LocalFrame(frames, transforms, v);
+      if (i > 0) {
+        const Vec3 local = frame.transpose() * (static_cast<double>(i + 1) * shared - sum - posed[v]);
+        target[v] = {local.x() / step[0], local.y() / step[1], local.z() / step[2]};
+      }
+      Vec3 rounded;
+      for (int c = 0; c < 3; ++c) rounded[c] = std::round(target[v][c]) * step[c];
+      if (!rounded.allFinite()) break;
+      sum += posed[v] + frame * rounded;
+    }
+  }
+}
+
 }  // namespace
 
 std::vector<double> NormalOffsetsToSurface(const std::vector<Vec3>& posed, const std::vector<Vec3>& normals,
@@ -175,8 +206,10 @@ StatusOr<std::vector<Vec3>> AppendSurfaceCorrectionFrame(const EncodedSegment& s
     const Vec3 local = LocalFrame(frames, transforms, v).transpose() * (goals.goal[v] - decoded[v]);
     target[v] = {local.x() / steps.tangent, local.y() / steps.tangent, local.z() / steps.normal};
   }
+  if (segment.welded_corrections) CompensateWeldedCopies(frames, transforms, steps, decoded, goals.goal, target);
   AMRG_RETURN_IF_ERROR(AppendQuantizedFrame(corrections, base.triangles, steps, target, slack));
   ApplyCorrections(&corrections->values[size_t{t} * V], frames, transforms, steps, decoded);
+  if (segment.welded_corrections) WeldCopies(frames, decoded);
   return decoded;
 }
 

@@ -108,9 +108,9 @@ TEST(FormatGolden, EncoderReproducesTheGoldenFileAndDecodeMatchesItsChecksum) {
   ExpectGolden("figure_4f", EncodeGoldenSequence(/*materials=*/3));
 }
 
-// The remeshed golden figure (1.6): 4 frames tessellated anew each, 20k
-// triangles, at a bound where one tracked segment holds them with its
-// corrections on the subdivided base mesh (CORS).
+// The remeshed golden figure (1.6; 1.7 welds its copies, CORW): 4 frames
+// tessellated anew each, 20k triangles, at a bound where one tracked
+// segment holds them with its corrections on the subdivided base mesh.
 std::string EncodeRemeshedGoldenSequence() {
   test::TempDir dir;
   auto seq = test::WriteRemeshedFigure(4, 20000, dir.path());
@@ -126,7 +126,7 @@ std::string EncodeRemeshedGoldenSequence() {
 TEST(FormatGolden, RemeshedGoldenFileHasSubdividedCorrectionsAndDecodesToItsChecksum) {
   const std::string bytes = EncodeRemeshedGoldenSequence();
   ExpectGolden("figure_remeshed_4f", bytes);
-  EXPECT_GT(test::CountChunks(bytes, "CORS"), 0u) << "the remeshed golden figure holds no CORS chunk: 1.6 is not covered";
+  EXPECT_GT(test::CountChunks(bytes, "CORW"), 0u) << "the remeshed golden figure holds no CORW chunk: 1.7 is not covered";
 }
 
 // A sequence of one material (here none) has none of the material chunks.
@@ -152,6 +152,14 @@ TEST(FormatGolden, OlderVersionsStillDecodeToTheirChecksums) {
     EXPECT_EQ(actual.str(), ReadAll(dir + "figure_4f.checksum")) << dir << ": decoding changed";
     auto small = ReadContainer(ReadAll(dir + "container_small.amrg"));
     EXPECT_TRUE(small.ok()) << dir << "container_small.amrg: " << small.status().ToString();
+    // Since 1.6: a remeshed figure with corrections (CORS in 1.6).
+    const std::string remeshed = ReadAll(dir + "figure_remeshed_4f.amrg");
+    if (remeshed.empty()) continue;
+    auto r = ReadContainer(remeshed);
+    ASSERT_TRUE(r.ok()) << dir << "figure_remeshed_4f.amrg: " << r.status().ToString();
+    std::ostringstream remeshed_sum;
+    remeshed_sum << std::hex << DecodedChecksum(*r) << "\n";
+    EXPECT_EQ(remeshed_sum.str(), ReadAll(dir + "figure_remeshed_4f.checksum")) << dir << ": decoding changed";
   }
 }
 

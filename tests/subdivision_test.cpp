@@ -1,7 +1,9 @@
 // Stage 6c's finer mesh: midpoint subdivision of a remeshed segment's base
-// mesh, and the CORS chunk (format 1.6) that carries corrections on it.
+// mesh, and the CORS (format 1.6) and CORW (1.7) chunks that carry
+// corrections on it.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <set>
@@ -161,13 +163,19 @@ TEST(SubdividedCorrections, HoldTheBoundWhereTheBaseMeshsChordsMissIt) {
   auto b = EncodeToBytes(frames_dir, plain, &plain_report);
   ASSERT_TRUE(a.ok()) << a.status().ToString();
   ASSERT_TRUE(b.ok()) << b.status().ToString();
-  EXPECT_GT(test::CountChunks(*a, "CORS"), 0u);
-  EXPECT_EQ(test::CountChunks(*b, "CORS"), 0u);
   EXPECT_LT(subdivided_report.segments, plain_report.segments);
   EXPECT_LT(a->size(), b->size());
   auto decoded = ReadContainer(*a);
   ASSERT_TRUE(decoded.ok()) << decoded.status().ToString();
   ASSERT_TRUE(BindSegments(*decoded).ok());
+  auto plain_decoded = ReadContainer(*b);
+  ASSERT_TRUE(plain_decoded.ok()) << plain_decoded.status().ToString();
+  auto subdivided_segments = [](const EncodedSequence& s) {
+    return std::count_if(s.segments.begin(), s.segments.end(),
+                         [](const EncodedSegment& g) { return g.subdivision_levels > 0; });
+  };
+  EXPECT_GT(subdivided_segments(*decoded), 0);
+  EXPECT_EQ(subdivided_segments(*plain_decoded), 0);
   EvalOptions eval;
   eval.samples = 100000;
   for (uint32_t t = 0; t < decoded->frame_count; ++t) {
@@ -190,46 +198,42 @@ TEST(SubdividedCorrections, HoldTheBoundWhereTheBaseMeshsChordsMissIt) {
               subdivided_report.segments, a->size(), plain_report.segments, b->size());
 }
 
-// CORS's round trip, an older reader's view and damage: the same sequence
-// back byte for byte; skipped as unknown, the pose layer; every truncation
-// and every bad levels value refused with an error naming the chunk.
-TEST(SubdividedCorrections, RoundTripSkippedAsUnknownAndDamagedChunksRefused) {
-  test::TempDir dir;
-  const std::string frames_dir = dir.File("frames");
-  ASSERT_TRUE(WriteRemeshedFigure(3, frames_dir).ok());
-  EncoderOptions options;
-  options.max_error_pct = 0.3;
-  auto bytes = EncodeToBytes(frames_dir, options);
-  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
-  auto seq = ReadContainer(*bytes);
+// CORW's (1.7, what the encoder writes) and CORS's (1.6: the same segments,
+// not welded) round trips, an older reader's view and damage: the same
+// sequence back byte for byte; skipped as unknown, the pose layer; every
+// truncation and every bad levels value refused with an error naming the
+// chunk.
+void CheckCorrectionsChunk(const std::string& bytes, const std::string& type) {
+  SCOPED_TRACE(type);
+  auto seq = ReadContainer(bytes);
   ASSERT_TRUE(seq.ok()) << seq.status().ToString();
   auto again = WriteContainer(*seq);
   ASSERT_TRUE(again.ok()) << again.status().ToString();
-  EXPECT_EQ(*again, *bytes) << "written back byte for byte";
-  const std::string plain = test::WithoutFrameIndex(*bytes);  // so that only the CORS chunk is wrong
+  EXPECT_EQ(*again, bytes) << "written back byte for byte";
+  const std::string plain = test::WithoutFrameIndex(bytes);  // so that only the corrections chunk is wrong
   auto chunks = ListChunks(plain);
   ASSERT_TRUE(chunks.ok());
-  const ChunkInfo* cors = nullptr;
+  const ChunkInfo* chunk = nullptr;
   for (const ChunkInfo& c : *chunks)
-    if (c.type == "CORS") cors = &c;
-  ASSERT_NE(cors, nullptr) << "no CORS chunk to damage";
+    if (c.type == type) chunk = &c;
+  ASSERT_NE(chunk, nullptr) << "no " << type << " chunk to damage";
   ASSERT_TRUE(ReadContainer(plain).ok());
-  const std::string payload = plain.substr(cors->offset + 8, cors->length);
+  const std::string payload = plain.substr(chunk->offset + 8, chunk->length);
   ASSERT_EQ(payload[0], 1) << "one level";
   // The levels field (the payload's first byte), then truncations.
-  for (uint8_t levels : {0, 3, 0x80}) {
+  for (uint8_t levels : {0, 2, 3, 0x80}) {
     std::string damaged = payload;
     damaged[0] = static_cast<char>(levels);
-    auto read = ReadContainer(test::WithChunkPayload(plain, *cors, damaged));
+    auto read = ReadContainer(test::WithChunkPayload(plain, *chunk, damaged));
     ASSERT_FALSE(read.ok()) << "levels " << int(levels);
-    EXPECT_NE(read.status().message().find("CORS"), std::string::npos) << read.status().ToString();
+    EXPECT_NE(read.status().message().find(type), std::string::npos) << read.status().ToString();
   }
-  // What a 1.5 reader sees: CORS as an unknown chunk (here renamed to one),
+  // What an older reader sees: the chunk as an unknown one (here renamed),
   // kept aside; the segment decodes as its pose layer on the base mesh.
   {
     std::string renamed = plain;
-    renamed.replace(cors->offset, 4, "cors");
-    auto unknown = ReadContainer(test::WithChunkPayload(renamed, *cors, payload));
+    renamed.replace(chunk->offset, 4, "corx");
+    auto unknown = ReadContainer(test::WithChunkPayload(renamed, *chunk, payload));
     ASSERT_TRUE(unknown.ok()) << unknown.status().ToString();
     ASSERT_TRUE(BindSegments(*unknown).ok());
     auto pose = ReadContainer(plain);
@@ -242,11 +246,30 @@ TEST(SubdividedCorrections, RoundTripSkippedAsUnknownAndDamagedChunksRefused) {
       EXPECT_EQ(skipped->triangles, pose_only->triangles) << "frame " << t;
     }
   }
-  for (size_t keep = 0; keep < cors->length; keep += std::max<size_t>(1, cors->length / 97)) {
-    auto read = ReadContainer(test::WithChunkPayload(plain, *cors, payload.substr(0, keep)));
-    ASSERT_FALSE(read.ok()) << "payload cut to " << keep << " of " << cors->length;
-    EXPECT_NE(read.status().message().find("CORS"), std::string::npos) << read.status().ToString();
+  for (size_t keep = 0; keep < chunk->length; keep += std::max<size_t>(1, chunk->length / 97)) {
+    auto read = ReadContainer(test::WithChunkPayload(plain, *chunk, payload.substr(0, keep)));
+    ASSERT_FALSE(read.ok()) << "payload cut to " << keep << " of " << chunk->length;
+    EXPECT_NE(read.status().message().find(type), std::string::npos) << read.status().ToString();
   }
+}
+
+TEST(SubdividedCorrections, RoundTripSkippedAsUnknownAndDamagedChunksRefused) {
+  test::TempDir dir;
+  const std::string frames_dir = dir.File("frames");
+  ASSERT_TRUE(WriteRemeshedFigure(3, frames_dir).ok());
+  EncoderOptions options;
+  options.max_error_pct = 0.3;
+  auto bytes = EncodeToBytes(frames_dir, options);
+  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+  EXPECT_EQ(test::CountChunks(*bytes, "CORS"), 0u) << "the encoder writes CORW since 1.7";
+  CheckCorrectionsChunk(*bytes, "CORW");
+  // The same segments unwelded: a 1.6 file's CORS.
+  auto seq = ReadContainer(*bytes);
+  ASSERT_TRUE(seq.ok());
+  for (EncodedSegment& g : seq->segments) g.welded_corrections = false;
+  auto unwelded = WriteContainer(*seq);
+  ASSERT_TRUE(unwelded.ok()) << unwelded.status().ToString();
+  CheckCorrectionsChunk(*unwelded, "CORS");
 }
 
 }  // namespace

@@ -207,6 +207,68 @@ TEST(BoundRestarts, EveryRemeshedFrameMeetsTheBound) {
               b->size());
 }
 
+// The generated figure remeshed per frame, in unwelded pieces (copies of
+// one position along every seam, thin faces that coarse grids collapse),
+// `frames` OBJ frames in `dir`; the frames into `seq`.
+void WritePiecesFigure(int frames, const std::string& dir, std::vector<Frame>* seq) {
+  SynthOptions synth;
+  synth.frames = frames;
+  synth.triangles = 4000;
+  synth.remesh = true;
+  synth.pieces = true;
+  auto made = MakeFigureSequence(synth);
+  ASSERT_TRUE(made.ok()) << made.status().ToString();
+  *seq = std::move(made).value();
+  std::filesystem::create_directories(dir);
+  for (size_t t = 0; t < seq->size(); ++t)
+    ASSERT_TRUE(WriteFrame((*seq)[t], dir + "/frame_000" + std::to_string(t) + ".obj", WriteOptions{}).ok());
+}
+
+// Format 1.7 (CORW): the copies of one rest position (seams Draco splits,
+// the cracks of a figure in unwelded pieces) decode to one point, bit for
+// bit, in every frame of every corrected segment. Without the weld the same
+// values leave them apart: each copy rounds in its own local frame.
+TEST(WeldedCorrections, CopiesOfOneRestPositionDecodeToOnePoint) {
+  TempDir dir;
+  const std::string frames_dir = dir.File("frames");
+  std::vector<Frame> frames_in;
+  ASSERT_NO_FATAL_FAILURE(WritePiecesFigure(6, frames_dir, &frames_in));
+  EncoderOptions options;
+  options.max_error_pct = 1.0;
+  EncodeReport report;
+  auto bytes = EncodeToBytes(frames_dir, options, &report);
+  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+  auto decoded = ReadContainer(*bytes);
+  ASSERT_TRUE(decoded.ok() && BindSegments(*decoded).ok());
+  EncodedSequence unwelded = *decoded;
+  size_t groups = 0, frames = 0, apart = 0;
+  for (size_t s = 0; s < decoded->segments.size(); ++s) {
+    const EncodedSegment& seg = decoded->segments[s];
+    if (!seg.corrections) continue;
+    EXPECT_TRUE(seg.welded_corrections) << "segment " << s << ": a remeshed segment's corrections are welded";
+    unwelded.segments[s].welded_corrections = false;
+    const auto coincident = CoincidentVertexGroups(seg.CorrectedMesh().positions);
+    groups += coincident.size();
+    for (uint32_t t = seg.first_frame; t < seg.first_frame + seg.frame_count; ++t) {
+      auto frame = DecodeFrame(*decoded, t, ReconstructMethod::kSkin);
+      auto open = DecodeFrame(unwelded, t, ReconstructMethod::kSkin);
+      ASSERT_TRUE(frame.ok() && open.ok());
+      ++frames;
+      for (const auto& group : coincident)
+        for (uint32_t v : group) {
+          EXPECT_EQ(frame->positions[v], frame->positions[group[0]]) << "frame " << t << ", vertex " << v;
+          apart += open->positions[v] != open->positions[group[0]];
+        }
+      // The mean of copies within the bound of their shared goal: the frame
+      // as the encoder measured it.
+      EXPECT_LE(report.frame_quality[t].max_error_pct, options.max_error_pct) << "frame " << t;
+    }
+  }
+  EXPECT_GT(groups, 0u) << "no copies: nothing was tested";
+  EXPECT_GT(frames, 1u) << "no corrected segment of several frames";
+  EXPECT_GT(apart, 0u) << "the copies meet without the weld too: the test cannot tell";
+}
+
 // A remeshed keyframe (a segment of one frame, where tracking missed the
 // bound) is quantised to the bound instead of corrected: no corrections, and
 // the largest distance of a decoded vertex to the input vertex it stands for
@@ -218,16 +280,9 @@ TEST(BoundRestarts, EveryRemeshedFrameMeetsTheBound) {
 TEST(Keyframes, QuantisedToTheBoundNeedNoCorrectionsAndBoundTheSurface) {
   TempDir dir;
   const std::string frames_dir = dir.File("frames");
-  SynthOptions synth;
-  synth.frames = 4;
-  synth.triangles = 4000;
-  synth.remesh = true;
-  synth.pieces = true;
-  auto seq = MakeFigureSequence(synth);
-  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
-  std::filesystem::create_directories(frames_dir);
-  for (size_t t = 0; t < seq->size(); ++t)
-    ASSERT_TRUE(WriteFrame((*seq)[t], frames_dir + "/frame_000" + std::to_string(t) + ".obj", WriteOptions{}).ok());
+  std::vector<Frame> frames_in;
+  ASSERT_NO_FATAL_FAILURE(WritePiecesFigure(4, frames_dir, &frames_in));
+  const std::vector<Frame>* seq = &frames_in;
   for (double bound : {0.5, 0.2, 0.1, 0.02}) {
     EncoderOptions options;
     options.max_error_pct = bound;

@@ -47,7 +47,7 @@ Parts CountParts(const std::vector<ChunkInfo>& chunks) {
     else if (c.type == "SKIN" || c.type == "SKNP") p.binding += c.length;
     else if (c.type == "TRCK") p.tracks += c.length;
     else if (c.type == "GRPH") p.graph += c.length;
-    else if (c.type == "CORR" || c.type == "CORA" || c.type == "CORS") p.corrections += c.length;
+    else if (amrg::IsCorrectionsChunk(c.type)) p.corrections += c.length;
     else if (c.type == "FIDX") p.frame_index += c.length;
     else p.header += c.length;  // HEAD, MATL, SEGM, END
   }

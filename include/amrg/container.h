@@ -136,6 +136,9 @@ struct ChunkInfo {
   bool known = false;     // a type this library interprets
   int32_t segment = -1;   // segment index the chunk belongs to, -1 = sequence level
 };
+// Whether a chunk type holds a segment's corrections (CORR, CORA, CORS, CORW).
+bool IsCorrectionsChunk(std::string_view type);
+
 // The chunk framing only (no payload is interpreted): header checked, then
 // every chunk up to END. CRC mismatches are reported in crc_ok, not as
 // errors; a chunk running past the end of the file is an error.
@@ -197,7 +200,8 @@ StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& correctio
 // The payload of a segment's corrections chunk: CORR or CORA
 // (EncodeVertexCorrections over the base mesh's triangles), or with
 // subdivision_levels > 0 CORS (the levels, then CORA's payload over the
-// subdivided mesh's triangles). `frame_bytes` as above.
+// subdivided mesh's triangles), or with welded_corrections CORW (the same
+// as CORS, levels 0 allowed). `frame_bytes` as above.
 StatusOr<std::string> EncodeSegmentCorrections(const EncodedSegment& segment,
                                                std::vector<size_t>* frame_bytes = nullptr);
 StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, const std::vector<Triangle>& triangles,

@@ -69,6 +69,12 @@ void ApplyCorrections(const std::array<int32_t, 3>* values, const CorrectionFram
                       const std::vector<RigidTransform>& transforms, const CorrectionSteps& steps,
                       std::vector<Vec3>& positions);
 
+// Welded corrections (EncodedSegment::welded_corrections): the vertices of
+// each group at one rest position (CorrectionFrames::coincident) move to
+// the group's mean. Each is within the bound of the group's shared goal,
+// so the mean is too.
+void WeldCopies(const CorrectionFrames& frames, std::vector<Vec3>& positions);
+
 // Segment frame `frame` of a segment with corrections: the pose layer
 // (kSkin) plus the frame's corrections, with one NodeTransforms for both.
 // `frames` from ComputeCorrectionFrames(segment.base_mesh.mesh,

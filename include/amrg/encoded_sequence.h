@@ -154,6 +154,10 @@ struct SkinBinding {
 struct CorrectionFrames {
   std::vector<Mat3> basis;
   std::vector<uint32_t> node;
+  // The groups of vertices at one rest position (bit for bit; ≥ 2 each,
+  // sorted, groups ordered by their first vertex). Welded corrections (CORW)
+  // decode every vertex of a group at the group's mean.
+  std::vector<std::vector<uint32_t>> coincident;
 };
 
 // Trajectories of the segment's graph nodes, frame-major: element
@@ -224,12 +228,19 @@ struct EncodedSegment {
   SkinBinding binding;        // empty or one entry per canonical base vertex
   std::optional<SkinParameters> skin_parameters;  // SKNP; only without a stored binding
   NodeTracks tracks;          // frame_count = this->frame_count
-  std::optional<VertexCorrections> corrections;  // CORR, CORA or CORS
+  std::optional<VertexCorrections> corrections;  // CORR, CORA, CORS or CORW
   // Since 1.6 (CORS): the corrections are on the base mesh subdivided this
   // many times (subdivision.h; 1..kMaxSubdivisionLevels, CORA's coding), and
   // the corrected frames have the subdivided mesh's vertices and faces.
   // 0: on the base mesh itself (CORR, CORA).
   uint32_t subdivision_levels = 0;
+  // Since 1.7 (CORW; remeshed segments): the corrected mesh's copies of one
+  // rest position decode to one point, the mean of where each copy's own
+  // correction puts it (CorrectionFrames::coincident): the seams Draco
+  // splits and the cracks of the input stay closed whatever each copy's
+  // local frame rounds to. At any subdivision level, 0 included; CORA's
+  // coding.
+  bool welded_corrections = false;
   // Derived by BindSegments for a segment with corrections (not stored):
   // ComputeCorrectionFrames(CorrectedMesh(), its binding), so that decoding
   // a frame does not recompute the normals; with subdivision_levels > 0 the

@@ -54,4 +54,9 @@ struct Frame {
 // Axis-aligned bounding box diagonal of the frame's finite positions.
 double BoundingBoxDiagonal(const std::vector<Vec3>& positions);
 
+// Groups of ≥ 2 vertices with identical positions (coordinate-wise ==): each
+// group sorted, groups ordered by their first vertex. The positions must be
+// finite (NaN has no order to group by).
+std::vector<std::vector<uint32_t>> CoincidentVertexGroups(const std::vector<Vec3>& positions);
+
 }  // namespace amrg

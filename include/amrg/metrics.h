@@ -142,10 +142,6 @@ std::optional<double> MatchedVertexBound(const Frame& input, const Frame& decode
 
 // ------------------------------------------------------------------ seams, jitter
 
-// Groups of ≥ 2 vertices with identical positions (coordinate-wise ==) (each group sorted,
-// groups ordered by their first vertex).
-std::vector<std::vector<uint32_t>> CoincidentVertexGroups(const std::vector<Vec3>& positions);
-
 // Largest distance between two vertices of one group, over all groups
 // (0 without groups). Vertex indices must be in range of `positions`.
 double SeamGap(const std::vector<std::vector<uint32_t>>& groups,
