@@ -8,7 +8,8 @@
 // signed offset s with posed + s·n on the surface, found by a few Newton
 // steps on the distance along the line. Where the line misses the surface
 // the vertex goes to its closest surface point instead, and copies of one
-// position share one goal. Mostly the normal component alone is coded (zero
+// position share one goal; welded (format 1.7, CORW) they decode at their
+// mean, so the seams stay closed. Mostly the normal component alone is coded (zero
 // tangents cost a few bits per frame), in the CORR chunk of stage 6b: the
 // decoder is the same.
 //
