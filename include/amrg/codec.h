@@ -53,9 +53,9 @@ struct EncoderOptions {
   // the bound: the surface RMS at equal bytes is higher.
   bool correction_slack_per_vertex = false;
   // Tracked (remeshed) segments: their corrections move the base mesh
-  // subdivided this many times (subdivision.h, at most 2; the CORS chunk of
-  // 1.6) onto each frame's surface, which halves per level the chords
-  // between the corrected vertices. 0: the base mesh itself (CORA).
+  // subdivided this many times (subdivision.h, at most 2; the CORW chunk of
+  // 1.7, CORS in 1.6) onto each frame's surface, which halves per level the
+  // chords between the corrected vertices. 0: the base mesh itself.
   uint32_t subdivision_levels = 1;
   // Tracked (remeshed) frames: samples per surface with which the encoder
   // measures each decoded frame's Hausdorff distance to its input (the
