@@ -1100,29 +1100,25 @@ bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const E
 
 StatusOr<std::string> EncodeSegmentCorrections(const EncodedSegment& g, std::vector<size_t>* frame_bytes) {
   if (!g.corrections) return InvalidArgument("the segment has no corrections to encode");
-  std::string out;
-  if (g.subdivision_levels == 0 && !g.welded_corrections) {
-    AMRG_ASSIGN_OR_RETURN(out, EncodeVertexCorrections(*g.corrections, g.base_mesh.mesh.triangles, frame_bytes));
-    return out;
-  }
-  ByteWriter(&out).PutVarint(g.subdivision_levels);
-  if (g.subdivision_levels == 0) {
-    AMRG_ASSIGN_OR_RETURN(std::string values,
-                          EncodeVertexCorrections(*g.corrections, g.base_mesh.mesh.triangles, frame_bytes));
-    return out + values;
-  }
-  // The subdivided faces: derived already where the segment is bound.
+  // The corrected mesh's faces: the base mesh's, or the subdivided mesh's
+  // (derived already where the segment is bound).
+  const std::vector<Triangle>* triangles = &g.base_mesh.mesh.triangles;
   std::vector<Triangle> derived;
-  const bool bound = g.subdivided_mesh.positions.size() == g.corrections->vertex_count &&
-                     g.subdivided_mesh.triangles.size() == g.base_mesh.mesh.triangles.size() << (2 * g.subdivision_levels);
-  if (!bound) {
-    size_t vertices = 0;
-    AMRG_ASSIGN_OR_RETURN(derived, SubdivideTriangles(g.base_mesh.mesh.triangles, g.base_mesh.mesh.positions.size(),
-                                                      g.subdivision_levels, &vertices));
+  if (g.subdivision_levels > 0) {
+    const bool bound = g.subdivided_mesh.positions.size() == g.corrections->vertex_count &&
+                       g.subdivided_mesh.triangles.size() == g.base_mesh.mesh.triangles.size()
+                                                                 << (2 * g.subdivision_levels);
+    if (!bound) {
+      size_t vertices = 0;
+      AMRG_ASSIGN_OR_RETURN(derived, SubdivideTriangles(g.base_mesh.mesh.triangles, g.base_mesh.mesh.positions.size(),
+                                                        g.subdivision_levels, &vertices));
+    }
+    triangles = bound ? &g.subdivided_mesh.triangles : &derived;
   }
-  AMRG_ASSIGN_OR_RETURN(std::string values, EncodeVertexCorrections(
-                                                *g.corrections, bound ? g.subdivided_mesh.triangles : derived,
-                                                frame_bytes));
+  AMRG_ASSIGN_OR_RETURN(std::string values, EncodeVertexCorrections(*g.corrections, *triangles, frame_bytes));
+  if (g.subdivision_levels == 0 && !g.welded_corrections) return values;  // CORR, CORA
+  std::string out;
+  ByteWriter(&out).PutVarint(g.subdivision_levels);  // CORS, CORW: the levels first
   return out + values;
 }
 

@@ -723,7 +723,7 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
     V = seg.CorrectedMesh().positions.size();
     seg.welded_corrections = true;
     frames = ComputeCorrectionFrames(seg.CorrectedMesh(), seg.CorrectedBinding());
-    coincident = FindCoincidentVertices(seg.CorrectedMesh());
+    coincident = FindCoincidentVertices(seg.CorrectedMesh(), frames);
     corrections.vertex_count = static_cast<uint32_t>(V);
   }
   EvalOptions eval;

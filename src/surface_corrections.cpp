@@ -110,16 +110,15 @@ std::vector<double> NormalOffsetsToSurface(const std::vector<Vec3>& posed, const
   return offset;
 }
 
-CoincidentVertices FindCoincidentVertices(const Frame& base) {
+CoincidentVertices FindCoincidentVertices(const Frame& base, const CorrectionFrames& frames) {
   const size_t V = base.positions.size();
   CoincidentVertices c;
   c.representative.resize(V);
   for (size_t v = 0; v < V; ++v) c.representative[v] = static_cast<uint32_t>(v);
   c.rest_normal.assign(V, Vec3::Zero());
-  for (const Vec3& p : base.positions)
-    if (!p.allFinite()) return c;  // NaN has no order to group by: every vertex alone
+  if (frames.coincident.empty()) return c;
   const std::vector<Vec3> sums = AreaWeightedNormalSums(base);
-  for (const std::vector<uint32_t>& group : CoincidentVertexGroups(base.positions)) {
+  for (const std::vector<uint32_t>& group : frames.coincident) {
     // The shared normal: the area-weighted face normals of every copy.
     const uint32_t r = group[0];
     Vec3 sum = Vec3::Zero();

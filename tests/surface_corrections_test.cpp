@@ -8,6 +8,7 @@
 
 #include "amrg/codec.h"
 #include "amrg/container.h"
+#include "amrg/corrections.h"
 #include "amrg/io.h"
 #include "amrg/metrics.h"
 #include "amrg/surface_corrections.h"
@@ -67,7 +68,7 @@ TEST(SurfaceGoals, CopiesShareOneGoalAndAMissedNormalLineTakesTheClosestPoint) {
   Frame base;
   base.positions = {Vec3(0, 0, 0.5), Vec3(0, 0, 0.5), Vec3(2, 0, 0.5), Vec3(4, 0, 0)};
   base.triangles = {{0, 2, 3}, {1, 3, 2}};
-  const CoincidentVertices coincident = FindCoincidentVertices(base);
+  const CoincidentVertices coincident = FindCoincidentVertices(base, ComputeCorrectionFrames(base, SkinBinding{}));
   ASSERT_EQ(coincident.representative, (std::vector<uint32_t>{0, 0, 2, 3}));
   EXPECT_EQ(coincident.shared, (std::vector<uint32_t>{0, 1}));
   const std::vector<Vec3> normals = {Vec3(0.6, 0, 0.8), Vec3(-0.6, 0, 0.8), Vec3(1, 0, 0), Vec3(0, 0, 1)};

@@ -53,13 +53,14 @@ std::vector<double> NormalOffsetsToSurface(const std::vector<Vec3>& posed, const
 // the surface is not a manifold): moved apart, they tear the surface. Every
 // copy gets the landing point of its representative (the first vertex at
 // that position), searched along the normal of all the copies' faces.
-// A base with a non-finite position has no groups (every vertex alone).
+// The groups are `frames.coincident` (ComputeCorrectionFrames of `base`,
+// none where a position is not finite: every vertex alone).
 struct CoincidentVertices {
   std::vector<uint32_t> representative;  // per vertex; itself where alone
   std::vector<Vec3> rest_normal;         // at representatives of shared positions (unit, rest pose)
   std::vector<uint32_t> shared;          // every vertex whose position another shares, ascending
 };
-CoincidentVertices FindCoincidentVertices(const Frame& base);
+CoincidentVertices FindCoincidentVertices(const Frame& base, const CorrectionFrames& frames);
 
 // Where each posed base vertex goes in one frame (the corrections' targets):
 // along its normal onto `surface` (NormalOffsetsToSurface); to its closest
