@@ -39,6 +39,10 @@ add_library(amrg STATIC ${AMRG_LIB_SOURCES})
 target_include_directories(amrg PUBLIC ${PROJECT_SOURCE_DIR}/include
                                 PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_definitions(amrg PUBLIC _USE_MATH_DEFINES)
+# The decoded bits must not depend on the compiler's choice to fuse a
+# multiply and an add (GCC does for C++ wherever FMA is enabled, as in the
+# skin diffusion's AVX clones): every operation rounds on its own.
+target_compile_options(amrg PRIVATE -ffp-contract=off)
 target_link_libraries(amrg
   PUBLIC Eigen3::Eigen
   PRIVATE OpenMeshCore ZLIB::ZLIB TBB::tbb nlohmann_json::nlohmann_json

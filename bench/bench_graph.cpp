@@ -65,6 +65,20 @@ void BM_Graph(benchmark::State& state, const std::string& name) {
   for (auto _ : state) benchmark::DoNotOptimize(BuildReebGraph(*mesh, *mu, reeb));
 }
 
+// Stage 1b alone: the frame as read, welded and cleaned (CleanFrame; every
+// frame of an encode and every binding a decoder derives).
+void BM_Clean(benchmark::State& state, const std::string& name) {
+  static std::map<std::string, Frame> frames;
+  if (!frames.count(name)) {
+    const std::optional<Frame> frame = bench::LoadBenchFrame(name);
+    if (!frame) return state.SkipWithError("input not available");
+    frames.emplace(name, *frame);
+  }
+  const Frame& frame = frames.at(name);
+  for (auto _ : state) benchmark::DoNotOptimize(CleanFrame(frame));
+  state.counters["triangles"] = static_cast<double>(frame.triangles.size());
+}
+
 const char* const kInputs[] = {"star_20k", "samba", "samba_tvm", "cesiumman_walk", "cesiumman_walk_tvm"};
 
 int RegisterAll() {
@@ -74,6 +88,8 @@ int RegisterAll() {
     benchmark::RegisterBenchmark((std::string("MuAndGraph/") + name).c_str(), BM_MuAndGraph, std::string(name))
         ->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
     benchmark::RegisterBenchmark((std::string("Graph/") + name).c_str(), BM_Graph, std::string(name))
+        ->Unit(benchmark::kMillisecond);
+    benchmark::RegisterBenchmark((std::string("Clean/") + name).c_str(), BM_Clean, std::string(name))
         ->Unit(benchmark::kMillisecond);
   }
   return 0;

@@ -166,9 +166,10 @@ uint32_t Find(std::vector<uint32_t>& parent, uint32_t x) {
   return x;
 }
 
-}  // namespace
-
-StatusOr<CleanMesh> CleanFrame(const Frame& frame, const CleanOptions& options) {
+// Rules 1-3: the weld and the faces that survive it (out.triangles,
+// out.triangle_to_frame, their areas in `area`). Every way CleanFrame can
+// fail is here: rule 4 keeps the first of each set of duplicates.
+Status WeldAndKeepFaces(const Frame& frame, const CleanOptions& options, CleanMesh& out, std::vector<double>& area) {
   if (!(options.weld_tolerance >= 0) || !(options.tiny_component_share >= 0) || !(options.bridge_gap >= 0)) {
     return InvalidArgument("CleanFrame: tolerance, tiny_component_share and bridge_gap must be >= 0");
   }
@@ -181,7 +182,6 @@ StatusOr<CleanMesh> CleanFrame(const Frame& frame, const CleanOptions& options) 
     return InvalidArgument("CleanFrame: colour count differs from vertex count");
   }
 
-  CleanMesh out;
   CleanReport& rep = out.report;
   for (const Vec3& p : frame.positions) {
     if (!p.allFinite()) ++rep.nonfinite_vertices;
@@ -196,12 +196,11 @@ StatusOr<CleanMesh> CleanFrame(const Frame& frame, const CleanOptions& options) 
 
   // 3. Non-finite and degenerate faces.
   const double min_area = 1e-14 * diag * diag;
-  std::vector<Triangle> tris;
-  std::vector<uint32_t> tri_frame;
-  std::vector<double> tri_area;
+  std::vector<Triangle>& tris = out.triangles;
+  std::vector<uint32_t>& tri_frame = out.triangle_to_frame;
   tris.reserve(frame.triangles.size());
   tri_frame.reserve(frame.triangles.size());
-  tri_area.reserve(frame.triangles.size());
+  area.reserve(frame.triangles.size());
   for (size_t f = 0; f < frame.triangles.size(); ++f) {
     const Triangle& t = frame.triangles[f];
     const Triangle w{out.frame_to_welded[t[0]], out.frame_to_welded[t[1]], out.frame_to_welded[t[2]]};
@@ -214,15 +213,37 @@ StatusOr<CleanMesh> CleanFrame(const Frame& frame, const CleanOptions& options) 
       continue;
     }
     const Vec3& a = out.positions[w[0]];
-    const double area = 0.5 * (out.positions[w[1]] - a).cross(out.positions[w[2]] - a).norm();
-    if (!(area > min_area)) {
+    const double face_area = 0.5 * (out.positions[w[1]] - a).cross(out.positions[w[2]] - a).norm();
+    if (!(face_area > min_area)) {
       ++rep.degenerate_faces;
       continue;
     }
     tris.push_back(w);
     tri_frame.push_back(static_cast<uint32_t>(f));
-    tri_area.push_back(area);
+    area.push_back(face_area);
   }
+  if (tris.empty()) return InvalidData("CleanFrame: no face left after dropping degenerate/non-finite faces");
+  return Status::Ok();
+}
+
+}  // namespace
+
+StatusOr<CleanMesh> WeldFrame(const Frame& frame, const CleanOptions& options) {
+  CleanMesh out;
+  std::vector<double> area;
+  AMRG_RETURN_IF_ERROR(WeldAndKeepFaces(frame, options, out, area));
+  return out;
+}
+
+StatusOr<CleanMesh> CleanFrame(const Frame& frame, const CleanOptions& options) {
+  CleanMesh out;
+  std::vector<double> tri_area;
+  AMRG_RETURN_IF_ERROR(WeldAndKeepFaces(frame, options, out, tri_area));
+  CleanReport& rep = out.report;
+  const size_t nw = out.positions.size();
+  const double diag = BoundingBoxDiagonal(frame.positions);
+  std::vector<Triangle> tris = std::move(out.triangles);
+  std::vector<uint32_t> tri_frame = std::move(out.triangle_to_frame);
 
   // 4. Duplicate faces: faces bucketed by their lowest vertex (counting sort,
   // stable, so each bucket lists faces in order); equal sorted triples within

@@ -81,8 +81,10 @@ class PointGrid {
     uint32_t best = kInvalidIndex;
     double best_d2 = std::numeric_limits<double>::infinity();
     for (int64_t shell = 0; shell <= reach; ++shell) {
-      // Every point in shell s is at least (s - 1) cells away.
-      const double floor_distance = static_cast<double>(shell - 1) / inv_cell_;
+      // Every point in shell s is at least (s - 1) cells away (less a
+      // millionth of a cell for the rounding of the cells' bounds, so that
+      // the answer is a full scan's, ties included).
+      const double floor_distance = (static_cast<double>(shell - 1) - 1e-6) / inv_cell_;
       if (best != kInvalidIndex && shell > 0 && floor_distance * floor_distance > best_d2) break;
       // A shell of more cells than there are points (far debris, a
       // degenerate cell size): compare all points instead, same answer.

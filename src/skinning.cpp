@@ -6,11 +6,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <numeric>
+#include <mutex>
 #include <string>
 
 #include "amrg/clean.h"
 #include "amrg/reconstruct.h"
+#include "point_grid.h"
 
 namespace amrg {
 
@@ -93,72 +94,124 @@ std::vector<RigidTransform> NodeTransforms(const NodeTracks& tracks, const Graph
 namespace {
 
 // Nodes do not interact while they diffuse: each group of kDiffusionGroup
-// nodes runs all its steps in its own compact W x n buffers (cache-sized
-// where the whole W x M array is not), groups in parallel. Every value goes
+// nodes runs all its steps in its own compact W x kDiffusionGroup buffers
+// (cache-sized where a W x M array is not), groups in parallel. Every value goes
 // through exactly the operations, in the order, of a step over all nodes at
 // once, so the binding is bit-identical to that (and for any thread count):
 // the encoder and every decoder of every file derive the same one. This is
-// most of a consistent segment's decode time. kWidth > 0 fixes the group's
-// width at compile time (the full groups: unrolled, vectorised across nodes,
-// which reorders nothing within a value); 0 takes n as it comes.
-constexpr size_t kDiffusionGroup = 8;  // even: DiffuseGroup works in pairs
+// most of a consistent segment's decode time. Full groups run as vectors
+// across nodes (DiffuseStepFullGroup), which reorders nothing within a value.
+constexpr size_t kDiffusionGroup = 8;  // a 64-byte cache line of doubles
 
 // Vertex v's neighbours: index[offset[v] .. offset[v + 1]), in one array.
 struct FlatNeighbours {
   std::vector<uint32_t> offset, index;
 };
 
-using Pair = double __attribute__((vector_size(2 * sizeof(double))));
-Pair LoadPair(const double* p) {
-  Pair v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-
-template <size_t kWidth>
-void DiffuseGroup(const FlatNeighbours& adj, int steps, size_t first, size_t M, size_t width,
-                  std::vector<double>& weight) {
-  const size_t n = kWidth > 0 ? kWidth : width;
-  const size_t W = adj.offset.size() - 1;
-  const uint32_t* offset = adj.offset.data();
-  const uint32_t* index = adj.index.data();
-  std::vector<double> cur(W * n), next(W * n);
-  for (size_t v = 0; v < W; ++v) std::copy_n(&weight[v * M + first], n, &cur[v * n]);
-  for (int s = 0; s < steps; ++s) {
-    for (size_t v = 0; v < W; ++v) {
-      double* out = &next[v * n];
-      const double* own = &cur[v * n];
-      const uint32_t* begin = index + offset[v];
-      const uint32_t* end = index + offset[v + 1];
-      if (begin == end) {
-        std::copy(own, own + n, out);
-        continue;
+// One Jacobi step of a group, its kDiffusionGroup lanes in one vector (GCC
+// and Clang vector extensions). Each lane gets ½ · its own value, then
+// share · each neighbour's added in the stored order, every multiply and add
+// rounded on its own (the library is built with -ffp-contract=off): the
+// same bits at any vector width. GCC builds clones for wider vectors,
+// picked at load time.
+using Lanes = double __attribute__((vector_size(kDiffusionGroup * sizeof(double))));
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("avx512f", "avx2", "default")))
+#endif
+void DiffuseStepFullGroup(const uint32_t* offset, const uint32_t* index, size_t W, const double* cur, double* next) {
+  constexpr size_t L = kDiffusionGroup;
+  // kInterleave vertices at a time: each one's sum is a chain of dependent
+  // adds (its own order, kept), so several chains in flight hide the add's
+  // latency; the loop runs to the smallest degree, then each finishes alone.
+  constexpr size_t kInterleave = 4;
+  size_t v = 0;
+  for (; v + kInterleave <= W; v += kInterleave) {
+    Lanes sum[kInterleave];
+    double share[kInterleave];
+    const uint32_t* at[kInterleave];
+    uint32_t degree[kInterleave], common = ~0u;
+    for (size_t k = 0; k < kInterleave; ++k) {
+      at[k] = index + offset[v + k];
+      degree[k] = offset[v + k + 1] - offset[v + k];
+      common = std::min(common, degree[k]);
+      Lanes own;
+      std::memcpy(&own, cur + (v + k) * L, sizeof own);
+      share[k] = degree[k] ? 0.5 / static_cast<double>(degree[k]) : 0.0;
+      sum[k] = degree[k] ? 0.5 * own : own;
+    }
+    Lanes in;
+    for (uint32_t j = 0; j < common; ++j)
+      for (size_t k = 0; k < kInterleave; ++k) {
+        std::memcpy(&in, cur + size_t{at[k][j]} * L, sizeof in);
+        sum[k] += share[k] * in;
       }
+    for (size_t k = 0; k < kInterleave; ++k) {
+      for (uint32_t j = common; j < degree[k]; ++j) {
+        std::memcpy(&in, cur + size_t{at[k][j]} * L, sizeof in);
+        sum[k] += share[k] * in;
+      }
+      std::memcpy(next + (v + k) * L, &sum[k], sizeof sum[k]);
+    }
+  }
+  for (; v < W; ++v) {
+    const uint32_t* begin = index + offset[v];
+    const uint32_t* end = index + offset[v + 1];
+    Lanes own, in;
+    std::memcpy(&own, cur + v * L, sizeof own);
+    Lanes sum = own;
+    if (begin != end) {
       const double share = 0.5 / static_cast<double>(end - begin);
-      if constexpr (kWidth > 0) {
-        // Pairs of lanes (GCC/Clang vector extensions) held in registers:
-        // each lane does what the loop below does to its value (a multiply,
-        // then an add), so the bits are the same.
-        static_assert(kWidth % 2 == 0, "a whole number of pairs");
-        constexpr size_t kPairs = kWidth / 2;
-        Pair sum[kPairs];
-        for (size_t j = 0; j < kPairs; ++j) sum[j] = 0.5 * LoadPair(own + 2 * j);
-        for (const uint32_t* u = begin; u != end; ++u) {
-          const double* in = &cur[*u * kWidth];
-          for (size_t j = 0; j < kPairs; ++j) sum[j] += share * LoadPair(in + 2 * j);
-        }
-        std::memcpy(out, sum, sizeof sum);
-      } else {
-        for (size_t j = 0; j < n; ++j) out[j] = 0.5 * own[j];
-        for (const uint32_t* u = begin; u != end; ++u) {
-          const double* in = &cur[*u * n];
-          for (size_t j = 0; j < n; ++j) out[j] += share * in[j];
-        }
+      sum = 0.5 * own;
+      for (const uint32_t* u = begin; u != end; ++u) {
+        std::memcpy(&in, cur + size_t{*u} * L, sizeof in);
+        sum += share * in;
       }
     }
+    std::memcpy(next + v * L, &sum, sizeof sum);
+  }
+}
+
+// A node's weight at a vertex, in the order the binding keeps them: larger
+// weight first, then the lower node.
+struct NodeWeight {
+  double weight = -1;  // below every real weight (≥ 0): an empty slot
+  uint32_t node = kInvalidIndex;
+};
+bool Before(const NodeWeight& a, const NodeWeight& b) {
+  return a.weight != b.weight ? a.weight > b.weight : a.node < b.node;
+}
+using Strongest = std::array<NodeWeight, SkinBinding::kMaxInfluences>;
+
+// Nodes [first, first + n) diffused through `steps` steps from their start
+// vertices (weight 1 where start_node names the node, 0 elsewhere), then
+// each vertex's weights offered to its `strongest` under `merge`. A group of
+// fewer than kDiffusionGroup nodes (the last) fills its other lanes with
+// zeros, which stay zero and touch no real lane. The strongest few of a
+// total order do not depend on the order they are offered in, so groups may
+// merge in any order.
+void DiffuseGroup(const FlatNeighbours& adj, int steps, uint32_t first, size_t n,
+                  const std::vector<uint32_t>& start_node, size_t keep, std::mutex& merge,
+                  std::vector<Strongest>& strongest) {
+  constexpr size_t L = kDiffusionGroup;
+  const size_t W = adj.offset.size() - 1;
+  std::vector<double> cur(W * L, 0.0), next(W * L);
+  for (size_t v = 0; v < W; ++v)
+    if (start_node[v] - first < n) cur[v * L + (start_node[v] - first)] = 1.0;
+  for (int s = 0; s < steps; ++s) {
+    DiffuseStepFullGroup(adj.offset.data(), adj.index.data(), W, cur.data(), next.data());
     cur.swap(next);
   }
-  for (size_t v = 0; v < W; ++v) std::copy_n(&cur[v * n], n, &weight[v * M + first]);
+  std::lock_guard<std::mutex> lock(merge);
+  for (size_t v = 0; v < W; ++v) {
+    Strongest& best = strongest[v];
+    for (size_t j = 0; j < n; ++j) {
+      NodeWeight c{cur[v * L + j], first + static_cast<uint32_t>(j)};
+      if (!Before(c, best[keep - 1])) continue;
+      size_t at = keep - 1;
+      for (; at > 0 && Before(c, best[at - 1]); --at) best[at] = best[at - 1];
+      best[at] = c;
+    }
+  }
 }
 
 }  // namespace
@@ -172,41 +225,31 @@ StatusOr<SkinBinding> ComputeSkinBinding(const Frame& base, const std::vector<ui
   // Diffuse on the welded surface so seam duplicates share one weight vector.
   CleanOptions clean;
   clean.bridge_gap = options.bridge_gap;
-  AMRG_ASSIGN_OR_RETURN(CleanMesh mesh, CleanFrame(base, clean));
-  const size_t W = mesh.positions.size();
   const size_t M = node_count;
-  std::vector<double> weight(W * M, 0.0);
-  std::vector<bool> seeded(W, false);
+  // One node (a still segment, every keyframe of a remeshed capture):
+  // whatever the diffusion does, every welded vertex keeps a positive weight
+  // on it alone, which quantises to weight_one. The same binding as the
+  // steps below give, and the same failures, from the weld alone.
+  AMRG_ASSIGN_OR_RETURN(CleanMesh mesh, M == 1 ? WeldFrame(base, clean) : CleanFrame(base, clean));
+  const size_t W = mesh.positions.size();
+  // Every welded vertex starts with weight 1 on one node: the node of its
+  // first base vertex in the graph (a seed).
+  std::vector<uint32_t> start_node(W, kInvalidIndex);
+  std::vector<uint32_t> seeds;
   for (size_t v = 0; v < base.positions.size(); ++v) {
     const uint32_t w = mesh.frame_to_welded[v];
-    if (w == kInvalidIndex || vertex_node[v] == kInvalidIndex || vertex_node[v] >= M || seeded[w]) continue;
-    weight[w * M + vertex_node[v]] = 1.0;
-    seeded[w] = true;
+    if (w == kInvalidIndex || vertex_node[v] == kInvalidIndex || vertex_node[v] >= M || start_node[w] != kInvalidIndex)
+      continue;
+    start_node[w] = vertex_node[v];
+    seeds.push_back(w);
   }
-  // Welded vertices outside the graph copy the nearest seeded vertex.
-  std::vector<uint32_t> seeds;
-  for (uint32_t w = 0; w < W; ++w)
-    if (seeded[w]) seeds.push_back(w);
   if (seeds.empty()) return InvalidArgument("skin binding: no vertex belongs to a node");
   if (M == 1) {
-    // One node (a still segment): whatever the diffusion does, every welded
-    // vertex keeps a positive weight on it alone, which quantises to
-    // weight_one. The same binding as the steps below give, without them.
     SkinBinding binding;
     binding.vertices.resize(base.positions.size());
     for (size_t v = 0; v < base.positions.size(); ++v)
       if (mesh.frame_to_welded[v] != kInvalidIndex) binding.vertices[v][0] = {0, binding.weight_one};
     return binding;
-  }
-  for (uint32_t w = 0; w < W; ++w) {
-    if (seeded[w]) continue;
-    uint32_t best = seeds[0];
-    double best_d = 1e300;
-    for (uint32_t s : seeds) {
-      const double d = (mesh.positions[s] - mesh.positions[w]).squaredNorm();
-      if (d < best_d) best_d = d, best = s;
-    }
-    std::copy(weight.begin() + best * M, weight.begin() + (best + 1) * M, weight.begin() + w * M);
   }
 
   // Uniform-weight Jacobi diffusion; S steps reach σ = sqrt(S⟨ℓ²⟩/2).
@@ -221,6 +264,22 @@ StatusOr<SkinBinding> ComputeSkinBinding(const Frame& base, const std::vector<ui
       sum_sq += (mesh.positions[a] - mesh.positions[b]).squaredNorm();
       ++edges;
     }
+
+  // Welded vertices outside the graph start as the nearest seed does (the
+  // lowest on ties), found in a grid of about an edge's cell.
+  if (seeds.size() < W) {
+    std::sort(seeds.begin(), seeds.end());
+    const double cell = edges > 0 ? std::sqrt(sum_sq / static_cast<double>(edges)) : 0.0;
+    const internal::PointGrid grid(mesh.positions, seeds, std::isfinite(cell) && cell > 0 ? cell : 1.0);
+    for (uint32_t w = 0; w < W; ++w) {
+      if (start_node[w] != kInvalidIndex) continue;  // a seed
+      uint32_t best = grid.Nearest(mesh.positions[w]);
+      // As a scan from 1e300 would: no seed strictly nearer, the first.
+      if (best == kInvalidIndex || !((mesh.positions[best] - mesh.positions[w]).squaredNorm() < 1e300)) best = seeds[0];
+      start_node[w] = start_node[best];
+    }
+  }
+
   // Bridges join the neighbourhoods but not the step count (a mesh of one
   // piece has none, so its binding is what it always was).
   for (const GapBridge& b : mesh.bridges) {
@@ -236,43 +295,39 @@ StatusOr<SkinBinding> ComputeSkinBinding(const Frame& base, const std::vector<ui
     const double sigma = options.spread * std::sqrt(mesh.total_area / static_cast<double>(M));
     steps = std::min(options.max_steps, static_cast<int>(std::lround(2.0 * sigma * sigma / (sum_sq / edges))));
   }
-  // Diffusion by groups of nodes (DiffuseGroup).
+  // Diffusion by groups of nodes (DiffuseGroup), each vertex keeping its
+  // strongest few.
   FlatNeighbours flat;
   flat.offset.assign(W + 1, 0);
   for (size_t v = 0; v < W; ++v) flat.offset[v + 1] = flat.offset[v] + static_cast<uint32_t>(adj[v].size());
   flat.index.reserve(flat.offset[W]);
   for (const auto& list : adj) flat.index.insert(flat.index.end(), list.begin(), list.end());
+  adj = {};
+  const size_t keep = std::min<size_t>(SkinBinding::kMaxInfluences, M);
+  std::vector<Strongest> strongest(W);
+  std::mutex merge;
   tbb::parallel_for(tbb::blocked_range<size_t>(0, (M + kDiffusionGroup - 1) / kDiffusionGroup, 1),
                     [&](const tbb::blocked_range<size_t>& groups) {
     for (size_t g = groups.begin(); g < groups.end(); ++g) {
       const size_t first = g * kDiffusionGroup, n = std::min(kDiffusionGroup, M - first);
-      if (n == kDiffusionGroup)
-        DiffuseGroup<kDiffusionGroup>(flat, steps, first, M, kDiffusionGroup, weight);
-      else
-        DiffuseGroup<0>(flat, steps, first, M, n, weight);
+      DiffuseGroup(flat, steps, static_cast<uint32_t>(first), n, start_node, keep, merge, strongest);
     }
   });
 
-  // Four largest weights per welded vertex, quantised to sum to weight_one.
+  // The strongest weights of each welded vertex, quantised to sum to weight_one.
   SkinBinding binding;
   binding.vertices.resize(base.positions.size());
   std::vector<std::array<SkinInfluence, SkinBinding::kMaxInfluences>> welded(W);
-  std::vector<uint32_t> order(M);
   for (size_t v = 0; v < W; ++v) {
-    const double* w = &weight[v * M];
-    std::iota(order.begin(), order.end(), 0u);
-    const size_t keep = std::min<size_t>(SkinBinding::kMaxInfluences, M);
-    std::partial_sort(order.begin(), order.begin() + keep, order.end(), [&](uint32_t a, uint32_t b) {
-      return w[a] != w[b] ? w[a] > w[b] : a < b;
-    });
+    const Strongest& best = strongest[v];
     double total = 0;
-    for (size_t i = 0; i < keep; ++i) total += w[order[i]];
+    for (size_t i = 0; i < keep; ++i) total += best[i].weight;
     auto& out = welded[v];
     int used = 0, sum = 0;
     for (size_t i = 0; i < keep && total > 0; ++i) {
-      const int q = static_cast<int>(std::lround(binding.weight_one * w[order[i]] / total));
+      const int q = static_cast<int>(std::lround(binding.weight_one * best[i].weight / total));
       if (q <= 0) continue;
-      out[used].node = order[i];
+      out[used].node = best[i].node;
       out[used].weight = static_cast<uint16_t>(q);
       sum += q;
       ++used;

@@ -205,5 +205,49 @@ TEST(CleanFrame, FailsWhenNothingUsableIsLeft) {
   EXPECT_EQ(CleanFrame(test::MakeCube(), o).status().code(), StatusCode::kInvalidArgument);
 }
 
+// WeldFrame (rules 1-3, what a one-node skin binding needs) fails where
+// CleanFrame fails and welds as it does: on every failing frame above, on
+// a frame of duplicate faces only (rule 4 keeps one, so both succeed), and
+// on seams, non-finite vertices and a welded degenerate face.
+TEST(CleanFrame, WeldFrameFailsWhereCleanFrameFailsAndWeldsTheSame) {
+  std::vector<std::pair<Frame, CleanOptions>> cases;
+  Frame nonfinite;
+  nonfinite.positions = {Vec3(std::nan(""), 0, 0), Vec3(INFINITY, 0, 0), Vec3(0, 0, 0)};
+  nonfinite.triangles = {{0, 1, 2}};
+  cases.push_back({nonfinite, {}});
+  Frame collinear;
+  collinear.positions = {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(2, 0, 0)};
+  collinear.triangles = {{0, 1, 2}};
+  cases.push_back({collinear, {}});
+  Frame out_of_range = test::MakeCube();
+  out_of_range.triangles.push_back({0, 1, 99});
+  cases.push_back({out_of_range, {}});
+  CleanOptions negative;
+  negative.weld_tolerance = -1;
+  cases.push_back({test::MakeCube(), negative});
+  Frame duplicates;
+  duplicates.positions = {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 1, 0)};
+  duplicates.triangles = {{0, 1, 2}, {2, 1, 0}, {1, 2, 0}};
+  cases.push_back({duplicates, {}});
+  Frame mixed = SeamSquare();
+  mixed.positions.push_back(Vec3(std::nan(""), 0, 0));
+  mixed.positions.push_back(Vec3(0, 0, 1e-12));  // welds onto vertex 0
+  mixed.triangles.push_back({4, 6, 0});
+  mixed.triangles.push_back({4, 5, 7});
+  cases.push_back({mixed, {}});
+  size_t succeeded = 0;
+  for (const auto& [frame, options] : cases) {
+    const auto clean = CleanFrame(frame, options);
+    const auto weld = WeldFrame(frame, options);
+    ASSERT_EQ(weld.status().code(), clean.status().code()) << clean.status().ToString();
+    if (!clean.ok()) continue;
+    ++succeeded;
+    EXPECT_EQ(weld->frame_to_welded, clean->frame_to_welded);
+    EXPECT_EQ(weld->welded_to_frame, clean->welded_to_frame);
+    EXPECT_EQ(weld->positions, clean->positions);
+  }
+  EXPECT_EQ(succeeded, 2u);
+}
+
 }  // namespace
 }  // namespace amrg

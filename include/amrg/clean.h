@@ -92,4 +92,10 @@ struct CleanMesh {
 // negative tolerance: InvalidArgument). Deterministic.
 StatusOr<CleanMesh> CleanFrame(const Frame& frame, const CleanOptions& options = {});
 
+// Rules 1-3 alone, for a caller that needs only the weld: positions,
+// frame_to_welded, welded_to_frame, and the faces that survive rule 3
+// (duplicates still in; no pieces, components or bridges). Fails exactly
+// where CleanFrame fails, and where it succeeds the weld is CleanFrame's.
+StatusOr<CleanMesh> WeldFrame(const Frame& frame, const CleanOptions& options = {});
+
 }  // namespace amrg
