@@ -1,14 +1,17 @@
-// End to end: encode ms per frame, decode-to-memory frames per second and
-// the glTF export (whole sequence) on a generated 20k-triangle sequence
-// (issue 4's speed targets). Run:
+// End to end: encode ms per frame, decode-to-memory frames per second (a
+// frame of a bound sequence, and whole files), and the glTF export (whole
+// sequence) on a generated 20k-triangle sequence (issues 4 and 11's speed
+// targets). Run:
 //   build/bench_pipeline --benchmark_out=pipeline.json --benchmark_out_format=json
 #include <benchmark/benchmark.h>
 #include <tbb/global_control.h>
 
 #include <cstdio>
 #include <filesystem>
+#include <map>
 
 #include "amrg/codec.h"
+#include "amrg/container.h"
 #include "amrg/gltf.h"
 #include "amrg/io.h"
 #include "amrg/synth.h"
@@ -67,6 +70,45 @@ void BM_DecodeToMemory(benchmark::State& state) {
   state.counters["frames_per_s"] = benchmark::Counter(1, benchmark::Counter::kIsIterationInvariantRate);
 }
 BENCHMARK(BM_DecodeToMemory)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+// A whole file decoded to memory, as amrg-decode does before it writes:
+// ReadContainer, BindSegments (the derived bindings), every frame with its
+// corrections. Inputs encoded once at the default settings: the generated
+// sequence above, and samba / samba_tvm from ../shared/data when there
+// (consistent and remeshed, 60 frames of 20k and 10k triangles).
+const std::string* EncodedFile(const std::string& name) {
+  static std::map<std::string, std::string> files;
+  auto it = files.find(name);
+  if (it != files.end()) return &it->second;
+  const std::string dir = name == "synth_20k" ? FramesDir() : std::string(AMRG_SHARED_DATA_DIR) + "/" + name;
+  if (!std::filesystem::exists(dir)) return nullptr;
+  auto bytes = EncodeToBytes(dir, EncoderOptions{});
+  if (!bytes.ok()) return nullptr;
+  return &files.emplace(name, std::move(bytes).value()).first->second;
+}
+
+void BM_DecodeFile(benchmark::State& state, const std::string& name) {
+  const std::string* bytes = EncodedFile(name);
+  if (!bytes) return state.SkipWithError("input not available");
+  uint32_t frames = 0;
+  for (auto _ : state) {
+    auto seq = ReadContainer(*bytes);
+    if (!seq.ok() || !BindSegments(*seq).ok()) return state.SkipWithError("decode failed");
+    frames = seq->frame_count;
+    for (uint32_t t = 0; t < frames; ++t) benchmark::DoNotOptimize(DecodeFrame(*seq, t, ReconstructMethod::kSkin));
+  }
+  state.counters["frames"] = frames;
+  state.counters["frames_per_s"] =
+      benchmark::Counter(static_cast<double>(frames), benchmark::Counter::kIsIterationInvariantRate);
+}
+
+const int kDecodeFileRegistered = [] {
+  for (const char* name : {"synth_20k", "samba", "samba_tvm"})
+    benchmark::RegisterBenchmark((std::string("BM_DecodeFile/") + name).c_str(), BM_DecodeFile, std::string(name))
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime();
+  return 0;
+}();
 
 // What a decoder does first with a segment that stores no skin binding (the
 // encoder's default): derive it from the base mesh and the graph

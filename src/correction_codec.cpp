@@ -40,17 +40,39 @@ constexpr double kMinStep = 1e-30, kMaxStep = 1e30;
 enum PredictionMode : int { kTemporal = 0, kTemporalPlusNeighbours = 1 };
 
 // For each vertex, its neighbours with a smaller index (coded before it in
-// a frame), sorted, without repeats.
-std::vector<std::vector<uint32_t>> LowerNeighbours(const std::vector<Triangle>& triangles, uint32_t vertex_count) {
-  std::vector<std::vector<uint32_t>> lower(vertex_count);
+// a frame), sorted, without repeats: vertex v's are index[offset[v] ..
+// offset[v + 1]).
+struct LowerNeighbours {
+  std::vector<uint32_t> offset, index;
+  uint32_t vertex_count() const { return static_cast<uint32_t>(offset.size() - 1); }
+};
+
+LowerNeighbours FindLowerNeighbours(const std::vector<Triangle>& triangles, uint32_t vertex_count) {
+  // Counting sort of the (higher, lower) corner pairs by the higher vertex,
+  // then each vertex's run sorted and made unique in place.
+  LowerNeighbours lower;
+  lower.offset.assign(size_t{vertex_count} + 1, 0);
   for (const Triangle& t : triangles)
     for (int a = 0; a < 3; ++a)
       for (int b = 0; b < 3; ++b)
-        if (t[a] > t[b] && t[a] < vertex_count) lower[t[a]].push_back(t[b]);
-  for (auto& l : lower) {
-    std::sort(l.begin(), l.end());
-    l.erase(std::unique(l.begin(), l.end()), l.end());
+        if (t[a] > t[b] && t[a] < vertex_count) ++lower.offset[t[a] + 1];
+  for (uint32_t v = 0; v < vertex_count; ++v) lower.offset[v + 1] += lower.offset[v];
+  std::vector<uint32_t> fill(lower.offset.begin(), lower.offset.end() - 1);
+  lower.index.resize(lower.offset.back());
+  for (const Triangle& t : triangles)
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b)
+        if (t[a] > t[b] && t[a] < vertex_count) lower.index[fill[t[a]]++] = t[b];
+  uint32_t kept = 0;
+  for (uint32_t v = 0; v < vertex_count; ++v) {
+    const auto begin = lower.index.begin() + lower.offset[v], end = lower.index.begin() + lower.offset[v + 1];
+    std::sort(begin, end);
+    const auto last = std::unique(begin, end);
+    lower.offset[v] = kept;
+    for (auto it = begin; it != last; ++it) lower.index[kept++] = *it;
   }
+  lower.offset[vertex_count] = kept;
+  lower.index.resize(kept);
   return lower;
 }
 
@@ -109,34 +131,40 @@ int64_t DecodeValue(RangeDecoder* dec, const ValueContext& ctx, CorrectionCoding
 // vertex's predictions depend only on earlier vertices, so the encoder sees
 // all three before it chooses any.
 template <typename Code>
-Status CodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::array<int32_t, 3>* previous,
+Status CodeFrame(const LowerNeighbours& lower, const std::array<int32_t, 3>* previous,
                  std::array<int32_t, 3>* current, std::vector<std::array<int32_t, 3>>& last_change, int mode,
                  Models& models, Code&& code) {
   const bool first = previous == nullptr;
-  const uint32_t n = static_cast<uint32_t>(lower.size());
+  const uint32_t n = lower.vertex_count();
   for (uint32_t v = 0; v < n; ++v) {
+    // The coded neighbours' changes in this frame (int64: a change spans
+    // up to 2^31), all three components in one pass.
+    std::array<int64_t, 3> sum_abs{}, sum_change{};
+    const uint32_t* begin = lower.index.data() + lower.offset[v];
+    const uint32_t* end = lower.index.data() + lower.offset[v + 1];
+    for (const uint32_t* u = begin; u != end; ++u)
+      for (int c = 0; c < 3; ++c) {
+        const int64_t change = int64_t{current[*u][c]} - (first ? 0 : previous[*u][c]);
+        sum_change[c] += change;
+        sum_abs[c] += change < 0 ? -change : change;
+      }
+    const size_t count = static_cast<size_t>(end - begin);
     std::array<ValueContext, 3> context{};
     std::array<int64_t, 3> prediction{};
     for (int c = 0; c < 3; ++c) {
-      int64_t sum_abs = 0, sum_change = 0;
-      for (uint32_t u : lower[v]) {
-        const int64_t change = int64_t{current[u][c]} - (first ? 0 : previous[u][c]);
-        sum_change += change;
-        sum_abs += change < 0 ? -change : change;
-      }
       prediction[c] = first ? 0 : previous[v][c];
-      if (mode == kTemporalPlusNeighbours && !lower[v].empty()) {
-        const int64_t count = static_cast<int64_t>(lower[v].size());
+      if (mode == kTemporalPlusNeighbours && count > 0) {
+        const int64_t k = static_cast<int64_t>(count);
         // round(sum / count), halves away from zero, in integers
-        const int64_t mean = sum_change >= 0 ? (2 * sum_change + count) / (2 * count)
-                                             : -((-2 * sum_change + count) / (2 * count));
+        const int64_t mean = sum_change[c] >= 0 ? (2 * sum_change[c] + k) / (2 * k)
+                                                : -((-2 * sum_change[c] + k) / (2 * k));
         prediction[c] += mean;
       }
       const int normal = c == 2, temporal = TemporalClass(last_change[v][c], first),
-                spatial = SpatialClass(sum_abs, lower[v].size());
+                spatial = SpatialClass(sum_abs[c], count);
       // The neighbours' change says which way this one goes, unless the
       // prediction has used it already (mode 1); then the vertex's own.
-      int sign = mode == kTemporal ? SignClass(sum_change) : 0;
+      int sign = mode == kTemporal ? SignClass(sum_change[c]) : 0;
       if (sign == 0 && !first) sign = SignClass(last_change[v][c]);
       context[c] = {&models.value[normal][temporal][spatial], &models.zero[normal][temporal][spatial],
                     &models.sign[normal][sign][temporal][spatial], &models.magnitude[normal][temporal][spatial]};
@@ -156,7 +184,7 @@ Status CodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::arr
 // stored ones, or the quantiser's choice), written to current[v].
 // `models`: fresh for CORR, the previous frame's for CORA.
 template <typename Choose>
-Status EncodeFrame(const std::vector<std::vector<uint32_t>>& lower, const std::array<int32_t, 3>* previous, int mode,
+Status EncodeFrame(const LowerNeighbours& lower, const std::array<int32_t, 3>* previous, int mode,
                    std::vector<std::array<int32_t, 3>>& last_change, std::array<int32_t, 3>* current,
                    CorrectionCoding coding, Models& models, Choose&& choose, std::string* stream) {
   RangeEncoder enc;
@@ -182,10 +210,19 @@ void RescalePrevious(const std::array<int32_t, 3>* previous, const CorrectionSte
                      std::vector<std::array<int32_t, 3>>& out) {
   const double ratio[3] = {from.tangent / to.tangent, from.tangent / to.tangent, from.normal / to.normal};
   constexpr double kMax = VertexCorrections::kMaxValue;
+  // clamp(round(x)) as round(clamp(x)) (the bounds are integers), the
+  // rounding (halves away from zero, as std::round) by truncation: the
+  // fraction x - trunc(x) is exact below 2^52.
+  auto round_clamped = [&](double x) {
+    const double c = std::clamp(x, -kMax, kMax);
+    int64_t t = static_cast<int64_t>(c);
+    const double fraction = c - static_cast<double>(t);
+    t += fraction >= 0.5 ? 1 : (fraction <= -0.5 ? -1 : 0);
+    return static_cast<int32_t>(t);
+  };
   for (size_t v = 0; v < out.size(); ++v)
     for (int c = 0; c < 3; ++c)
-      out[v][c] = ratio[c] == 1.0 ? previous[v][c]
-                                  : static_cast<int32_t>(std::clamp(std::round(previous[v][c] * ratio[c]), -kMax, kMax));
+      out[v][c] = ratio[c] == 1.0 ? previous[v][c] : round_clamped(previous[v][c] * ratio[c]);
 }
 
 }  // namespace
@@ -218,7 +255,7 @@ StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& correctio
   w.PutVarint(k.vertex_count);
   w.PutVarint(k.frame_count);
   if (frame_bytes) frame_bytes->assign(k.frame_count, 0);
-  const auto lower = LowerNeighbours(triangles, k.vertex_count);
+  const LowerNeighbours lower = FindLowerNeighbours(triangles, k.vertex_count);
   std::vector<std::array<int32_t, 3>> last_change(k.vertex_count, {0, 0, 0});
   std::vector<std::array<int32_t, 3>> scratch(k.vertex_count), rescaled(k.vertex_count);
   auto models = std::make_unique<Models>();  // CORA: carried over the frames
@@ -266,7 +303,7 @@ StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, cons
   k.values.resize(items);
   k.steps.resize(k.frame_count);
   std::vector<std::array<int32_t, 3>> rescaled(k.vertex_count);
-  const auto lower = LowerNeighbours(triangles, k.vertex_count);
+  const LowerNeighbours lower = FindLowerNeighbours(triangles, k.vertex_count);
   std::vector<std::array<int32_t, 3>> last_change(k.vertex_count, {0, 0, 0});
   auto models = std::make_unique<Models>();
   for (uint32_t t = 0; t < k.frame_count; ++t) {
@@ -312,7 +349,7 @@ Status AppendQuantizedFrame(VertexCorrections* corrections, const std::vector<Tr
   if (target.size() != k.vertex_count || k.steps.size() != k.frame_count || k.modes.size() != k.frame_count ||
       k.values.size() != size_t{k.vertex_count} * k.frame_count || !ValidSteps(steps))
     return InvalidArgument("corrections: the frame does not fit the corrections it is appended to");
-  const auto lower = LowerNeighbours(triangles, k.vertex_count);
+  const LowerNeighbours lower = FindLowerNeighbours(triangles, k.vertex_count);
   // The coder's state at frame t: the rescaled previous frame and each
   // vertex's last change (frame t-1 against t-2), as the decoder will have them.
   const uint32_t t = k.frame_count;
