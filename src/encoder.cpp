@@ -440,6 +440,7 @@ class ConsistentSegment {
       c.frames_ = ComputeCorrectionFrames(c.base_mesh_.mesh, c.binding_);
       c.corrections_.emplace();
       c.corrections_->vertex_count = static_cast<uint32_t>(frame.positions.size());
+      c.weld_ = !c.frames_.coincident.empty() && c.corrections_->coding == CorrectionCoding::kAdaptive;
     }
     AMRG_RETURN_IF_ERROR(c.Record(frame.positions, rest));
     return c;
@@ -501,7 +502,9 @@ class ConsistentSegment {
     // The closed loop's proof: the decoder's path (whole tracks, ReconstructCorrected)
     // gives bit for bit the positions the corrections were quantised against.
     seg.binding = binding_;
-    AMRG_RETURN_IF_ERROR(CheckClosedLoop(seg, frames_, decoded_hash_));
+    seg.welded_corrections = weld_;
+    if (weld_) max_error_pct_ = welded_max_error_pct_;
+    AMRG_RETURN_IF_ERROR(CheckClosedLoop(seg, frames_, weld_ ? welded_hash_ : decoded_hash_));
     seg.binding = across_pieces_;  // empty unless stored: the decoder derives it
     return seg;
   }
@@ -551,14 +554,35 @@ class ConsistentSegment {
       ApplyCorrections(&corrections_->values[size_t{t} * corrections_->vertex_count], frames_, transforms, steps,
                        decoded);
     }
+    const double diagonal = std::max(BoundingBoxDiagonal(positions), 1e-300);
     decoded_hash_.push_back(HashPositions(decoded));
+    const double worst = LargestVertexDistance(decoded, positions);
+    max_error_pct_.push_back(100.0 * worst / diagonal);
+    if (weld_) {
+      // The same frame with the copies of each rest position at their mean
+      // (CORW, what the decoder does with a welded segment). Each copy is
+      // within the bound of its input vertex, so where the inputs of a group
+      // coincide the mean is too; the segment is welded only if that held
+      // in every frame (inputs whose copies part later: not welded).
+      WeldCopies(frames_, decoded);
+      welded_hash_.push_back(HashPositions(decoded));
+      const double welded = LargestVertexDistance(decoded, positions);
+      welded_max_error_pct_.push_back(100.0 * welded / diagonal);
+      const double bound = options_->max_error_pct / 100.0 * BoundingBoxDiagonal(positions);
+      if (!(welded <= std::max(bound, worst))) weld_ = false;
+    }
+    return Status::Ok();
+  }
+
+  // The largest distance of a decoded vertex to its input vertex (non-finite
+  // ones skipped).
+  static double LargestVertexDistance(const std::vector<Vec3>& decoded, const std::vector<Vec3>& positions) {
     double worst = 0;
     for (size_t v = 0; v < decoded.size() && v < positions.size(); ++v) {
       const double d = (decoded[v] - positions[v]).norm();
       if (std::isfinite(d)) worst = std::max(worst, d);
     }
-    max_error_pct_.push_back(100.0 * worst / std::max(BoundingBoxDiagonal(positions), 1e-300));
-    return Status::Ok();
+    return worst;
   }
 
   Frame base_;
@@ -577,6 +601,12 @@ class ConsistentSegment {
   std::optional<VertexCorrections> corrections_;
   std::vector<uint64_t> decoded_hash_;
   std::vector<double> max_error_pct_;
+  // Copies of one rest position (seams, Draco's or the input's duplicated
+  // vertices) welded in the decode (CORW) while every frame so far stays
+  // within the bound so; the welded decode's hashes and errors.
+  bool weld_ = false;
+  std::vector<uint64_t> welded_hash_;
+  std::vector<double> welded_max_error_pct_;
 };
 
 // The encoder's measure of a remeshed frame samples both surfaces

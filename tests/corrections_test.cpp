@@ -12,6 +12,7 @@
 #include "amrg/codec.h"
 #include "amrg/corrections.h"
 #include "amrg/io.h"
+#include "amrg/mesh.h"
 #include "amrg/metrics.h"
 #include "amrg/synth.h"
 #include "test_util.h"
@@ -363,6 +364,93 @@ INSTANTIATE_TEST_SUITE_P(Corrections, EveryDecodedFrame, ::testing::Bool(),
                          [](const ::testing::TestParamInfo<bool>& param) {
                            return param.param ? std::string("SlackPerVertex") : std::string("SlackPerComponent");
                          });
+
+// Frames of the figure exported with a seam: every vertex that the first
+// half of the faces shares with the second is duplicated, the second half
+// using the copy (as a UV seam in a glTF export), the copy at the same
+// position in every frame; `part` moves the copies by that share of the
+// diagonal in the frames after the first (a mesh that tears there).
+std::vector<Frame> FigureWithSeam(int frames, double part = 0) {
+  std::vector<Frame> seq = Figure(frames);
+  if (seq.empty()) return seq;
+  const size_t half = seq[0].triangles.size() / 2;
+  std::vector<char> in_first(seq[0].positions.size(), 0);
+  for (size_t f = 0; f < half; ++f)
+    for (uint32_t v : seq[0].triangles[f]) in_first[v] = 1;
+  std::vector<uint32_t> copy_of(seq[0].positions.size(), kInvalidIndex);
+  uint32_t next = static_cast<uint32_t>(seq[0].positions.size());
+  for (size_t f = half; f < seq[0].triangles.size(); ++f)
+    for (uint32_t v : seq[0].triangles[f])
+      if (in_first[v] && copy_of[v] == kInvalidIndex) copy_of[v] = next++;
+  for (size_t t = 0; t < seq.size(); ++t) {
+    Frame& frame = seq[t];
+    const double shift = t == 0 ? 0.0 : part * BoundingBoxDiagonal(frame.positions);
+    frame.positions.resize(next);
+    for (uint32_t v = 0; v < copy_of.size(); ++v)
+      if (copy_of[v] != kInvalidIndex) frame.positions[copy_of[v]] = frame.positions[v] + Vec3(shift, 0, 0);
+    if (frame.has_colors()) frame.colors.resize(next);
+    for (size_t f = half; f < frame.triangles.size(); ++f)
+      for (uint32_t& v : frame.triangles[f])
+        if (v < copy_of.size() && copy_of[v] != kInvalidIndex) v = copy_of[v];
+  }
+  return seq;
+}
+
+// A consistent segment whose input duplicates vertices (a UV seam) welds its
+// copies (CORW at level 0): each copy is quantised within the bound of the
+// same input point, so their mean is too, and the decoded copies are one
+// point, bit for bit, in every frame; without the weld the same values
+// leave them apart (a crack). Where the copies part after the first frame,
+// their mean would leave the bound: not welded (CORA), still within it.
+TEST(WeldedCorrections, ConsistentCopiesOfAnInputVertexDecodeToOnePointWithinTheBound) {
+  for (double part : {0.0, 0.05}) {
+    TempDir dir;
+    const std::vector<Frame> frames = FigureWithSeam(5, part);
+    ASSERT_FALSE(frames.empty());
+    ASSERT_GT(frames[0].positions.size(), Figure(1)[0].positions.size()) << "the seam has copies";
+    WriteFrames(frames, dir.File("frames"));
+    for (double bound : {1.0, 0.2}) {
+      EncoderOptions options;
+      options.max_error_pct = bound;
+      EncodeReport report;
+      auto bytes = EncodeToBytes(dir.File("frames"), options, &report);
+      ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+      auto seq = ReadContainer(*bytes);
+      ASSERT_TRUE(seq.ok() && BindSegments(*seq).ok());
+      ASSERT_EQ(seq->segments.size(), 1u);
+      const EncodedSegment& seg = seq->segments[0];
+      ASSERT_TRUE(seg.corrections.has_value());
+      const bool welded = part == 0;
+      EXPECT_EQ(seg.welded_corrections, welded) << "part " << part << ", bound " << bound;
+      EXPECT_EQ(test::CountChunks(*bytes, "CORW"), welded ? 1u : 0u);
+      EncodedSequence open = *seq;
+      open.segments[0].welded_corrections = false;
+      const auto groups = CoincidentVertexGroups(seg.base_mesh.mesh.positions);
+      ASSERT_FALSE(groups.empty());
+      size_t apart = 0;
+      for (uint32_t t = 0; t < frames.size(); ++t) {
+        auto decoded = DecodeFrame(*seq, t, ReconstructMethod::kSkin);
+        auto unwelded = DecodeFrame(open, t, ReconstructMethod::kSkin);
+        ASSERT_TRUE(decoded.ok() && unwelded.ok());
+        const double diag = BoundingBoxDiagonal(frames[t].positions);
+        const double worst = MaxVertexDistance(frames[t], *decoded);
+        EXPECT_LE(worst, bound / 100 * diag) << "part " << part << ", bound " << bound << " %, frame " << t;
+        EXPECT_NEAR(report.frame_quality[t].max_error_pct, 100 * worst / diag, 1e-9)
+            << "the encoder measured what the decoder gives";
+        for (const auto& group : groups)
+          for (uint32_t v : group) {
+            if (welded) {
+              EXPECT_EQ(decoded->positions[v], decoded->positions[group[0]]) << "frame " << t << ", vertex " << v;
+            }
+            apart += unwelded->positions[v] != unwelded->positions[group[0]];
+          }
+      }
+      if (welded) {
+        EXPECT_GT(apart, 0u) << "the copies meet without the weld too: the test cannot tell";
+      }
+    }
+  }
+}
 
 // The default quantiser follows the bound (docs/RECONSTRUCTION.md): from
 // 0.25 % on stickiness 2 and tangent steps 3 normal steps, below 1 and 2;
