@@ -44,7 +44,7 @@ CommonOptions* g_common = nullptr;
 
 void AddCommonOptions(CLI::App& app, CommonOptions* options) {
   g_common = options;
-  app.add_flag("-q,--quiet", options->quiet, "Print errors only");
+  app.add_flag("-q,--quiet", options->quiet, "Errors only on stderr (no progress, notes or warnings); the result still goes to stdout");
   app.add_flag("-v,--verbose", options->verbose, "More detail on stderr (-vv: even more)");
   app.add_flag("--force", options->force, "Overwrite existing output files");
   app.add_option("--threads", options->threads, "Worker threads (0 = all cores)")

@@ -1,0 +1,182 @@
+// A tracked segment's second pass: see tracked_pass.h.
+#include "tracked_pass.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "amrg/io.h"
+#include "amrg/metrics.h"
+#include "amrg/subdivision.h"
+#include "amrg/surface_corrections.h"
+#include "amrg/surface_distance.h"
+
+namespace amrg::internal {
+
+StatusOr<Analysis> Analyse(const Frame& frame, const std::string& name, const EncoderOptions& options,
+                           EncodeReport& rep) {
+  Analysis a;
+  rep.analysed_frames += 1;
+  auto t0 = std::chrono::steady_clock::now();
+  auto mesh = CleanFrame(frame);
+  if (!mesh.ok()) return Status(mesh.status().code(), name + ": " + mesh.status().message());
+  rep.t_clean += Seconds(t0);
+  rep.degenerate_faces += mesh->report.degenerate_faces;
+  rep.nonfinite_vertices += mesh->report.nonfinite_vertices;
+  rep.tiny_components += mesh->report.tiny_components;
+  a.mesh = std::move(mesh).value();
+
+  t0 = std::chrono::steady_clock::now();
+  auto mu = ComputeMu(a.mesh, options.mu);
+  if (!mu.ok()) return Status(mu.status().code(), name + ": " + mu.status().message());
+  rep.t_mu += Seconds(t0);
+  a.mu = std::move(mu).value();
+  t0 = std::chrono::steady_clock::now();
+  auto graph = BuildReebGraph(a.mesh, a.mu, options.reeb);
+  if (!graph.ok()) return Status(graph.status().code(), name + ": " + graph.status().message());
+  rep.t_graph += Seconds(t0);
+  a.graph = std::move(graph).value();
+  return a;
+}
+
+bool MissesTheBound(const FrameQuality& q, const EncoderOptions& options) {
+  if (options.pose_only || !options.restart_where_bound_missed || options.tracked_error_samples == 0) return false;
+  return q.sampled && q.max_error_pct > kMeasuredShareOfBound * options.max_error_pct;
+}
+
+std::vector<int> FramesMissingTheBound(const TrackSegment& track, int last_measured, const EncodeReport& rep,
+                                       const EncoderOptions& options) {
+  std::vector<int> misses;
+  for (int t = track.first_frame + 1; t <= std::min(track.last_frame, last_measured); ++t)
+    if (MissesTheBound(rep.frame_quality[static_cast<size_t>(t)], options)) misses.push_back(t);
+  return misses;
+}
+
+void TruncateTrack(int last_frame, TrackSegment* track) {
+  track->last_frame = last_frame;
+  for (NodeTrack& node : track->nodes) node.poses.resize(static_cast<size_t>(track->frame_count()));
+}
+
+StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::string>& files,
+                                        const AnalysedFrames& analysed, const EncoderOptions& options,
+                                        uint32_t subdivision_levels, uint32_t stop_after_miss_by, EncodeReport& rep,
+                                        CorrectedPrefix* before_miss,
+                                        const CorrectedPrefix* reuse) {
+  size_t V = packed.base_mesh.mesh.positions.size();
+  const bool fits = V * packed.frame_count <= ContainerLimits::kMaxCorrectionVertexFrames;
+  if (!options.pose_only && !fits)
+    rep.warnings.push_back("the remeshed segment at frame " + std::to_string(packed.first_frame) + " (" +
+                           std::to_string(packed.frame_count) + " frames x " + std::to_string(V) +
+                           " base vertices) is too long for corrections (at most 2^25 vertex-frames): pose layer only");
+  const bool correct = !options.pose_only && fits;
+  if (!correct && options.tracked_error_samples == 0) return packed.frame_count;
+  EncodedSegment seg = packed;
+  if (seg.binding.vertices.empty()) {  // derived as the decoder derives it
+    AMRG_ASSIGN_OR_RETURN(seg.binding, ComputeSkinBinding(seg.base_mesh.mesh, seg.graph.vertex_node,
+                                                          seg.tracks.node_count, SegmentSkinOptions(seg)));
+  }
+  CorrectionFrames frames;
+  CoincidentVertices coincident;
+  VertexCorrections corrections;
+  uint32_t levels = 0;
+  if (correct) {
+    // The corrections' mesh: the base mesh subdivided (subdivision.h) where
+    // asked and the segment's vertex-frames allow.
+    for (levels = std::min(subdivision_levels, kMaxSubdivisionLevels); levels > 0; --levels) {
+      AMRG_ASSIGN_OR_RETURN(SubdividedBase fine, SubdivideBase(seg.base_mesh.mesh, seg.binding, levels));
+      if (fine.mesh.positions.size() * seg.frame_count > ContainerLimits::kMaxCorrectionVertexFrames) continue;
+      seg.subdivision_levels = levels;
+      seg.subdivided_mesh = std::move(fine.mesh);
+      seg.subdivided_binding = std::move(fine.binding);
+      break;
+    }
+    V = seg.CorrectedMesh().positions.size();
+    seg.welded_corrections = true;
+    frames = ComputeCorrectionFrames(seg.CorrectedMesh(), seg.CorrectedBinding());
+    coincident = FindCoincidentVertices(seg.CorrectedMesh(), frames);
+    corrections.vertex_count = static_cast<uint32_t>(V);
+  }
+  EvalOptions eval;
+  eval.samples = options.tracked_error_samples;
+  eval.threads = options.mu.threads;
+  eval.vertices_in_hausdorff = true;
+  Frame decoded = seg.CorrectedMesh();
+  std::vector<uint64_t> decoded_hash;
+  bool reused = false;
+  if (correct && reuse != nullptr && reuse->levels == levels && reuse->corrections.vertex_count == V &&
+      reuse->corrections.frame_count == seg.frame_count) {
+    seg.corrections = reuse->corrections;
+    reused = CheckClosedLoop(seg, frames, reuse->decoded_hash).ok();
+    if (reused) corrections = reuse->corrections;
+    seg.corrections.reset();
+  }
+  // What the corrections cannot remove (input the base mesh does not cover,
+  // triangles across a fold): the previous frame's measured RMS, absolute.
+  // Steps finer than it buy bits and no accuracy, so a frame's bound is at
+  // least that (quantisation then adds about 2 % to the RMS in quadrature).
+  double floor = 0;
+  for (uint32_t t = 0; t < (reused ? 0 : seg.frame_count); ++t) {
+    const AnalysedFrames::Entry* kept = analysed.Find(static_cast<int>(seg.first_frame + t));
+    Frame read;
+    if (kept == nullptr) {
+      AMRG_ASSIGN_OR_RETURN(read, ReadFrame(files[seg.first_frame + t]));
+    }
+    const Frame& original = kept != nullptr ? kept->frame : read;
+    const double diagonal = BoundingBoxDiagonal(original.positions);
+    // One tree of the input's surface, for its corrections and its measure
+    // (this loop runs only for one of them: see the return above).
+    StatusOr<SurfaceDistance> surface = SurfaceDistance::Build(original.positions, original.triangles);
+    if (!surface.ok())
+      return Status(surface.status().code(), files[seg.first_frame + t] + ": " + surface.status().message());
+    if (correct) {
+      const double bound = std::max(options.max_error_pct / 100.0 * diagonal, floor);
+      const CorrectionSteps steps = QuantisationSteps(bound, options, CorrectionKind::kSurface);
+      SurfaceFitOptions fit;
+      fit.max_offset = kSurfaceMaxOffsetShare * diagonal;
+      fit.off_normal_distance = kOffNormalShareOfBound * bound;
+      AMRG_ASSIGN_OR_RETURN(decoded.positions,
+                            AppendSurfaceCorrectionFrame(seg, frames, coincident, t, *surface, steps,
+                                                         0.5 * Stickiness(options, CorrectionKind::kSurface), fit,
+                                                         &corrections));
+      decoded_hash.push_back(HashPositions(decoded.positions));
+    } else {
+      AMRG_RETURN_IF_ERROR(Reconstruct(seg, t, ReconstructMethod::kSkin, decoded.positions));
+    }
+    if (options.tracked_error_samples > 0) {
+      AMRG_ASSIGN_OR_RETURN(FrameError error, CompareFrames(original, decoded, eval, &*surface));
+      rep.frame_quality[seg.first_frame + t].max_error_pct = error.hausdorff_pct;
+      rep.frame_quality[seg.first_frame + t].sampled = true;
+      floor = error.rms_pct / 100.0 * diagonal;
+      if (t >= 1 && t <= stop_after_miss_by && MissesTheBound(rep.frame_quality[seg.first_frame + t], options)) {
+        if (before_miss != nullptr && correct) {
+          before_miss->levels = levels;
+          before_miss->corrections = std::move(corrections);
+          VertexCorrections& k = before_miss->corrections;
+          k.frame_count = t;
+          k.steps.resize(t);
+          k.modes.resize(t);
+          k.values.resize(size_t{t} * V);
+          before_miss->decoded_hash.assign(decoded_hash.begin(), decoded_hash.begin() + t);
+        }
+        return t + 1;
+      }
+    }
+  }
+  if (!correct) return seg.frame_count;
+  std::vector<size_t> correction_bytes;
+  seg.corrections = std::move(corrections);
+  AMRG_RETURN_IF_ERROR(EncodeSegmentCorrections(seg, &correction_bytes).status());
+  // The closed loop's proof, as for a consistent segment: the decoder's path
+  // gives bit for bit what the corrections were quantised against.
+  if (!reused) AMRG_RETURN_IF_ERROR(CheckClosedLoop(seg, frames, decoded_hash));
+  for (size_t t = 0; t < correction_bytes.size(); ++t) {
+    rep.frame_quality[seg.first_frame + t].correction_bytes = correction_bytes[t];
+    rep.bytes_corrections += correction_bytes[t];
+  }
+  packed.corrections = std::move(seg.corrections);
+  packed.subdivision_levels = seg.subdivision_levels;
+  packed.welded_corrections = seg.welded_corrections;
+  return seg.frame_count;
+}
+
+}  // namespace amrg::internal
