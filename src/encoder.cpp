@@ -23,7 +23,6 @@
 #include "amrg/join.h"
 #include "amrg/materials.h"
 #include "amrg/metrics.h"
-#include "amrg/point_grid.h"
 #include "amrg/subdivision.h"
 #include "amrg/surface_corrections.h"
 #include "amrg/texture.h"
