@@ -75,14 +75,21 @@ BENCHMARK(BM_DecodeToMemory)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 // ReadContainer, BindSegments (the derived bindings), every frame with its
 // corrections. Inputs encoded once at the default settings: the generated
 // sequence above, and samba / samba_tvm from ../shared/data when there
-// (consistent and remeshed, 60 frames of 20k and 10k triangles).
+// (consistent and remeshed, 60 frames of 20k and 10k triangles); "+stored":
+// encoded with --store-binding.
 const std::string* EncodedFile(const std::string& name) {
   static std::map<std::string, std::string> files;
   auto it = files.find(name);
   if (it != files.end()) return &it->second;
-  const std::string dir = name == "synth_20k" ? FramesDir() : std::string(AMRG_SHARED_DATA_DIR) + "/" + name;
+  // "+stored": the same, with the bindings stored (EncoderOptions::store_binding).
+  const std::string plus = "+stored";
+  const bool stored = name.size() > plus.size() && name.compare(name.size() - plus.size(), plus.size(), plus) == 0;
+  const std::string input = stored ? name.substr(0, name.size() - plus.size()) : name;
+  const std::string dir = input == "synth_20k" ? FramesDir() : std::string(AMRG_SHARED_DATA_DIR) + "/" + input;
   if (!std::filesystem::exists(dir)) return nullptr;
-  auto bytes = EncodeToBytes(dir, EncoderOptions{});
+  EncoderOptions options;
+  options.store_binding = stored;
+  auto bytes = EncodeToBytes(dir, options);
   if (!bytes.ok()) return nullptr;
   return &files.emplace(name, std::move(bytes).value()).first->second;
 }
@@ -98,12 +105,13 @@ void BM_DecodeFile(benchmark::State& state, const std::string& name) {
     for (uint32_t t = 0; t < frames; ++t) benchmark::DoNotOptimize(DecodeFrame(*seq, t, ReconstructMethod::kSkin));
   }
   state.counters["frames"] = frames;
+  state.counters["bytes"] = static_cast<double>(bytes->size());
   state.counters["frames_per_s"] =
       benchmark::Counter(static_cast<double>(frames), benchmark::Counter::kIsIterationInvariantRate);
 }
 
 const int kDecodeFileRegistered = [] {
-  for (const char* name : {"synth_20k", "samba", "samba_tvm"})
+  for (const char* name : {"synth_20k", "synth_20k+stored", "samba", "samba+stored", "samba_tvm"})
     benchmark::RegisterBenchmark((std::string("BM_DecodeFile/") + name).c_str(), BM_DecodeFile, std::string(name))
         ->Unit(benchmark::kMillisecond)
         ->UseRealTime();

@@ -105,7 +105,12 @@ StatusOr<EncodedSegment> ConsistentSegment::Pack(std::vector<size_t>* correction
   AMRG_RETURN_IF_ERROR(RecordUnrecorded());
   AMRG_ASSIGN_OR_RETURN(EncodedSegment seg, PackSegment(track_, std::move(base_mesh_), std::move(vertex_node_),
                                                         diagonal_, /*store_rotations=*/true, *options_));
-  if (!across_pieces_.vertices.empty()) seg.binding = across_pieces_;  // stored: see BindAcrossPieces
+  // Stored where it crosses bridges (see BindAcrossPieces) or on request
+  // (EncoderOptions::store_binding); else the decoder derives it with the
+  // SKNP parameters.
+  const bool store = !across_pieces_.vertices.empty() || (options_->store_binding && node_count() > 1);
+  const SkinBinding stored = !across_pieces_.vertices.empty() ? across_pieces_ : binding_;
+  if (store) seg.binding = stored;
   else seg.skin_parameters = skin_parameters_;
   correction_bytes->assign(frame_count(), 0);
   if (!corrections_) return seg;
@@ -119,7 +124,7 @@ StatusOr<EncodedSegment> ConsistentSegment::Pack(std::vector<size_t>* correction
   seg.welded_corrections = weld_;
   if (weld_) max_error_pct_ = welded_max_error_pct_;
   AMRG_RETURN_IF_ERROR(CheckClosedLoop(seg, frames_, weld_ ? welded_hash_ : decoded_hash_));
-  seg.binding = across_pieces_;  // empty unless stored: the decoder derives it
+  seg.binding = store ? stored : SkinBinding();  // empty unless stored: the decoder derives it
   return seg;
 }
 

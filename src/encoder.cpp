@@ -171,6 +171,14 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
 
   // Each segment leaves as soon as it is closed: the encoder holds one at a time.
   auto emit = [&](EncodedSegment&& segment) -> Status {
+    // --store-binding: the binding the decoder would derive, stored (a
+    // consistent segment's Pack stores its own; one node derives at no cost).
+    if (options.store_binding && segment.binding.vertices.empty() && segment.graph.nodes.size() > 1) {
+      AMRG_ASSIGN_OR_RETURN(segment.binding,
+                            ComputeSkinBinding(segment.base_mesh.mesh, segment.graph.vertex_node,
+                                               segment.tracks.node_count, SegmentSkinOptions(segment)));
+      segment.skin_parameters.reset();
+    }
     rep.nodes += segment.tracks.node_count;
     rep.node_frames += static_cast<size_t>(segment.tracks.node_count) * segment.frame_count;
     rep.segments += 1;

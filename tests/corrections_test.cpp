@@ -452,6 +452,40 @@ TEST(WeldedCorrections, ConsistentCopiesOfAnInputVertexDecodeToOnePointWithinThe
   }
 }
 
+// EncoderOptions::store_binding stores the binding the decoder would derive
+// (SKIN instead of SKNP or nothing): the same decoded frames bit for bit, on
+// a consistent and on a remeshed figure, in a larger file.
+TEST(StoredBinding, DecodesTheSameFramesAsTheDerivedOne) {
+  for (bool remesh : {false, true}) {
+    TempDir dir;
+    const std::vector<Frame> frames = Figure(4, 3, remesh);
+    ASSERT_FALSE(frames.empty());
+    WriteFrames(frames, dir.File("frames"));
+    EncoderOptions derived;
+    derived.max_error_pct = remesh ? 1.0 : 0.2;
+    derived.restart_where_bound_missed = false;  // tracked segments of several nodes on the remeshed figure
+    EncoderOptions stored = derived;
+    stored.store_binding = true;
+    auto a = EncodeToBytes(dir.File("frames"), derived);
+    auto b = EncodeToBytes(dir.File("frames"), stored);
+    ASSERT_TRUE(a.ok() && b.ok()) << a.status().ToString() << " " << b.status().ToString();
+    EXPECT_EQ(test::CountChunks(*a, "SKIN"), 0u) << "remesh " << remesh;
+    EXPECT_GT(test::CountChunks(*b, "SKIN"), 0u) << "remesh " << remesh;
+    EXPECT_EQ(test::CountChunks(*b, "SKNP"), 0u) << "a stored binding needs no parameters";
+    EXPECT_GT(b->size(), a->size());
+    auto sa = ReadContainer(*a);
+    auto sb = ReadContainer(*b);
+    ASSERT_TRUE(sa.ok() && sb.ok() && BindSegments(*sa).ok() && BindSegments(*sb).ok());
+    ASSERT_EQ(sa->frame_count, sb->frame_count);
+    for (uint32_t t = 0; t < sa->frame_count; ++t) {
+      auto fa = DecodeFrame(*sa, t, ReconstructMethod::kSkin);
+      auto fb = DecodeFrame(*sb, t, ReconstructMethod::kSkin);
+      ASSERT_TRUE(fa.ok() && fb.ok());
+      EXPECT_EQ(fa->positions, fb->positions) << "remesh " << remesh << ", frame " << t;
+    }
+  }
+}
+
 // The default quantiser follows the bound (docs/RECONSTRUCTION.md): from
 // 0.25 % on stickiness 2 and tangent steps 3 normal steps, below 1 and 2;
 // the same bytes as asking for them, and not those of the other setting.

@@ -116,6 +116,9 @@ int main(int argc, char** argv) {
                "corrections (consistent input): a vertex's three components share the bound instead of a box each; "
                "smaller files at the same bound, the errors nearer it (higher RMS at equal bytes)");
   bool allow_misses = false;
+  app.add_flag("--store-binding", options.store_binding,
+               "store each segment's skin binding instead of letting the decoder derive it: the same decoded frames, "
+               "about 5 bytes more per base vertex, a faster decode of short files");
   app.add_flag("--allow-misses", allow_misses,
                "remeshed frames: keep the segments as tracked where frames miss the bound (smaller files; the misses "
                "are reported)");

@@ -73,6 +73,12 @@ struct EncoderOptions {
   // against 8.8 s with none kept (one run each), peak RSS 66 against 27 MB.
   // The output does not depend on it; 0 keeps none.
   size_t analysed_vertex_budget = size_t{1} << 18;
+  // Store each segment's skin binding (SKIN) instead of letting the decoder
+  // derive it: the same binding, bit for bit, so the same decoded frames,
+  // for more bytes (about 5 per base vertex) and a faster decode of short
+  // files, whose time is mostly that derivation (docs/PERFORMANCE.md).
+  // Segments of one node (keyframes) derive theirs at no cost: never stored.
+  bool store_binding = false;
   double fps = 0;                  // 0 = unknown
   // 0: store the texture file as given; 1..100: transcode to JPEG at that quality.
   int texture_quality = 0;
