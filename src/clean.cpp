@@ -167,9 +167,11 @@ uint32_t Find(std::vector<uint32_t>& parent, uint32_t x) {
 }
 
 // Rules 1-3: the weld and the faces that survive it (out.triangles,
-// out.triangle_to_frame, their areas in `area`). Every way CleanFrame can
-// fail is here: rule 4 keeps the first of each set of duplicates.
-Status WeldAndKeepFaces(const Frame& frame, const CleanOptions& options, CleanMesh& out, std::vector<double>& area) {
+// out.triangle_to_frame, their areas in `area`; the frame's diagonal in
+// `diagonal`). Every way CleanFrame can fail is here: rule 4 keeps the
+// first of each set of duplicates.
+Status WeldAndKeepFaces(const Frame& frame, const CleanOptions& options, CleanMesh& out, std::vector<double>& area,
+                        double& diagonal) {
   if (!(options.weld_tolerance >= 0) || !(options.tiny_component_share >= 0) || !(options.bridge_gap >= 0)) {
     return InvalidArgument("CleanFrame: tolerance, tiny_component_share and bridge_gap must be >= 0");
   }
@@ -187,7 +189,7 @@ Status WeldAndKeepFaces(const Frame& frame, const CleanOptions& options, CleanMe
     if (!p.allFinite()) ++rep.nonfinite_vertices;
   }
   if (rep.nonfinite_vertices == n) return InvalidData("CleanFrame: no finite vertex");
-  const double diag = BoundingBoxDiagonal(frame.positions);
+  const double diag = diagonal = BoundingBoxDiagonal(frame.positions);
 
   // 1-2. Weld.
   Weld(frame.positions, options.weld_tolerance * diag, &out);
@@ -231,17 +233,18 @@ Status WeldAndKeepFaces(const Frame& frame, const CleanOptions& options, CleanMe
 StatusOr<CleanMesh> WeldFrame(const Frame& frame, const CleanOptions& options) {
   CleanMesh out;
   std::vector<double> area;
-  AMRG_RETURN_IF_ERROR(WeldAndKeepFaces(frame, options, out, area));
+  double diagonal = 0;
+  AMRG_RETURN_IF_ERROR(WeldAndKeepFaces(frame, options, out, area, diagonal));
   return out;
 }
 
 StatusOr<CleanMesh> CleanFrame(const Frame& frame, const CleanOptions& options) {
   CleanMesh out;
   std::vector<double> tri_area;
-  AMRG_RETURN_IF_ERROR(WeldAndKeepFaces(frame, options, out, tri_area));
+  double diag = 0;
+  AMRG_RETURN_IF_ERROR(WeldAndKeepFaces(frame, options, out, tri_area, diag));
   CleanReport& rep = out.report;
   const size_t nw = out.positions.size();
-  const double diag = BoundingBoxDiagonal(frame.positions);
   std::vector<Triangle> tris = std::move(out.triangles);
   std::vector<uint32_t> tri_frame = std::move(out.triangle_to_frame);
 

@@ -109,7 +109,7 @@ StatusOr<EncodedSegment> ConsistentSegment::Pack(std::vector<size_t>* correction
   // (EncoderOptions::store_binding); else the decoder derives it with the
   // SKNP parameters.
   const bool store = !across_pieces_.vertices.empty() || (options_->store_binding && node_count() > 1);
-  const SkinBinding stored = !across_pieces_.vertices.empty() ? across_pieces_ : binding_;
+  const SkinBinding& stored = !across_pieces_.vertices.empty() ? across_pieces_ : binding_;
   if (store) seg.binding = stored;
   else seg.skin_parameters = skin_parameters_;
   correction_bytes->assign(frame_count(), 0);

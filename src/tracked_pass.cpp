@@ -162,7 +162,13 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
       }
     }
   }
-  if (!correct) return seg.frame_count;
+  // --store-binding: the binding derived above goes with the segment (not
+  // derived once more when it is emitted).
+  const bool store = options.store_binding && seg.graph.nodes.size() > 1 && packed.binding.vertices.empty();
+  if (!correct) {
+    if (store) packed.binding = seg.binding;
+    return seg.frame_count;
+  }
   std::vector<size_t> correction_bytes;
   seg.corrections = std::move(corrections);
   AMRG_RETURN_IF_ERROR(EncodeSegmentCorrections(seg, &correction_bytes).status());
@@ -176,6 +182,7 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
   packed.corrections = std::move(seg.corrections);
   packed.subdivision_levels = seg.subdivision_levels;
   packed.welded_corrections = seg.welded_corrections;
+  if (store) packed.binding = std::move(seg.binding);
   return seg.frame_count;
 }
 
