@@ -15,6 +15,7 @@
 #include "amrg/container.h"
 #include "amrg/io.h"
 #include "amrg/subdivision.h"
+#include "amrg/frame_patch.h"
 #include "amrg/version.h"
 #include "bitstream.h"
 #include "codecs.h"
@@ -61,6 +62,7 @@ enum ChunkType : uint32_t {
   kChunkAdaptiveCorrections = FourCc("CORA"),  // segment: the same, models carried over frames (optional; since 1.5)
   kChunkSubdividedCorrections = FourCc("CORS"),  // segment: CORA's on the subdivided base mesh (optional; since 1.6)
   kChunkWeldedCorrections = FourCc("CORW"),  // segment: CORS's at levels 0..2, copies welded (optional; since 1.7)
+  kChunkPatches = FourCc("PTCH"),  // segment: local patches of corrected frames (optional; since 1.8)
   kChunkFrameIndex = FourCc("FIDX"),   // where each segment starts (optional, before END; since 1.3)
   kChunkEnd = FourCc("END "),      // last chunk, empty
 };
@@ -77,7 +79,7 @@ bool IsKnownType(uint32_t t) {
     case kChunkGraph: case kChunkSkin: case kChunkTracks: case kChunkCornerUvs:
     case kChunkSkinParameters: case kChunkMaterials: case kChunkExtraTexture: case kChunkFaceMaterials:
     case kChunkCorrections: case kChunkAdaptiveCorrections: case kChunkSubdividedCorrections:
-    case kChunkWeldedCorrections: case kChunkFrameIndex: case kChunkEnd:
+    case kChunkWeldedCorrections: case kChunkPatches: case kChunkFrameIndex: case kChunkEnd:
       return true;
     default:
       return false;
@@ -358,6 +360,28 @@ Status ValidateSegment(const EncodedSegment& g, size_t i, uint64_t first_frame, 
     return InvalidArgument(w + ".corrections are for " + std::to_string(g.corrections->vertex_count) +
                            " vertices x " + std::to_string(g.corrections->frame_count) + " frames, the segment has " +
                            std::to_string(corrected_vertices) + " x " + std::to_string(g.frame_count));
+  if (!g.patches.empty()) {
+    if (!g.corrections) return InvalidArgument(w + ".patches without corrections: they patch corrected frames");
+    const Frame& base = g.base_mesh.mesh;
+    const uint64_t corrected_triangles = uint64_t{base.triangles.size()} << (2 * g.subdivision_levels);
+    for (size_t k = 0; k < g.patches.size(); ++k) {
+      const FramePatch& p = g.patches[k];
+      const std::string pw = w + ".patches[" + std::to_string(k) + "]";
+      if (p.frame >= g.frame_count || (k > 0 && p.frame <= g.patches[k - 1].frame))
+        return InvalidArgument(pw + ".frame " + std::to_string(p.frame) + ": past the segment or not ascending");
+      for (size_t r = 0; r < p.removed.size(); ++r)
+        if (p.removed[r] >= corrected_triangles || (r > 0 && p.removed[r] <= p.removed[r - 1]))
+          return InvalidArgument(pw + ".removed: not ascending below the corrected mesh's " +
+                                 std::to_string(corrected_triangles) + " triangles");
+      if (p.mesh.bytes.empty() != p.mesh.mesh.triangles.empty() || (p.mesh.bytes.empty() && p.removed.empty()))
+        return InvalidArgument(pw + ": neither removes nor adds, or its mesh has no bytes");
+      if (!p.mesh.bytes.empty() &&
+          (p.mesh.mesh.has_uvs() != base.has_uvs() || p.mesh.mesh.has_colors() != base.has_colors()))
+        return InvalidArgument(pw + ".mesh: its UVs or colours are not the base mesh's");
+      if (!p.mesh.face_materials.empty() && !has_materials)
+        return InvalidArgument(pw + ".mesh.face_materials in a sequence without materials");
+    }
+  }
   if (g.binding.vertices.empty() && !AnyVertexHasANode(g.graph)) {
     return InvalidArgument(w + " stores no binding and no vertex with a node (graph.vertex_node): "
                                "no decoder could derive its skin");
@@ -548,6 +572,12 @@ uint64_t SegmentBytes(const EncodedSegment& g) {
        g.tracks.status.size();
   b += g.binding.vertices.size() * sizeof(g.binding.vertices[0]);
   if (g.corrections) b += g.corrections->values.size() * sizeof(g.corrections->values[0]);
+  for (const FramePatch& p : g.patches) {
+    const Frame& pm = p.mesh.mesh;
+    b += p.removed.size() * 4 + p.mesh.bytes.size() + p.mesh.face_materials.size();
+    b += pm.positions.size() * sizeof(Vec3) + pm.colors.size() * sizeof(Rgb8) + pm.uvs.size() * sizeof(Vec2);
+    b += (pm.triangles.size() + pm.uv_triangles.size()) * sizeof(Triangle) + pm.triangle_materials.size() * 4;
+  }
   return b;
 }
 
@@ -705,6 +735,21 @@ Status ContainerParser::CloseSegment() {
                                          std::to_string(g.frame_count) + " frames");
     g.corrections = std::move(corrections).value();
   }
+  if (open->ptch) {
+    if (!g.corrections) return ChunkError(*open->ptch, "PTCH chunk in a segment without corrections");
+    const Frame& base = g.base_mesh.mesh;
+    PatchedSegmentShape shape;
+    shape.frame_count = g.frame_count;
+    shape.corrected_triangles = uint64_t{base.triangles.size()} << (2 * g.subdivision_levels);
+    shape.uvs = base.has_uvs();
+    shape.colors = base.has_colors();
+    shape.material_count = static_cast<uint32_t>(s->materials.size());
+    DecodeBudget left = budget_;
+    left.max_memory_bytes = budget_left();
+    auto patches = DecodeFramePatches(open->ptch->payload, open->ptch->offset + 8, shape, left);
+    if (!patches.ok()) return ChunkError(*open->ptch, patches.status());
+    g.patches = std::move(patches).value();
+  }
   held_ += SegmentBytes(g);
   s->segments.push_back(std::move(g));
   open_.reset();
@@ -851,7 +896,8 @@ Status ContainerParser::Feed(const RawChunk& c) {
     case kChunkCorrections:
     case kChunkAdaptiveCorrections:
     case kChunkSubdividedCorrections:
-    case kChunkWeldedCorrections: {
+    case kChunkWeldedCorrections:
+    case kChunkPatches: {
       if (!open_) return ChunkError(c, "segment chunk outside a segment (no SEGM before it)");
       OpenSegment& o = *open_;
       std::optional<RawChunk>& slot = type == kChunkBaseMesh ? o.bmsh
@@ -861,6 +907,7 @@ Status ContainerParser::Feed(const RawChunk& c) {
                                       : type == kChunkCornerUvs ? o.cuvs
                                       : type == kChunkFaceMaterials ? o.fmat
                                       : type == kChunkSkinParameters ? o.sknp
+                                      : type == kChunkPatches ? o.ptch
                                                                      : o.corr;
       if (slot) {
         // CORR, CORA, CORS and CORW share one slot: a segment has one set of corrections.
@@ -1093,6 +1140,12 @@ bool SameSegment(Diff& d, const std::string& n, const EncodedSegment& a, const E
          d.List(n + ".tracks.status", s.status, t.status) && SameCorrections(d, n + ".corrections", a.corrections, b.corrections) &&
          d.Field(n + ".subdivision_levels", a.subdivision_levels, b.subdivision_levels) &&
          d.Field(n + ".welded_corrections", a.welded_corrections, b.welded_corrections) &&
+         d.List(n + ".patches", a.patches, b.patches,
+                [&d](const std::string& m, const FramePatch& x, const FramePatch& y) {
+                  return d.Field(m + ".frame", x.frame, y.frame) && d.List(m + ".removed", x.removed, y.removed) &&
+                         d.Field(m + ".mesh.bytes", x.mesh.bytes, y.mesh.bytes) &&
+                         d.Field(m + ".mesh.face_materials", x.mesh.face_materials, y.mesh.face_materials);
+                }) &&
          SameExtras(d, n + ".extra_chunks", a.extra_chunks, b.extra_chunks);
 }
 
@@ -1156,6 +1209,11 @@ Status AppendSegmentChunks(const EncodedSegment& g, uint32_t index, std::string*
              : g.corrections->coding == CorrectionCoding::kAdaptive ? kChunkAdaptiveCorrections
                                                                     : kChunkCorrections,
              *corrections);
+  }
+  if (!g.patches.empty()) {
+    auto patches = EncodeFramePatches(g.patches);
+    if (!patches.ok()) return Status(patches.status().code(), w + "." + patches.status().message());
+    PutChunk(out, kChunkPatches, *patches);
   }
   for (const ExtraChunk& e : g.extra_chunks) PutChunk(out, TypeOf(e.type), e.payload);
   return Status::Ok();

@@ -69,7 +69,7 @@ class ContainerParser {
   struct OpenSegment {
     RawChunk segm;
     EncodedSegment seg;
-    std::optional<RawChunk> bmsh, grph, skin, trck, cuvs, sknp, fmat, corr;
+    std::optional<RawChunk> bmsh, grph, skin, trck, cuvs, sknp, fmat, corr, ptch;
   };
   struct SegmentStart {
     uint64_t offset;

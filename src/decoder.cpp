@@ -4,6 +4,7 @@
 
 #include "amrg/codec.h"
 #include "amrg/corrections.h"
+#include "amrg/frame_patch.h"
 #include "amrg/io.h"
 #include "amrg/materials.h"
 #include "amrg/metrics.h"
@@ -60,6 +61,10 @@ StatusOr<Frame> DecodeFrame(const EncodedSequence& sequence, uint32_t index, Rec
       if (!bound) computed = ComputeCorrectionFrames(s.CorrectedMesh(), s.CorrectedBinding());
       AMRG_RETURN_IF_ERROR(
           ReconstructCorrected(s, bound ? s.correction_frames : computed, index - s.first_frame, out.positions));
+      if (const FramePatch* patch = FindFramePatch(s, index - s.first_frame)) {
+        const Status applied = ApplyFramePatch(*patch, out);
+        if (!applied.ok()) return Status(applied.code(), "frame " + std::to_string(index) + ": " + applied.message());
+      }
     } else {
       AMRG_RETURN_IF_ERROR(Reconstruct(s, index - s.first_frame, method, out.positions));
     }

@@ -18,6 +18,7 @@
 
 #include "amrg/clean.h"
 #include "amrg/codec.h"
+#include "amrg/frame_patch.h"
 #include "amrg/corrections.h"
 #include "amrg/io.h"
 #include "amrg/join.h"
@@ -179,6 +180,10 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
                                                segment.tracks.node_count, SegmentSkinOptions(segment)));
       segment.skin_parameters.reset();
     }
+    for (const FramePatch& patch : segment.patches) {
+      rep.frame_quality[segment.first_frame + patch.frame].patch_bytes = FramePatchBytes(patch);
+      rep.patched_frames += 1;
+    }
     rep.nodes += segment.tracks.node_count;
     rep.node_frames += static_cast<size_t>(segment.tracks.node_count) * segment.frame_count;
     rep.segments += 1;
@@ -258,11 +263,8 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
     for (levels = 0;; ++levels) {
       AMRG_ASSIGN_OR_RETURN(const uint32_t measured, FinishTrackedSegment(seg, files, analysed, options, levels,
                                                                           stop_after_miss_by, rep, before_miss));
-      const FrameQuality& second = rep.frame_quality[seg.first_frame + 1];
-      const bool within_reach =
-          measured == 2 && MissesTheBound(second, options) &&
-          second.max_error_pct <= kSubdivisionReach * kMeasuredShareOfBound * options.max_error_pct;
-      if (!within_reach || levels >= std::min(options.subdivision_levels, kMaxSubdivisionLevels))
+      // (Where the pass patched the second frame, it measured on.)
+      if (measured != 2 || !WorthSubdividingFurther(rep.frame_quality[seg.first_frame + 1], levels, options))
         return measured;
       seg = packed;
     }
@@ -617,6 +619,7 @@ class PartCounter {
       else if (type == "TRCK") tracks_ += length;
       else if (type == "GRPH") graph_ += length;
       else if (IsCorrectionsChunk(type)) corrections_ += length;
+      else if (type == "PTCH") patches_ += length;
       pos += 12 + uint64_t{length};
     }
   }
@@ -629,10 +632,11 @@ class PartCounter {
     report->bytes_tracks = tracks_;
     report->bytes_graph = graph_;
     report->bytes_corrections = corrections_;
+    report->bytes_patches = patches_;
   }
 
  private:
-  size_t base_mesh_ = 0, binding_ = 0, tracks_ = 0, graph_ = 0, corrections_ = 0;
+  size_t base_mesh_ = 0, binding_ = 0, tracks_ = 0, graph_ = 0, corrections_ = 0, patches_ = 0;
 };
 
 }  // namespace
@@ -693,12 +697,16 @@ StatusOr<PartSizes> MeasureParts(const EncodedSequence& sequence) {
       AMRG_ASSIGN_OR_RETURN(std::string corrections, EncodeSegmentCorrections(s));
       p.corrections += corrections.size();
     }
+    if (!s.patches.empty()) {
+      AMRG_ASSIGN_OR_RETURN(std::string patches, EncodeFramePatches(s.patches));
+      p.patches += patches.size();
+    }
     if (!s.binding.vertices.empty()) {
       AMRG_ASSIGN_OR_RETURN(std::string skin, EncodeSkinBinding(s.binding, s.tracks.node_count));
       p.binding += skin.size();
     }
   }
-  p.total = p.base_mesh + p.texture + p.binding + p.tracks + p.graph + p.corrections;
+  p.total = p.base_mesh + p.texture + p.binding + p.tracks + p.graph + p.corrections + p.patches;
   return p;
 }
 

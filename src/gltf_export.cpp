@@ -17,6 +17,9 @@
 
 #include "amrg/clean.h"
 #include "amrg/codec.h"
+#include "amrg/corrections.h"
+#include "amrg/frame_patch.h"
+#include "amrg/metrics.h"
 #include "amrg/materials.h"
 #include "amrg/reconstruct.h"
 #include "gltf_morph.h"
@@ -598,6 +601,25 @@ StatusOr<std::string> ExportGltf(const EncodedSequence& sequence, const GltfOpti
     AMRG_RETURN_IF_ERROR(ExportSegment(sequence, s, fps, 0, options, &model, &buffers, &animation, &r));
   if (!animation.channels.empty()) model.animations.push_back(animation);
   r.segments = sequence.segments.size();
+  // Local patches (PTCH) change their frame's triangles, which one glTF mesh
+  // cannot do frame by frame: those frames are exported unpatched, and how
+  // far that is from the decoded frames is measured (the patched frame
+  // against the unpatched one, both directions).
+  EvalOptions eval;
+  eval.samples = 2000;
+  eval.vertices_in_hausdorff = true;
+  for (const EncodedSegment& s : sequence.segments) {
+    if (!s.corrections || s.correction_frames.basis.size() != s.CorrectedMesh().positions.size()) continue;
+    for (const FramePatch& patch : s.patches) {
+      Frame unpatched = s.CorrectedMesh();
+      AMRG_RETURN_IF_ERROR(ReconstructCorrected(s, s.correction_frames, patch.frame, unpatched.positions));
+      Frame patched = unpatched;
+      AMRG_RETURN_IF_ERROR(ApplyFramePatch(patch, patched));
+      AMRG_ASSIGN_OR_RETURN(FrameError error, CompareFrames(patched, unpatched, eval));
+      r.patched_frames += 1;
+      r.patch_error_pct = std::max(r.patch_error_pct, error.hausdorff_pct);
+    }
+  }
 
   std::ostringstream out;
   tinygltf::TinyGLTF writer;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 
+#include "amrg/frame_patch.h"
 #include "amrg/io.h"
 #include "amrg/metrics.h"
 #include "amrg/subdivision.h"
@@ -44,6 +45,14 @@ bool MissesTheBound(const FrameQuality& q, const EncoderOptions& options) {
   return q.sampled && q.max_error_pct > kMeasuredShareOfBound * options.max_error_pct;
 }
 
+bool WorthSubdividingFurther(const FrameQuality& second, uint32_t levels, const EncoderOptions& options) {
+  FrameQuality unpatched = second;
+  unpatched.max_error_pct = second.unpatched_error_pct;
+  return MissesTheBound(unpatched, options) &&
+         unpatched.max_error_pct <= kSubdivisionReach * kMeasuredShareOfBound * options.max_error_pct &&
+         levels < std::min(options.subdivision_levels, kMaxSubdivisionLevels);
+}
+
 std::vector<int> FramesMissingTheBound(const TrackSegment& track, int last_measured, const EncodeReport& rep,
                                        const EncoderOptions& options) {
   std::vector<int> misses;
@@ -56,6 +65,40 @@ void TruncateTrack(int last_frame, TrackSegment* track) {
   track->last_frame = last_frame;
   for (NodeTrack& node : track->nodes) node.poses.resize(static_cast<size_t>(track->frame_count()));
 }
+
+namespace {
+
+struct PatchedFrame {
+  FramePatch patch;
+  FrameError error;
+};
+
+// The local patch of a decoded frame that misses the bound: searched at the
+// distances kPatchDistanceShares of the measured bound, nearest last, and
+// kept at the first whose patched frame is measured within it. None where
+// the patch would take more than `max_bytes` or no distance gets there.
+StatusOr<std::optional<PatchedFrame>> PatchMissedFrame(const Frame& original, const SurfaceDistance& surface,
+                                                       const Frame& decoded, uint32_t t, double diagonal,
+                                                       size_t max_bytes, const EncoderOptions& options,
+                                                       const EvalOptions& eval) {
+  const double measured_bound = kMeasuredShareOfBound * options.max_error_pct / 100.0 * diagonal;
+  PatchOptions search;
+  search.quantisation = kPatchQuantisationShare * measured_bound;
+  search.base_mesh = options.base_mesh;
+  for (const double share : kPatchDistanceShares) {
+    search.distance = share * measured_bound;
+    AMRG_ASSIGN_OR_RETURN(std::optional<FramePatch> patch, BuildFramePatch(original, surface, decoded, t, search));
+    if (!patch || FramePatchBytes(*patch) > max_bytes) break;  // a nearer distance only adds to it
+    Frame patched = decoded;
+    AMRG_RETURN_IF_ERROR(ApplyFramePatch(*patch, patched));
+    AMRG_ASSIGN_OR_RETURN(FrameError error, CompareFrames(original, patched, eval, &surface));
+    if (error.hausdorff_pct <= kMeasuredShareOfBound * options.max_error_pct)
+      return std::optional<PatchedFrame>(PatchedFrame{std::move(*patch), std::move(error)});
+  }
+  return std::optional<PatchedFrame>();
+}
+
+}  // namespace
 
 StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vector<std::string>& files,
                                         const AnalysedFrames& analysed, const EncoderOptions& options,
@@ -102,12 +145,16 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
   eval.vertices_in_hausdorff = true;
   Frame decoded = seg.CorrectedMesh();
   std::vector<uint64_t> decoded_hash;
+  std::vector<FramePatch> patches;
+  const bool patching = correct && options.local_patches && options.restart_where_bound_missed;
+  // A patch costs at most this: a restart would cost a base mesh.
+  const size_t max_patch_bytes = static_cast<size_t>(kPatchShareOfBaseMesh * packed.base_mesh.bytes.size());
   bool reused = false;
   if (correct && reuse != nullptr && reuse->levels == levels && reuse->corrections.vertex_count == V &&
       reuse->corrections.frame_count == seg.frame_count) {
     seg.corrections = reuse->corrections;
     reused = CheckClosedLoop(seg, frames, reuse->decoded_hash).ok();
-    if (reused) corrections = reuse->corrections;
+    if (reused) corrections = reuse->corrections, patches = reuse->patches;
     seg.corrections.reset();
   }
   // What the corrections cannot remove (input the base mesh does not cover,
@@ -144,9 +191,24 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
     }
     if (options.tracked_error_samples > 0) {
       AMRG_ASSIGN_OR_RETURN(FrameError error, CompareFrames(original, decoded, eval, &*surface));
-      rep.frame_quality[seg.first_frame + t].max_error_pct = error.hausdorff_pct;
-      rep.frame_quality[seg.first_frame + t].sampled = true;
+      FrameQuality& q = rep.frame_quality[seg.first_frame + t];
+      q.max_error_pct = q.unpatched_error_pct = error.hausdorff_pct;
+      q.sampled = true;
+      q.patch_bytes = 0;  // set when the segment is emitted
+      // What the corrections leave, unpatched.
       floor = error.rms_pct / 100.0 * diagonal;
+      // Before a subdivision level more (finish_subdividing tries one where
+      // the second frame misses unpatched): on samba_tvm at E 0.5 that
+      // order took 177 008 B at surface RMS 0.0708 %, subdividing first
+      // 199 499 B at 0.0696 %.
+      if (patching && t >= 1 && MissesTheBound(q, options)) {
+        AMRG_ASSIGN_OR_RETURN(std::optional<PatchedFrame> patched,
+                              PatchMissedFrame(original, *surface, decoded, t, diagonal, max_patch_bytes, options, eval));
+        if (patched) {
+          q.max_error_pct = patched->error.hausdorff_pct;
+          patches.push_back(std::move(patched->patch));
+        }
+      }
       if (t >= 1 && t <= stop_after_miss_by && MissesTheBound(rep.frame_quality[seg.first_frame + t], options)) {
         if (before_miss != nullptr && correct) {
           before_miss->levels = levels;
@@ -157,6 +219,7 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
           k.modes.resize(t);
           k.values.resize(size_t{t} * V);
           before_miss->decoded_hash.assign(decoded_hash.begin(), decoded_hash.begin() + t);
+          before_miss->patches = std::move(patches);  // all of frames before t
         }
         return t + 1;
       }
@@ -182,6 +245,7 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
   packed.corrections = std::move(seg.corrections);
   packed.subdivision_levels = seg.subdivision_levels;
   packed.welded_corrections = seg.welded_corrections;
+  packed.patches = std::move(patches);
   if (store) packed.binding = std::move(seg.binding);
   return seg.frame_count;
 }

@@ -80,6 +80,7 @@ bool MissesTheBound(const FrameQuality& q, const EncoderOptions& options);
 struct CorrectedPrefix {
   uint32_t levels = 0;
   VertexCorrections corrections;
+  std::vector<FramePatch> patches;
   std::vector<uint64_t> decoded_hash;
 };
 
@@ -105,6 +106,18 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
                                         CorrectedPrefix* before_miss = nullptr,
                                         const CorrectedPrefix* reuse = nullptr);
 
+// A local patch (frame_patch.h) keeps a frame that misses the bound in its
+// segment where it takes at most this share of the segment's base mesh
+// bytes: a restart there would cost a base mesh and the start of a new pose
+// layer, and the patches of the frames after it tend to grow as the pose
+// layer drifts.
+constexpr double kPatchShareOfBaseMesh = 0.25;
+// The patch's search distance, as shares of the measured bound
+// (kMeasuredShareOfBound of E) tried in turn until the patched frame is
+// within it; and its vertices' quantisation distance.
+constexpr double kPatchDistanceShares[] = {0.75, 0.5, 0.3};
+constexpr double kPatchQuantisationShare = 0.4;
+
 // How segments restart where frames miss the bound (EncodeFramesToSink):
 // after this many restarts in a row whose segment kept its base alone, every
 // frame from the miss on is a segment alone; so it is too after
@@ -114,6 +127,12 @@ constexpr int kMaxRestartNesting = 64;
 // A tracked segment whose second frame misses the bound by less than this
 // factor is tried on its base mesh subdivided once more (finish_subdividing).
 constexpr double kSubdivisionReach = 2.0;
+
+// Whether a tracked segment corrected at `levels` subdivision levels, whose
+// second frame measured `second`, is tried at one level more: that frame
+// missed the bound (before any patch) by less than kSubdivisionReach, and
+// the options allow another level.
+bool WorthSubdividingFurther(const FrameQuality& second, uint32_t levels, const EncoderOptions& options);
 
 // The frames after a tracked segment's base, up to `last_measured`, that
 // miss the bound (MissesTheBound).

@@ -108,9 +108,10 @@ TEST(FormatGolden, EncoderReproducesTheGoldenFileAndDecodeMatchesItsChecksum) {
   ExpectGolden("figure_4f", EncodeGoldenSequence(/*materials=*/3));
 }
 
-// The remeshed golden figure (1.6; 1.7 welds its copies, CORW): 4 frames
-// tessellated anew each, 20k triangles, at a bound where one tracked
-// segment holds them with its corrections on the subdivided base mesh.
+// The remeshed golden figure (1.6; 1.7 welds its copies, CORW; 1.8 patches
+// the frames that miss, PTCH): 4 frames tessellated anew each, 20k
+// triangles, at a bound where one tracked segment holds them with local
+// patches (before 1.8: with its corrections on the subdivided base mesh).
 std::string EncodeRemeshedGoldenSequence() {
   test::TempDir dir;
   auto seq = test::WriteRemeshedFigure(4, 20000, dir.path());
@@ -123,10 +124,11 @@ std::string EncodeRemeshedGoldenSequence() {
   return bytes.ok() ? *bytes : std::string();
 }
 
-TEST(FormatGolden, RemeshedGoldenFileHasSubdividedCorrectionsAndDecodesToItsChecksum) {
+TEST(FormatGolden, RemeshedGoldenFileHasWeldedCorrectionsAndPatchesAndDecodesToItsChecksum) {
   const std::string bytes = EncodeRemeshedGoldenSequence();
   ExpectGolden("figure_remeshed_4f", bytes);
   EXPECT_GT(test::CountChunks(bytes, "CORW"), 0u) << "the remeshed golden figure holds no CORW chunk: 1.7 is not covered";
+  EXPECT_GT(test::CountChunks(bytes, "PTCH"), 0u) << "the remeshed golden figure holds no PTCH chunk: 1.8 is not covered";
 }
 
 // A sequence of one material (here none) has none of the material chunks.

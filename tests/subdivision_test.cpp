@@ -158,6 +158,9 @@ TEST(SubdividedCorrections, HoldTheBoundWhereTheBaseMeshsChordsMissIt) {
   EncoderOptions subdivided, plain;
   subdivided.max_error_pct = plain.max_error_pct = kBound;
   plain.subdivision_levels = 0;
+  // Restarts where frames miss, not local patches (frame_patch_test.cpp):
+  // on this figure, patches hold the base mesh's segment too.
+  subdivided.local_patches = plain.local_patches = false;
   EncodeReport subdivided_report, plain_report;
   auto a = EncodeToBytes(frames_dir, subdivided, &subdivided_report);
   auto b = EncodeToBytes(frames_dir, plain, &plain_report);
@@ -259,6 +262,7 @@ TEST(SubdividedCorrections, RoundTripSkippedAsUnknownAndDamagedChunksRefused) {
   ASSERT_TRUE(WriteRemeshedFigure(3, frames_dir).ok());
   EncoderOptions options;
   options.max_error_pct = 0.3;
+  options.local_patches = false;  // patches would hold the base mesh's segment (frame_patch_test.cpp)
   auto bytes = EncodeToBytes(frames_dir, options);
   ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
   EXPECT_EQ(test::CountChunks(*bytes, "CORS"), 0u) << "the encoder writes CORW since 1.7";

@@ -241,6 +241,9 @@ TEST(WeldedCorrections, CopiesOfOneRestPositionDecodeToOnePoint) {
   ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
   auto decoded = ReadContainer(*bytes);
   ASSERT_TRUE(decoded.ok() && BindSegments(*decoded).ok());
+  // The corrected frames themselves: a local patch (1.8) renumbers the
+  // vertices of its frame (frame_patch_test.cpp checks those).
+  for (EncodedSegment& seg : decoded->segments) seg.patches.clear();
   EncodedSequence unwelded = *decoded;
   size_t groups = 0, frames = 0, apart = 0;
   for (size_t s = 0; s < decoded->segments.size(); ++s) {

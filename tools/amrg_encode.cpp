@@ -25,7 +25,7 @@ nlohmann::json FrameQualityJson(const amrg::EncodeReport& rep) {
                                    : q.sampled  ? "sampled Hausdorff"
                                    : q.keyframe ? "keyframe vertex distance"
                                                 : "vertex distance"},
-                      {"correction_bytes", q.correction_bytes}});
+                      {"correction_bytes", q.correction_bytes}, {"patch_bytes", q.patch_bytes}});
   return frames;
 }
 
@@ -122,6 +122,10 @@ int main(int argc, char** argv) {
   app.add_flag("--allow-misses", allow_misses,
                "remeshed frames: keep the segments as tracked where frames miss the bound (smaller files; the misses "
                "are reported)");
+  bool no_patches = false;
+  app.add_flag("--no-patches", no_patches,
+               "remeshed frames that miss the bound start a new segment instead of keeping theirs with a local patch "
+               "(format 1.8: the decoded triangles beyond the bound replaced by the input's own)");
   app.add_option("--measure-samples", options.tracked_error_samples,
                  "remeshed frames: samples per surface for the encoder's own Hausdorff measurement, on top of every "
                  "vertex and decoded triangle centroid (0 = none)")
@@ -170,6 +174,7 @@ int main(int argc, char** argv) {
                options.first_frame, options.segment_every);
     options.mu.threads = common.threads;
     options.restart_where_bound_missed = !allow_misses;
+    options.local_patches = !no_patches;
     std::unique_ptr<cli::Progress> progress;
     options.progress = [&](size_t done, size_t total) {
       if (!progress) progress = std::make_unique<cli::Progress>("encode", total);
@@ -200,12 +205,15 @@ int main(int argc, char** argv) {
     if (rep.shape_cuts)
       std::printf("scene cuts: %zu remeshed frame(s) started a segment: their surface area differs by more than 25 %% "
                   "from their segment's base frame\n", rep.shape_cuts);
+    if (rep.patched_frames)
+      std::printf("patches: %zu remeshed frame(s) that missed the bound kept their segment with a local patch "
+                  "(%zu B; --no-patches restarts there instead)\n", rep.patched_frames, rep.bytes_patches);
     std::printf("bytes: %zu total = base mesh %zu + texture %zu + binding %zu + tracks %zu + graph %zu + "
-                "corrections %zu + framing %zu\n",
+                "corrections %zu + patches %zu + framing %zu\n",
                 rep.bytes_total, rep.bytes_base_mesh, rep.bytes_texture, rep.bytes_binding, rep.bytes_tracks,
-                rep.bytes_graph, rep.bytes_corrections,
+                rep.bytes_graph, rep.bytes_corrections, rep.bytes_patches,
                 rep.bytes_total - rep.bytes_base_mesh - rep.bytes_texture - rep.bytes_binding - rep.bytes_tracks -
-                    rep.bytes_graph - rep.bytes_corrections);
+                    rep.bytes_graph - rep.bytes_corrections - rep.bytes_patches);
     PrintErrorSummary(rep, options);
     std::printf("ratio: %.1f x input (%llu B), %.1f x canonical (%llu B); without texture %.1f x input\n",
                 double(rep.input_bytes) / rep.bytes_total, (unsigned long long)rep.input_bytes,
@@ -230,7 +238,8 @@ int main(int argc, char** argv) {
           {"input_bytes", rep.input_bytes}, {"canonical_bytes", rep.canonical_bytes}, {"warnings", rep.warnings},
           {"bytes", {{"total", rep.bytes_total}, {"base_mesh", rep.bytes_base_mesh}, {"texture", rep.bytes_texture},
                      {"binding", rep.bytes_binding}, {"tracks", rep.bytes_tracks}, {"graph", rep.bytes_graph},
-                     {"corrections", rep.bytes_corrections}}},
+                     {"corrections", rep.bytes_corrections}, {"patches", rep.bytes_patches}}},
+          {"patched_frames", rep.patched_frames},
           {"max_error_pct", options.pose_only ? nlohmann::json(nullptr) : nlohmann::json(options.max_error_pct)},
           {"pose_only", options.pose_only},
           {"uv_bits", rep.uv_bits},

@@ -31,8 +31,8 @@ amrg::StatusOr<std::string> ReadWholeFile(const std::string& path) {
 
 // Bytes per part from the chunk listing (payload bytes; framing counted apart).
 struct Parts {
-  uint64_t base_mesh = 0, texture = 0, binding = 0, tracks = 0, graph = 0, corrections = 0, header = 0,
-           frame_index = 0, other = 0, framing = 0;
+  uint64_t base_mesh = 0, texture = 0, binding = 0, tracks = 0, graph = 0, corrections = 0, patches = 0,
+           header = 0, frame_index = 0, other = 0, framing = 0;
   uint64_t total_without_texture(uint64_t file) const { return file - texture; }
 };
 
@@ -48,6 +48,7 @@ Parts CountParts(const std::vector<ChunkInfo>& chunks) {
     else if (c.type == "TRCK") p.tracks += c.length;
     else if (c.type == "GRPH") p.graph += c.length;
     else if (amrg::IsCorrectionsChunk(c.type)) p.corrections += c.length;
+    else if (c.type == "PTCH") p.patches += c.length;
     else if (c.type == "FIDX") p.frame_index += c.length;
     else p.header += c.length;  // HEAD, MATL, SEGM, END
   }
@@ -121,7 +122,7 @@ int main(int argc, char** argv) {
     j["chunks"] = ChunksJson(chunks);
     j["bytes"] = {{"base_mesh", parts.base_mesh}, {"texture", parts.texture}, {"binding", parts.binding},
                   {"tracks", parts.tracks},       {"graph", parts.graph},     {"corrections", parts.corrections},
-                  {"header", parts.header},       {"frame_index", parts.frame_index},
+                  {"patches", parts.patches},     {"header", parts.header},       {"frame_index", parts.frame_index},
                   {"unknown_chunks", parts.other}, {"framing", parts.framing}, {"total", bytes.size()},
                   {"total_without_texture", parts.total_without_texture(bytes.size())}};
     if (sequence.ok()) {
@@ -236,10 +237,10 @@ int main(int argc, char** argv) {
       }
       PrintChunks(chunks);
       std::printf("bytes: base mesh %s (colours ~%s of it), texture %s, binding %s, tracks %s, graph %s, "
-                  "corrections %s, headers %s, frame index %s, unknown chunks %s, framing %s; total %s, without texture %s",
+                  "corrections %s, patches %s, headers %s, frame index %s, unknown chunks %s, framing %s; total %s, without texture %s",
                   HumanBytes(parts.base_mesh).c_str(), HumanBytes(color_bytes).c_str(), HumanBytes(parts.texture).c_str(),
                   HumanBytes(parts.binding).c_str(), HumanBytes(parts.tracks).c_str(), HumanBytes(parts.graph).c_str(),
-                  HumanBytes(parts.corrections).c_str(), HumanBytes(parts.header).c_str(),
+                  HumanBytes(parts.corrections).c_str(), HumanBytes(parts.patches).c_str(), HumanBytes(parts.header).c_str(),
                   HumanBytes(parts.frame_index).c_str(), HumanBytes(parts.other).c_str(), HumanBytes(parts.framing).c_str(),
                   HumanBytes(bytes.size()).c_str(), HumanBytes(parts.total_without_texture(bytes.size())).c_str());
       if (sequence.ok() && sequence->source_bytes > 0) {

@@ -230,6 +230,11 @@ Status WriteGltfAndReport(const std::string& path, const std::string& glb, const
         "glTF: corrections of %zu segment(s) as %zu morph targets, every vertex within %.4f %% of the diagonal of "
         "the corrected decode",
         report.corrected_segments, report.morph_targets, report.morph_max_error_pct);
+  if (report.patched_frames)
+    Log(LogLevel::kWarning,
+        "glTF: %zu frame(s) have local patches (PTCH) that one glTF mesh cannot switch frame by frame: they are "
+        "exported without them, up to %.3f %% of the diagonal from the decoded frames (OBJ frames keep them)",
+        report.patched_frames, report.patch_error_pct);
   if (report.static_vertices)
     Log(LogLevel::kInfo, "glTF: %zu vertices move with no node (bound to the segment root)", report.static_vertices);
   return Status::Ok();

@@ -66,6 +66,13 @@ struct EncoderOptions {
   // base mesh), so that the bound holds on remeshed input too. false: the
   // segments stay as tracked and the misses are reported (smaller files).
   bool restart_where_bound_missed = true;
+  // Tracked frames that miss the bound try a local patch first (format 1.8,
+  // frame_patch.h): the decoded triangles beyond the bound removed and the
+  // input's own triangles there added. The frame keeps its segment where
+  // the patched frame is within the bound and the patch takes at most
+  // kPatchShareOfBaseMesh of the segment's base mesh bytes; else it
+  // restarts as before. Only with restart_where_bound_missed.
+  bool local_patches = true;
   // Tracked frames kept in memory, read and analysed, up to this many
   // vertices in all (about 150 B each), so that measuring a segment and
   // tracking frames afresh after a miss neither reads nor analyses them
@@ -128,6 +135,12 @@ struct FrameQuality {
   bool sampled = false;
   bool keyframe = false;
   size_t correction_bytes = 0;  // the frame's share of the CORR chunk
+  // Bytes of the frame's local patch (PTCH, frame_patch.h), 0 without one;
+  // max_error_pct is then the patched frame's.
+  size_t patch_bytes = 0;
+  // Tracked frames: the measured error before any patch (max_error_pct
+  // where the frame has none).
+  double unpatched_error_pct = -1;
 };
 
 struct EncodeReport {
@@ -148,6 +161,9 @@ struct EncodeReport {
   // the bound in the segment they were tracked in, or that came after such
   // misses on the last restart level (EncoderOptions::restart_where_bound_missed).
   size_t bound_restarts = 0;
+  // Tracked frames that missed the bound and kept their segment with a
+  // local patch (EncoderOptions::local_patches).
+  size_t patched_frames = 0;
   // Frame analyses (clean, μ, Reeb graph) the encoder ran, restarts
   // included: remeshed frames encoded as keyframes after failed probes are
   // not analysed at all.
@@ -155,6 +171,7 @@ struct EncodeReport {
   // Bytes per part (payloads, summed over segments).
   size_t bytes_total = 0, bytes_base_mesh = 0, bytes_texture = 0, bytes_binding = 0,
          bytes_tracks = 0, bytes_graph = 0, bytes_colors = 0, bytes_corrections = 0;
+  size_t bytes_patches = 0;  // PTCH payloads (not part of bytes_corrections)
   std::vector<FrameQuality> frame_quality;  // per frame of the sequence
   // Seconds per stage, summed over frames.
   double t_read = 0, t_clean = 0, t_mu = 0, t_graph = 0, t_track = 0, t_pack = 0;
@@ -211,6 +228,7 @@ StatusOr<Frame> DecodeFrame(const EncodedSequence& sequence, uint32_t index, Rec
 // Bytes of the sequence's parts as stored (payload sizes).
 struct PartSizes {
   size_t base_mesh = 0, texture = 0, binding = 0, tracks = 0, graph = 0, corrections = 0, total = 0;
+  size_t patches = 0;  // PTCH (since 1.8)
 };
 StatusOr<PartSizes> MeasureParts(const EncodedSequence& sequence);
 

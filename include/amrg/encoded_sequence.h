@@ -220,6 +220,23 @@ struct ExtraChunk {
   std::string payload;
 };
 
+// A frame's local patch (the PTCH chunk, since 1.8; remeshed segments):
+// where the corrected pose layer does not reach the frame's surface within
+// the bound (a hand the tracker lost, new geometry), the decoded triangles
+// there are removed and the input's own triangles put in their place, as a
+// small mesh of their own (frame_patch.h). The rest of the frame keeps the
+// segment, so a local failure costs a few hundred bytes instead of a new
+// base mesh.
+struct FramePatch {
+  uint32_t frame = 0;  // the segment's frame; a segment's patches ascend by frame
+  // Triangles of the corrected mesh (CorrectedMesh()) the frame drops,
+  // ascending, unique.
+  std::vector<uint32_t> removed;
+  // The triangles the frame gains: a BMSH payload (Draco; empty bytes: none)
+  // with its FMAT payload, and their decode (canonical, as a base mesh's).
+  EncodedBaseMesh mesh;
+};
+
 struct EncodedSegment {
   uint32_t first_frame = 0;   // index of the segment's first frame in the sequence
   uint32_t frame_count = 0;   // ≥ 1
@@ -252,6 +269,10 @@ struct EncodedSegment {
   // subdivision_levels > 0 (after BindSegments), else the base mesh's.
   const Frame& CorrectedMesh() const { return subdivision_levels > 0 ? subdivided_mesh : base_mesh.mesh; }
   const SkinBinding& CorrectedBinding() const { return subdivision_levels > 0 ? subdivided_binding : binding; }
+  // Since 1.8 (PTCH): local patches of some of the corrected frames (only
+  // with corrections). A 1.7 reader skips them and decodes those frames
+  // without.
+  std::vector<FramePatch> patches;
   std::vector<ExtraChunk> extra_chunks;  // written after the segment's chunks
 };
 

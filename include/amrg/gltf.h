@@ -66,6 +66,13 @@ struct GltfReport {
   // distance left there (% of the diagonal).
   size_t morph_blend_limited = 0;
   double morph_blend_error_pct = 0;
+  // Frames with a local patch (PTCH), exported without it (a glTF mesh keeps
+  // its triangles in every frame), and the largest Hausdorff distance
+  // (sampled, both directions) between such a frame as decoded and as
+  // exported (before skinning's float rounding), % of the decoded frame's
+  // diagonal.
+  size_t patched_frames = 0;
+  double patch_error_pct = 0;
   size_t bytes = 0;
 };
 

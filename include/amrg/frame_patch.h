@@ -1,0 +1,93 @@
+// Stage 6d: local patches of remeshed frames (the PTCH chunk, format 1.8).
+//
+// A tracked segment holds while its pose layer, corrected along the normals,
+// stays within the bound of every frame's surface. Where it fails, it mostly
+// fails locally: a hand the tracker lost, a fold the base mesh's triangles
+// bridge, a part the base frame did not have. Until 1.8 such a frame started
+// a new segment (a base mesh of its own, ~5 KB on samba_tvm). A patch keeps
+// the frame in its segment instead: the decoded triangles with a point
+// beyond a distance of the input's surface are removed, and the input's own
+// triangles with a point beyond that distance of what is left are added, as
+// a small mesh quantised to the bound. Both directions of the surface
+// distance are then covered: the kept decoded triangles lie near the input,
+// and every part of the input lies near a kept or an added triangle. The
+// patch is not stitched to the surface around it: its borders are cracks
+// narrower than the bound.
+//
+// The decoder (ApplyFramePatch) only removes and appends; which triangles
+// go and come is the encoder's search (BuildFramePatch), whose result the
+// encoder measures like any decoded frame.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "amrg/container.h"
+#include "amrg/encoded_sequence.h"
+#include "amrg/mesh.h"
+#include "amrg/status.h"
+#include "amrg/surface_distance.h"
+
+namespace amrg {
+
+// The segment's patch of segment frame `frame`, or nullptr.
+const FramePatch* FindFramePatch(const EncodedSegment& segment, uint32_t frame);
+
+// `frame` (a corrected frame of the patch's segment: CorrectedMesh()'s
+// triangles, UVs, colours, materials) with the patch applied: its removed
+// triangles dropped, with their corner UVs and materials, and the vertices
+// no remaining triangle uses; then the patch mesh's vertices, triangles,
+// corner UVs, colours and materials appended. Fails (kInvalidData) where a
+// removed index is out of range or the patch's attributes are not the
+// frame's (UVs, colours: both or neither).
+Status ApplyFramePatch(const FramePatch& patch, Frame& frame);
+
+// PTCH payload (docs/FORMAT.md §PTCH) of a segment's patches.
+StatusOr<std::string> EncodeFramePatches(const std::vector<FramePatch>& patches);
+// What a PTCH payload is decoded against: the segment's frame count, its
+// corrected mesh's triangles and attributes, the sequence's materials (MATL;
+// 0 without).
+struct PatchedSegmentShape {
+  uint32_t frame_count = 0;
+  uint64_t corrected_triangles = 0;
+  bool uvs = false, colors = false;
+  uint32_t material_count = 0;
+};
+// Decodes a PTCH payload (file offset `offset`, for messages). Each patch
+// mesh is decoded within `budget` (DecodeBaseMesh), all of them within its
+// max_triangles.
+StatusOr<std::vector<FramePatch>> DecodeFramePatches(std::string_view payload, uint64_t offset,
+                                                     const PatchedSegmentShape& shape,
+                                                     const DecodeBudget& budget = {});
+
+// ---------------------------------------------------------------------------
+// The encoder's search.
+// ---------------------------------------------------------------------------
+
+struct PatchOptions {
+  // Absolute. A decoded triangle goes when one of its points (vertices,
+  // centroid, edge midpoints) is farther than this from the input's surface;
+  // an input triangle comes in when one of its points is farther than this
+  // from the decoded triangles kept.
+  double distance = 0;
+  // Absolute: the largest distance of a patch vertex, decoded, from its
+  // input vertex (half the diagonal of Draco's quantisation cell at most).
+  double quantisation = 0;
+  // UV bits, keep_uvs, keep_colors, encoding speed: the base mesh's.
+  BaseMeshOptions base_mesh;
+};
+
+// The patch of `decoded` (a corrected frame, CorrectedMesh()'s faces)
+// against its `input` frame (materials mapped to the sequence's) and the
+// input's surface; none where nothing is beyond `options.distance` or no
+// decoded triangle would be kept.
+StatusOr<std::optional<FramePatch>> BuildFramePatch(const Frame& input, const SurfaceDistance& input_surface,
+                                                    const Frame& decoded, uint32_t frame,
+                                                    const PatchOptions& options);
+
+// Bytes the patch takes in the PTCH payload.
+size_t FramePatchBytes(const FramePatch& patch);
+
+}  // namespace amrg

@@ -1,0 +1,302 @@
+// Stage 6d: local patches of remeshed frames. See include/amrg/frame_patch.h.
+#include "amrg/frame_patch.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "amrg/materials.h"
+#include "bitstream.h"
+
+namespace amrg {
+
+using internal::ByteReader;
+using internal::ByteWriter;
+
+const FramePatch* FindFramePatch(const EncodedSegment& segment, uint32_t frame) {
+  const auto it = std::lower_bound(segment.patches.begin(), segment.patches.end(), frame,
+                                   [](const FramePatch& p, uint32_t f) { return p.frame < f; });
+  return it != segment.patches.end() && it->frame == frame ? &*it : nullptr;
+}
+
+Status ApplyFramePatch(const FramePatch& patch, Frame& frame) {
+  const Frame& add = patch.mesh.mesh;
+  const size_t F = frame.triangles.size();
+  if (!patch.removed.empty() && patch.removed.back() >= F)
+    return InvalidData("patch of frame " + std::to_string(patch.frame) + ": removes triangle " +
+                       std::to_string(patch.removed.back()) + " of " + std::to_string(F));
+  if (!add.triangles.empty() && (add.has_uvs() != frame.has_uvs() || add.has_colors() != frame.has_colors()))
+    return InvalidData("patch of frame " + std::to_string(patch.frame) +
+                       ": its mesh's UVs or colours are not the frame's");
+  // Triangles kept, in order, with their corner UVs and materials.
+  const bool materials = !frame.triangle_materials.empty() || !add.triangle_materials.empty();
+  size_t kept = 0;
+  for (size_t f = 0, r = 0; f < F; ++f) {
+    if (r < patch.removed.size() && patch.removed[r] == f) {
+      ++r;
+      continue;
+    }
+    frame.triangles[kept] = frame.triangles[f];
+    if (frame.has_uvs()) frame.uv_triangles[kept] = frame.uv_triangles[f];
+    if (!frame.triangle_materials.empty()) frame.triangle_materials[kept] = frame.triangle_materials[f];
+    ++kept;
+  }
+  frame.triangles.resize(kept);
+  if (frame.has_uvs()) frame.uv_triangles.resize(kept);
+  if (materials) frame.triangle_materials.resize(kept, 0);
+  // Vertices no kept triangle uses are dropped (they would stand alone in
+  // the output, where the decoded surface was removed).
+  std::vector<uint32_t> index(frame.positions.size(), kInvalidIndex);
+  for (const Triangle& t : frame.triangles)
+    for (uint32_t v : t) index[v] = 0;
+  uint32_t next = 0;
+  for (size_t v = 0; v < index.size(); ++v) {
+    if (index[v] == kInvalidIndex) continue;
+    index[v] = next;
+    frame.positions[next] = frame.positions[v];
+    if (frame.has_colors()) frame.colors[next] = frame.colors[v];
+    ++next;
+  }
+  frame.positions.resize(next);
+  if (frame.has_colors()) frame.colors.resize(next);
+  for (Triangle& t : frame.triangles)
+    for (uint32_t& v : t) v = index[v];
+  // The patch's mesh after them.
+  const uint32_t vertex_base = next, uv_base = static_cast<uint32_t>(frame.uvs.size());
+  frame.positions.insert(frame.positions.end(), add.positions.begin(), add.positions.end());
+  if (frame.has_colors()) frame.colors.insert(frame.colors.end(), add.colors.begin(), add.colors.end());
+  for (const Triangle& t : add.triangles) frame.triangles.push_back({t[0] + vertex_base, t[1] + vertex_base, t[2] + vertex_base});
+  if (frame.has_uvs()) {
+    frame.uvs.insert(frame.uvs.end(), add.uvs.begin(), add.uvs.end());
+    for (const Triangle& t : add.uv_triangles) frame.uv_triangles.push_back({t[0] + uv_base, t[1] + uv_base, t[2] + uv_base});
+  }
+  if (materials) {
+    if (add.triangle_materials.empty())
+      frame.triangle_materials.resize(frame.triangles.size(), 0);
+    else
+      frame.triangle_materials.insert(frame.triangle_materials.end(), add.triangle_materials.begin(),
+                                      add.triangle_materials.end());
+  }
+  return Status::Ok();
+}
+
+// ---------------------------------------------------------------------------
+// PTCH payload
+// ---------------------------------------------------------------------------
+
+StatusOr<std::string> EncodeFramePatches(const std::vector<FramePatch>& patches) {
+  std::string out;
+  ByteWriter w(&out);
+  w.PutVarint(patches.size());
+  uint64_t next_frame = 0;
+  for (const FramePatch& p : patches) {
+    if (p.frame < next_frame) return InvalidArgument("patches: frames not ascending");
+    if (p.mesh.bytes.empty() && p.removed.empty())
+      return InvalidArgument("patch of frame " + std::to_string(p.frame) + " neither removes nor adds");
+    w.PutVarint(p.frame - next_frame);
+    next_frame = uint64_t{p.frame} + 1;
+    w.PutVarint(p.removed.size());
+    uint64_t next = 0;
+    for (uint32_t f : p.removed) {
+      if (f < next) return InvalidArgument("patch of frame " + std::to_string(p.frame) + ": removed triangles not ascending");
+      w.PutVarint(f - next);
+      next = uint64_t{f} + 1;
+    }
+    w.PutString(p.mesh.bytes);
+    w.PutString(p.mesh.face_materials);
+  }
+  return out;
+}
+
+StatusOr<std::vector<FramePatch>> DecodeFramePatches(std::string_view payload, uint64_t offset,
+                                                     const PatchedSegmentShape& shape, const DecodeBudget& budget) {
+  ByteReader r(payload, offset);
+  const uint64_t F = shape.corrected_triangles;
+  const uint32_t frame_count = shape.frame_count, material_count = shape.material_count;
+  uint32_t count = 0;
+  AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(frame_count, "patch count", &count));
+  if (count == 0) return r.Invalid("a PTCH chunk of no patches");
+  std::vector<FramePatch> patches(count);
+  uint64_t next_frame = 0;
+  uint64_t decoded_triangles = 0;
+  for (FramePatch& p : patches) {
+    uint64_t gap = 0;
+    AMRG_RETURN_IF_ERROR(r.ReadVarintMax(frame_count, "patch frame", &gap));
+    if (next_frame + gap >= frame_count) return r.Invalid("a patch past the segment's last frame");
+    p.frame = static_cast<uint32_t>(next_frame + gap);
+    next_frame = uint64_t{p.frame} + 1;
+    uint32_t removed = 0;
+    AMRG_RETURN_IF_ERROR(r.ReadVarintMax32(static_cast<uint32_t>(std::min<uint64_t>(F, ContainerLimits::kMaxTriangles)),
+                                           "removed triangle count", &removed));
+    // Each index takes at least one byte: no allocation beyond the payload.
+    if (removed > r.remaining()) return r.Truncated("removed triangles", removed);
+    p.removed.resize(removed);
+    uint64_t next = 0;
+    for (uint32_t& f : p.removed) {
+      AMRG_RETURN_IF_ERROR(r.ReadVarintMax(F, "removed triangle", &gap));
+      if (next + gap >= F) return r.Invalid("a removed triangle past the corrected mesh's " + std::to_string(F));
+      f = static_cast<uint32_t>(next + gap);
+      next = uint64_t{f} + 1;
+    }
+    std::string_view mesh, materials;
+    uint64_t length = 0;
+    AMRG_RETURN_IF_ERROR(r.ReadVarintMax(r.remaining(), "patch mesh length", &length));
+    AMRG_RETURN_IF_ERROR(r.ReadBytes(length, &mesh));
+    AMRG_RETURN_IF_ERROR(r.ReadVarintMax(r.remaining(), "patch materials length", &length));
+    AMRG_RETURN_IF_ERROR(r.ReadBytes(length, &materials));
+    if (mesh.empty() && removed == 0) return r.Invalid("a patch that neither removes nor adds");
+    if (mesh.empty() && !materials.empty()) return r.Invalid("patch materials without a patch mesh");
+    if (!mesh.empty()) {
+      auto decoded = DecodeBaseMesh(mesh, budget);
+      if (!decoded.ok())
+        return Status(decoded.status().code(), "patch of frame " + std::to_string(p.frame) + ": " +
+                                                   decoded.status().message());
+      p.mesh.bytes.assign(mesh);
+      p.mesh.mesh = std::move(decoded).value();
+      const Frame& add = p.mesh.mesh;
+      if (add.has_uvs() != shape.uvs || add.has_colors() != shape.colors)
+        return r.Invalid("patch of frame " + std::to_string(p.frame) + ": its mesh's UVs or colours are not the segment's");
+      decoded_triangles += add.triangles.size();
+      if (decoded_triangles > budget.max_triangles)
+        return ResourceExhausted("patches of " + std::to_string(decoded_triangles) +
+                                 " triangles exceed the decode budget's max_triangles");
+      if (!materials.empty()) {
+        if (material_count < 2) return r.Invalid("patch materials in a sequence without materials");
+        auto ids = DecodeFaceMaterials(materials, add.triangles.size(), material_count);
+        if (!ids.ok())
+          return Status(ids.status().code(), "patch of frame " + std::to_string(p.frame) + ": " + ids.status().message());
+        p.mesh.face_materials.assign(materials);
+        p.mesh.mesh.triangle_materials = std::move(ids).value();
+      }
+    }
+  }
+  if (!r.at_end()) return r.Invalid(std::to_string(r.remaining()) + " trailing byte(s)");
+  return patches;
+}
+
+size_t FramePatchBytes(const FramePatch& p) {
+  std::string out;
+  ByteWriter w(&out);
+  w.PutVarint(p.frame);
+  w.PutVarint(p.removed.size());
+  uint64_t next = 0;
+  for (uint32_t f : p.removed) {
+    w.PutVarint(f - next);
+    next = uint64_t{f} + 1;
+  }
+  w.PutVarint(p.mesh.bytes.size());
+  w.PutVarint(p.mesh.face_materials.size());
+  return out.size() + p.mesh.bytes.size() + p.mesh.face_materials.size();
+}
+
+// ---------------------------------------------------------------------------
+// The encoder's search
+// ---------------------------------------------------------------------------
+
+namespace {
+
+// The largest distance to `surface` of a triangle's vertices (given), its
+// centroid and its edges' midpoints: the points the encoder's measure checks
+// besides its samples (EvalOptions::vertices_in_hausdorff).
+double TrianglePointsDistance(const Vec3& a, const Vec3& b, const Vec3& c, double da, double db, double dc,
+                              const SurfaceDistance& surface) {
+  double d = std::max({da, db, dc});
+  for (const Vec3& p : {Vec3((a + b + c) / 3.0), Vec3(0.5 * (a + b)), Vec3(0.5 * (b + c)), Vec3(0.5 * (c + a))})
+    d = std::max(d, surface.Distance(p));
+  return d;
+}
+
+}  // namespace
+
+StatusOr<std::optional<FramePatch>> BuildFramePatch(const Frame& input, const SurfaceDistance& input_surface,
+                                                    const Frame& decoded, uint32_t frame,
+                                                    const PatchOptions& options) {
+  if (!(options.distance > 0) || !(options.quantisation > 0))
+    return InvalidArgument("patch: distance and quantisation must be > 0");
+  const double tau = options.distance;
+  // Decoded triangles beyond tau of the input go.
+  std::vector<double> vertex_distance(decoded.positions.size());
+  for (size_t v = 0; v < decoded.positions.size(); ++v) vertex_distance[v] = input_surface.Distance(decoded.positions[v]);
+  FramePatch patch;
+  patch.frame = frame;
+  std::vector<Triangle> kept;
+  kept.reserve(decoded.triangles.size());
+  for (size_t f = 0; f < decoded.triangles.size(); ++f) {
+    const Triangle& t = decoded.triangles[f];
+    const double d = TrianglePointsDistance(decoded.positions[t[0]], decoded.positions[t[1]], decoded.positions[t[2]],
+                                            vertex_distance[t[0]], vertex_distance[t[1]], vertex_distance[t[2]],
+                                            input_surface);
+    if (d > tau)
+      patch.removed.push_back(static_cast<uint32_t>(f));
+    else
+      kept.push_back(t);
+  }
+  auto kept_surface = SurfaceDistance::Build(decoded.positions, kept);
+  if (!kept_surface.ok()) return std::optional<FramePatch>();  // nothing of the decoded frame would stay
+  // Input triangles beyond tau of what is kept come in.
+  std::vector<double> input_distance(input.positions.size());
+  for (size_t v = 0; v < input.positions.size(); ++v) input_distance[v] = kept_surface->Distance(input.positions[v]);
+  std::vector<uint32_t> added;
+  for (size_t f = 0; f < input.triangles.size(); ++f) {
+    const Triangle& t = input.triangles[f];
+    const double d = TrianglePointsDistance(input.positions[t[0]], input.positions[t[1]], input.positions[t[2]],
+                                            input_distance[t[0]], input_distance[t[1]], input_distance[t[2]],
+                                            *kept_surface);
+    if (d > tau) added.push_back(static_cast<uint32_t>(f));
+  }
+  if (added.empty() && patch.removed.empty()) return std::optional<FramePatch>();
+  if (!added.empty()) {
+    // The added triangles as a mesh of their own: their vertices, corner UVs,
+    // colours and materials, in the input's order.
+    Frame sub;
+    sub.materials = input.materials;
+    std::vector<uint32_t> vertex(input.positions.size(), kInvalidIndex), uv(input.uvs.size(), kInvalidIndex);
+    for (uint32_t f : added) {
+      Triangle t;
+      for (int c = 0; c < 3; ++c) {
+        uint32_t& to = vertex[input.triangles[f][c]];
+        if (to == kInvalidIndex) {
+          to = static_cast<uint32_t>(sub.positions.size());
+          sub.positions.push_back(input.positions[input.triangles[f][c]]);
+          if (input.has_colors()) sub.colors.push_back(input.colors[input.triangles[f][c]]);
+        }
+        t[c] = to;
+      }
+      sub.triangles.push_back(t);
+      if (input.has_uvs()) {
+        Triangle u;
+        for (int c = 0; c < 3; ++c) {
+          uint32_t& to = uv[input.uv_triangles[f][c]];
+          if (to == kInvalidIndex) {
+            to = static_cast<uint32_t>(sub.uvs.size());
+            sub.uvs.push_back(input.uvs[input.uv_triangles[f][c]]);
+          }
+          u[c] = to;
+        }
+        sub.uv_triangles.push_back(u);
+      }
+      if (!input.triangle_materials.empty()) sub.triangle_materials.push_back(input.triangle_materials[f]);
+    }
+    // The fewest position bits whose cell's half diagonal is within the
+    // quantisation distance, over the patch's own box.
+    Vec3 lo = sub.positions[0], hi = lo;
+    for (const Vec3& p : sub.positions) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+    const double side = (hi - lo).maxCoeff();
+    BaseMeshOptions quantisation = options.base_mesh;
+    quantisation.exact_layout = false;
+    quantisation.position_bits =
+        side > 0 ? std::clamp(static_cast<int>(std::ceil(std::log2(side * std::sqrt(3.0) / (2.0 * options.quantisation) + 1.0))), 1, 30)
+                 : 1;
+    auto encoded = EncodeBaseMeshCanonical(sub, quantisation);
+    if (!encoded.ok()) return std::optional<FramePatch>();  // Draco kept none of them (slivers): no patch
+    patch.mesh = std::move(encoded).value();
+    AMRG_RETURN_IF_ERROR(AttachFaceMaterials(sub, /*exact_layout=*/false, static_cast<uint32_t>(sub.materials.size()),
+                                             &patch.mesh));
+    // The decoded frame's attributes: a patch without them cannot be applied.
+    if (patch.mesh.mesh.has_uvs() != decoded.has_uvs() || patch.mesh.mesh.has_colors() != decoded.has_colors())
+      return std::optional<FramePatch>();
+  }
+  return std::optional<FramePatch>(std::move(patch));
+}
+
+}  // namespace amrg

@@ -1,0 +1,304 @@
+// Local patches of remeshed frames (format 1.8, PTCH; frame_patch.h): the
+// decoder's rule, the payload's round trip and damage, the encoder's search,
+// and the encoder end to end.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+
+#include "amrg/codec.h"
+#include "amrg/container.h"
+#include "amrg/frame_patch.h"
+#include "amrg/io.h"
+#include "amrg/metrics.h"
+#include "amrg/surface_distance.h"
+#include "synth_test_util.h"
+#include "test_util.h"
+
+namespace amrg {
+namespace {
+
+// A unit square in z = 0 as a 4 × 4 grid of vertices (18 triangles), with
+// per-corner UVs, colours and two materials when asked.
+Frame Grid(double z = 0, bool attributes = true) {
+  Frame f;
+  constexpr int n = 4;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      f.positions.push_back(Vec3(i / double(n - 1), j / double(n - 1), z));
+      if (attributes) f.colors.push_back(Rgb8{uint8_t(10 * i), uint8_t(10 * j), 7});
+      if (attributes) f.uvs.push_back(Vec2(i / double(n - 1), j / double(n - 1)));
+    }
+  for (int j = 0; j + 1 < n; ++j)
+    for (int i = 0; i + 1 < n; ++i) {
+      const uint32_t a = j * n + i, b = a + 1, c = a + n, d = c + 1;
+      f.triangles.push_back({a, b, d});
+      f.triangles.push_back({a, d, c});
+    }
+  if (attributes) {
+    f.uv_triangles = f.triangles;
+    for (size_t t = 0; t < f.triangles.size(); ++t) f.triangle_materials.push_back(t % 2);
+  }
+  return f;
+}
+
+// ApplyFramePatch: the removed triangles go with their corner UVs and
+// materials, the vertices no triangle keeps go, and the patch mesh comes
+// after, its indices, UVs, colours and materials shifted; out-of-range
+// removals and mismatched attributes are refused.
+TEST(FramePatch, ApplyRemovesTrianglesDropsUnusedVerticesAndAppendsThePatch) {
+  const Frame grid = Grid();
+  FramePatch patch;
+  patch.frame = 3;
+  patch.removed = {0, 1};  // both triangles of the corner cell: vertex 0 is left unused
+  Frame& add = patch.mesh.mesh;
+  add.positions = {Vec3(0, 0, 1), Vec3(1, 0, 1), Vec3(0, 1, 1)};
+  add.colors = {Rgb8{1, 2, 3}, Rgb8{4, 5, 6}, Rgb8{7, 8, 9}};
+  add.triangles = {{0, 1, 2}};
+  add.uvs = {Vec2(0.5, 0.5), Vec2(0.25, 0.25)};
+  add.uv_triangles = {{0, 1, 1}};
+  add.triangle_materials = {1};
+  Frame out = grid;
+  ASSERT_TRUE(ApplyFramePatch(patch, out).ok());
+  ASSERT_EQ(out.triangles.size(), grid.triangles.size() - 2 + 1);
+  ASSERT_EQ(out.positions.size(), grid.positions.size() - 1 + 3) << "vertex 0 dropped, three added";
+  ASSERT_EQ(out.colors.size(), out.positions.size());
+  ASSERT_EQ(out.uv_triangles.size(), out.triangles.size());
+  ASSERT_EQ(out.triangle_materials.size(), out.triangles.size());
+  // Kept triangles: the same corners (positions), UVs and materials, in order.
+  for (size_t f = 2; f < grid.triangles.size(); ++f) {
+    const size_t g = f - 2;
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_EQ(out.positions[out.triangles[g][c]], grid.positions[grid.triangles[f][c]]) << f;
+      EXPECT_EQ(out.colors[out.triangles[g][c]], grid.colors[grid.triangles[f][c]]) << f;
+      EXPECT_EQ(out.uvs[out.uv_triangles[g][c]], grid.uvs[grid.uv_triangles[f][c]]) << f;
+    }
+    EXPECT_EQ(out.triangle_materials[g], grid.triangle_materials[f]);
+  }
+  const size_t last = out.triangles.size() - 1;
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_EQ(out.positions[out.triangles[last][c]], add.positions[add.triangles[0][c]]);
+    EXPECT_EQ(out.colors[out.triangles[last][c]], add.colors[add.triangles[0][c]]);
+    EXPECT_EQ(out.uvs[out.uv_triangles[last][c]], add.uvs[add.uv_triangles[0][c]]);
+  }
+  EXPECT_EQ(out.triangle_materials[last], 1u);
+  for (const Triangle& t : out.triangles)
+    for (uint32_t v : t) ASSERT_LT(v, out.positions.size());
+
+  FramePatch beyond = patch;
+  beyond.removed = {static_cast<uint32_t>(grid.triangles.size())};
+  Frame copy = grid;
+  EXPECT_FALSE(ApplyFramePatch(beyond, copy).ok()) << "a removal past the frame's triangles";
+  FramePatch bare = patch;
+  bare.mesh.mesh.colors.clear();
+  copy = grid;
+  EXPECT_FALSE(ApplyFramePatch(bare, copy).ok()) << "a patch mesh without the frame's colours";
+}
+
+// A patch mesh as the encoder makes one (Draco, canonical).
+FramePatch MakePatch(uint32_t frame, std::vector<uint32_t> removed, bool attributes) {
+  FramePatch p;
+  p.frame = frame;
+  p.removed = std::move(removed);
+  BaseMeshOptions options;
+  options.position_bits = 10;
+  auto mesh = EncodeBaseMeshCanonical(Grid(1, attributes), options);
+  EXPECT_TRUE(mesh.ok()) << mesh.status().ToString();
+  if (mesh.ok()) p.mesh = std::move(mesh).value();
+  return p;
+}
+
+// The PTCH payload round-trips; every truncation, a frame or removed
+// triangle out of range, no patch, a patch that does nothing, and a patch
+// mesh without the segment's attributes are refused.
+TEST(FramePatch, PayloadRoundTripsAndDamageIsRefused) {
+  std::vector<FramePatch> patches = {MakePatch(1, {0, 5, 6}, true), MakePatch(4, {}, true)};
+  FramePatch remove_only;
+  remove_only.frame = 6;
+  remove_only.removed = {17};
+  patches.push_back(remove_only);
+  auto payload = EncodeFramePatches(patches);
+  ASSERT_TRUE(payload.ok()) << payload.status().ToString();
+  PatchedSegmentShape shape;
+  shape.frame_count = 7;
+  shape.corrected_triangles = 18;
+  shape.uvs = shape.colors = true;
+  auto back = DecodeFramePatches(*payload, 100, shape);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  ASSERT_EQ(back->size(), patches.size());
+  for (size_t i = 0; i < patches.size(); ++i) {
+    EXPECT_EQ((*back)[i].frame, patches[i].frame);
+    EXPECT_EQ((*back)[i].removed, patches[i].removed);
+    EXPECT_EQ((*back)[i].mesh.bytes, patches[i].mesh.bytes);
+    EXPECT_EQ((*back)[i].mesh.mesh.positions, patches[i].mesh.mesh.positions);
+    EXPECT_EQ((*back)[i].mesh.mesh.triangles, patches[i].mesh.mesh.triangles);
+    EXPECT_EQ(FramePatchBytes(patches[i]) > 0, true);
+  }
+  size_t sum = 0;
+  for (const FramePatch& p : patches) sum += FramePatchBytes(p);
+  EXPECT_EQ(sum + 1, payload->size()) << "the patches' bytes and the count";
+
+  for (size_t n = 0; n < payload->size(); ++n)
+    EXPECT_FALSE(DecodeFramePatches(payload->substr(0, n), 100, shape).ok()) << "truncated to " << n;
+  PatchedSegmentShape fewer = shape;
+  fewer.frame_count = 6;
+  EXPECT_FALSE(DecodeFramePatches(*payload, 100, fewer).ok()) << "frame 6 of 6";
+  fewer = shape;
+  fewer.corrected_triangles = 17;
+  EXPECT_FALSE(DecodeFramePatches(*payload, 100, fewer).ok()) << "triangle 17 of 17";
+  PatchedSegmentShape plain = shape;
+  plain.uvs = plain.colors = false;
+  EXPECT_FALSE(DecodeFramePatches(*payload, 100, plain).ok()) << "UVs and colours the segment has not";
+  EXPECT_FALSE(DecodeFramePatches(std::string(1, '\0'), 100, shape).ok()) << "no patch";
+  EXPECT_FALSE(DecodeFramePatches(std::string("\x01\x00\x00\x00\x00", 5), 100, shape).ok()) << "a patch doing nothing";
+  std::string trailing = *payload + std::string(1, '\0');
+  EXPECT_FALSE(DecodeFramePatches(trailing, 100, shape).ok()) << "a trailing byte";
+  // Frames out of order, refused by the writer.
+  std::swap(patches[0], patches[1]);
+  EXPECT_FALSE(EncodeFramePatches(patches).ok());
+}
+
+// The encoder's search on a frame whose decoded surface is right except for
+// a bump: the bump's triangles go, the input's triangles there come, and the
+// patched frame is within the search distance (plus the quantisation) in
+// both directions, where the unpatched one is far beyond.
+TEST(FramePatch, SearchCoversWhatTheDecodedFrameMisses) {
+  SynthOptions synth;
+  synth.frames = 1;
+  synth.triangles = 6000;
+  synth.remesh = true;
+  auto made = MakeFigureSequence(synth);
+  ASSERT_TRUE(made.ok()) << made.status().ToString();
+  const Frame& input = (*made)[0];
+  const double diagonal = BoundingBoxDiagonal(input.positions);
+  // The decoded frame: the input itself with its highest vertices (the top
+  // of the head) pushed out by 3 % of the diagonal.
+  Frame decoded = input;
+  double top = -1e30;
+  for (const Vec3& p : input.positions) top = std::max(top, p.y());
+  size_t moved = 0;
+  for (Vec3& p : decoded.positions)
+    if (p.y() > top - 0.03 * diagonal) p.y() += 0.03 * diagonal, ++moved;
+  ASSERT_GT(moved, 10u);
+  auto surface = SurfaceDistance::Build(input.positions, input.triangles);
+  ASSERT_TRUE(surface.ok());
+  EvalOptions eval;
+  eval.samples = 50000;
+  eval.vertices_in_hausdorff = true;
+  auto before = CompareFrames(input, decoded, eval, &*surface);
+  ASSERT_TRUE(before.ok());
+  EXPECT_GT(before->hausdorff_pct, 2.5);
+  PatchOptions options;
+  options.distance = 0.002 * diagonal;
+  options.quantisation = 0.001 * diagonal;
+  auto patch = BuildFramePatch(input, *surface, decoded, 5, options);
+  ASSERT_TRUE(patch.ok()) << patch.status().ToString();
+  ASSERT_TRUE(patch->has_value());
+  EXPECT_EQ((*patch)->frame, 5u);
+  EXPECT_GT((*patch)->removed.size(), 0u);
+  EXPECT_LT((*patch)->removed.size(), decoded.triangles.size() / 4) << "only around the bump";
+  EXPECT_GT((*patch)->mesh.mesh.triangles.size(), 0u);
+  Frame patched = decoded;
+  ASSERT_TRUE(ApplyFramePatch(**patch, patched).ok());
+  auto after = CompareFrames(input, patched, eval, &*surface);
+  ASSERT_TRUE(after.ok());
+  EXPECT_LE(after->hausdorff_pct, 100.0 * (options.distance + options.quantisation) / diagonal);
+  // Nothing beyond the distance: no patch.
+  auto none = BuildFramePatch(input, *surface, input, 5, options);
+  ASSERT_TRUE(none.ok());
+  EXPECT_FALSE(none->has_value());
+}
+
+// The encoder end to end, on the remeshed figure at a bound its base mesh's
+// chords miss: with patches one tracked segment holds the frames in fewer
+// bytes than the restarts take; every decoded frame is within the bound
+// (100k samples, every vertex, centroid and edge midpoint); the file reads
+// back and writes byte for byte; a 1.7 reader (PTCH skipped as unknown)
+// decodes the corrected frames unpatched; damage to PTCH is refused naming it.
+TEST(LocalPatches, KeepTheSegmentWithinTheBoundInFewerBytes) {
+  constexpr double kBound = 0.3;
+  test::TempDir dir;
+  const std::string frames_dir = dir.File("frames");
+  auto seq = test::WriteRemeshedFigure(5, 20000, frames_dir);
+  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+  EncoderOptions patched_options, restarting;
+  patched_options.max_error_pct = restarting.max_error_pct = kBound;
+  patched_options.subdivision_levels = restarting.subdivision_levels = 0;
+  restarting.local_patches = false;
+  EncodeReport report, restart_report;
+  auto bytes = EncodeToBytes(frames_dir, patched_options, &report);
+  auto restarted = EncodeToBytes(frames_dir, restarting, &restart_report);
+  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+  ASSERT_TRUE(restarted.ok()) << restarted.status().ToString();
+  EXPECT_GT(report.patched_frames, 0u);
+  EXPECT_EQ(restart_report.patched_frames, 0u);
+  EXPECT_EQ(test::CountChunks(*restarted, "PTCH"), 0u);
+  ASSERT_GT(test::CountChunks(*bytes, "PTCH"), 0u);
+  EXPECT_LT(report.segments, restart_report.segments);
+  EXPECT_LT(bytes->size(), restarted->size());
+  size_t patch_bytes = 0;
+  for (const FrameQuality& q : report.frame_quality) patch_bytes += q.patch_bytes;
+  EXPECT_GT(patch_bytes, 0u);
+  EXPECT_GE(report.bytes_patches, patch_bytes - report.patched_frames) << "the chunk holds every patch";
+
+  auto decoded = ReadContainer(*bytes);
+  ASSERT_TRUE(decoded.ok()) << decoded.status().ToString();
+  auto again = WriteContainer(*decoded);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(*again, *bytes) << "written back byte for byte";
+  ASSERT_TRUE(BindSegments(*decoded).ok());
+  EvalOptions eval;
+  eval.samples = 100000;
+  eval.vertices_in_hausdorff = true;
+  size_t patched_frames = 0;
+  for (uint32_t t = 0; t < decoded->frame_count; ++t) {
+    auto frame = DecodeFrame(*decoded, t, ReconstructMethod::kSkin);
+    ASSERT_TRUE(frame.ok()) << frame.status().ToString();
+    auto error = CompareFrames((*seq)[t], *frame, eval);
+    ASSERT_TRUE(error.ok());
+    EXPECT_LE(error->hausdorff_pct, kBound) << "frame " << t;
+    for (const EncodedSegment& s : decoded->segments)
+      if (t >= s.first_frame && t < s.first_frame + s.frame_count && FindFramePatch(s, t - s.first_frame)) {
+        ++patched_frames;
+        EXPECT_NE(frame->triangles.size(), s.CorrectedMesh().triangles.size()) << "frame " << t;
+        EXPECT_EQ(report.frame_quality[t].patch_bytes, FramePatchBytes(*FindFramePatch(s, t - s.first_frame)));
+      }
+  }
+  EXPECT_EQ(patched_frames, report.patched_frames);
+
+  // A 1.7 reader: PTCH is a chunk it does not know (renamed here).
+  const std::string plain = test::WithoutFrameIndex(*bytes);
+  auto chunks = ListChunks(plain);
+  ASSERT_TRUE(chunks.ok());
+  const ChunkInfo* ptch = nullptr;
+  for (const ChunkInfo& c : *chunks)
+    if (c.type == "PTCH") ptch = &c;
+  ASSERT_NE(ptch, nullptr);
+  std::string renamed = plain;
+  renamed.replace(ptch->offset, 4, "ptcx");
+  renamed = test::WithChunkPayload(renamed, ListChunks(renamed)->at(ptch - &(*chunks)[0]),
+                                   plain.substr(ptch->offset + 8, ptch->length));
+  auto old_reader = ReadContainer(renamed);
+  ASSERT_TRUE(old_reader.ok()) << old_reader.status().ToString();
+  ASSERT_TRUE(BindSegments(*old_reader).ok());
+  for (const EncodedSegment& s : old_reader->segments) {
+    EXPECT_TRUE(s.patches.empty());
+    auto frame = DecodeFrame(*old_reader, s.first_frame + s.frame_count - 1, ReconstructMethod::kSkin);
+    ASSERT_TRUE(frame.ok());
+    EXPECT_EQ(frame->triangles.size(), s.CorrectedMesh().triangles.size()) << "unpatched";
+  }
+  // Damage: truncations of the payload and a removed triangle past the mesh.
+  const std::string payload = plain.substr(ptch->offset + 8, ptch->length);
+  for (size_t n : {size_t{0}, size_t{1}, size_t{3}, payload.size() / 2, payload.size() - 1}) {
+    auto read = ReadContainer(test::WithChunkPayload(plain, *ptch, payload.substr(0, n)));
+    ASSERT_FALSE(read.ok()) << "truncated to " << n;
+    EXPECT_NE(read.status().message().find("PTCH"), std::string::npos) << read.status().ToString();
+  }
+  std::printf("[ patches ] bound %.1f %%: %zu segments, %zu patched frames (%zu B of patches), %zu B; "
+              "restarting instead: %zu segments, %zu B\n",
+              kBound, report.segments, report.patched_frames, report.bytes_patches, bytes->size(),
+              restart_report.segments, restarted->size());
+}
+
+}  // namespace
+}  // namespace amrg
