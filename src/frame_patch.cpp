@@ -5,6 +5,9 @@
 #include <cmath>
 #include <limits>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include "amrg/materials.h"
 #include "bitstream.h"
 
@@ -195,15 +198,51 @@ size_t FramePatchBytes(const FramePatch& p) {
 
 namespace {
 
-// The largest distance to `surface` of a triangle's vertices (given), its
-// centroid and its edges' midpoints: the points the encoder's measure checks
-// besides its samples (EvalOptions::vertices_in_hausdorff).
-double TrianglePointsDistance(const Vec3& a, const Vec3& b, const Vec3& c, double da, double db, double dc,
-                              const SurfaceDistance& surface) {
-  double d = std::max({da, db, dc});
-  for (const Vec3& p : {Vec3((a + b + c) / 3.0), Vec3(0.5 * (a + b)), Vec3(0.5 * (b + c)), Vec3(0.5 * (c + a))})
-    d = std::max(d, surface.Distance(p));
-  return d;
+// How deep WithinDistance splits a triangle: 4^6 pieces, edges 1/64 of it.
+constexpr int kMaxSplitDepth = 6;
+
+// Whether every point of triangle (a, b, c), whose corners are da, db, dc
+// from `surface`, is within `limit` of it. The distance to a surface is
+// 1-Lipschitz, and every point of a triangle is within its longest edge /
+// √3 of a corner (the circumradius of an acute triangle, at most that; half
+// the longest edge otherwise), so the largest corner distance plus that
+// bounds the triangle. Where the bound is not within the limit, the
+// triangle is split at its edge midpoints, down to kMaxSplitDepth levels;
+// a piece still unproven there counts as beyond. So "within" is a proof
+// (up to the rounding of the closest points), not a sample.
+bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b, const Vec3& c, double da,
+                    double db, double dc, double limit, int depth = 0) {
+  const double corner = std::max({da, db, dc});
+  if (corner > limit) return false;
+  const double edge = std::sqrt(std::max({(a - b).squaredNorm(), (b - c).squaredNorm(), (c - a).squaredNorm()}));
+  if (corner + edge / std::sqrt(3.0) <= limit) return true;
+  if (depth == kMaxSplitDepth) return false;
+  const Vec3 ab = 0.5 * (a + b), bc = 0.5 * (b + c), ca = 0.5 * (c + a);
+  const double dab = surface.Distance(ab), dbc = surface.Distance(bc), dca = surface.Distance(ca);
+  return WithinDistance(surface, a, ab, ca, da, dab, dca, limit, depth + 1) &&
+         WithinDistance(surface, ab, b, bc, dab, db, dbc, limit, depth + 1) &&
+         WithinDistance(surface, ca, bc, c, dca, dbc, dc, limit, depth + 1) &&
+         WithinDistance(surface, ab, bc, ca, dab, dbc, dca, limit, depth + 1);
+}
+
+// Per triangle of (positions, triangles): whether some point of it may be
+// farther than `limit` from `surface` (not WithinDistance). Parallel;
+// deterministic.
+std::vector<uint8_t> TrianglesBeyond(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles,
+                                     const SurfaceDistance& surface, double limit) {
+  std::vector<double> distance(positions.size());
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, positions.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t v = r.begin(); v != r.end(); ++v) distance[v] = surface.Distance(positions[v]);
+  });
+  std::vector<uint8_t> beyond(triangles.size());
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, triangles.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t f = r.begin(); f != r.end(); ++f) {
+      const Triangle& t = triangles[f];
+      beyond[f] = !WithinDistance(surface, positions[t[0]], positions[t[1]], positions[t[2]], distance[t[0]],
+                                  distance[t[1]], distance[t[2]], limit);
+    }
+  });
+  return beyond;
 }
 
 }  // namespace
@@ -213,37 +252,29 @@ StatusOr<std::optional<FramePatch>> BuildFramePatch(const Frame& input, const Su
                                                     const PatchOptions& options) {
   if (!(options.distance > 0) || !(options.quantisation > 0))
     return InvalidArgument("patch: distance and quantisation must be > 0");
-  const double tau = options.distance;
-  // Decoded triangles beyond tau of the input go.
-  std::vector<double> vertex_distance(decoded.positions.size());
-  for (size_t v = 0; v < decoded.positions.size(); ++v) vertex_distance[v] = input_surface.Distance(decoded.positions[v]);
+  // Decoded triangles not proven within the distance of the input go; input
+  // triangles not proven within it of the decoded triangles kept come in.
+  // The patched frame is then within max(distance, quantisation) of the
+  // input in both directions (the added triangles' points are within the
+  // quantisation of the input's), whatever the sampled measure finds.
   FramePatch patch;
   patch.frame = frame;
+  const std::vector<uint8_t> remove = TrianglesBeyond(decoded.positions, decoded.triangles, input_surface,
+                                                      options.distance);
   std::vector<Triangle> kept;
   kept.reserve(decoded.triangles.size());
   for (size_t f = 0; f < decoded.triangles.size(); ++f) {
-    const Triangle& t = decoded.triangles[f];
-    const double d = TrianglePointsDistance(decoded.positions[t[0]], decoded.positions[t[1]], decoded.positions[t[2]],
-                                            vertex_distance[t[0]], vertex_distance[t[1]], vertex_distance[t[2]],
-                                            input_surface);
-    if (d > tau)
+    if (remove[f])
       patch.removed.push_back(static_cast<uint32_t>(f));
     else
-      kept.push_back(t);
+      kept.push_back(decoded.triangles[f]);
   }
   auto kept_surface = SurfaceDistance::Build(decoded.positions, kept);
   if (!kept_surface.ok()) return std::optional<FramePatch>();  // nothing of the decoded frame would stay
-  // Input triangles beyond tau of what is kept come in.
-  std::vector<double> input_distance(input.positions.size());
-  for (size_t v = 0; v < input.positions.size(); ++v) input_distance[v] = kept_surface->Distance(input.positions[v]);
+  const std::vector<uint8_t> add = TrianglesBeyond(input.positions, input.triangles, *kept_surface, options.distance);
   std::vector<uint32_t> added;
-  for (size_t f = 0; f < input.triangles.size(); ++f) {
-    const Triangle& t = input.triangles[f];
-    const double d = TrianglePointsDistance(input.positions[t[0]], input.positions[t[1]], input.positions[t[2]],
-                                            input_distance[t[0]], input_distance[t[1]], input_distance[t[2]],
-                                            *kept_surface);
-    if (d > tau) added.push_back(static_cast<uint32_t>(f));
-  }
+  for (size_t f = 0; f < input.triangles.size(); ++f)
+    if (add[f]) added.push_back(static_cast<uint32_t>(f));
   if (added.empty() && patch.removed.empty()) return std::optional<FramePatch>();
   if (!added.empty()) {
     // The added triangles as a mesh of their own: their vertices, corner UVs,

@@ -112,10 +112,13 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
 // layer, and the patches of the frames after it tend to grow as the pose
 // layer drifts.
 constexpr double kPatchShareOfBaseMesh = 0.25;
-// The patch's search distance, as shares of the measured bound
-// (kMeasuredShareOfBound of E) tried in turn until the patched frame is
-// within it; and its vertices' quantisation distance.
-constexpr double kPatchDistanceShares[] = {0.75, 0.5, 0.3};
+// The patch's distance (PatchOptions::distance), as shares of the
+// measured bound (kMeasuredShareOfBound of E), tried in turn until the
+// patched frame is measured within it; and its vertices' quantisation
+// distance. The search proves the patched frame within the distance (and
+// the quantisation), so the first mostly holds; the others are for a patch
+// mesh Draco changed (a sliver dropped).
+constexpr double kPatchDistanceShares[] = {0.95, 0.75, 0.5};
 constexpr double kPatchQuantisationShare = 0.4;
 
 // How segments restart where frames miss the bound (EncodeFramesToSink):
