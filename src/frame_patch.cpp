@@ -210,19 +210,21 @@ constexpr int kMaxSplitDepth = 6;
 // triangle is split at its edge midpoints, down to kMaxSplitDepth levels;
 // a piece still unproven there counts as beyond. So "within" is a proof
 // (up to the rounding of the closest points), not a sample.
-bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b, const Vec3& c, double da,
-                    double db, double dc, double limit, int depth = 0) {
-  const double corner = std::max({da, db, dc});
+bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b, const Vec3& c,
+                    const SurfaceDistance::Closest& ca, const SurfaceDistance::Closest& cb,
+                    const SurfaceDistance::Closest& cc, double limit, int depth = 0) {
+  const double corner = std::sqrt(std::max({ca.squared_distance, cb.squared_distance, cc.squared_distance}));
   if (corner > limit) return false;
   const double edge = std::sqrt(std::max({(a - b).squaredNorm(), (b - c).squaredNorm(), (c - a).squaredNorm()}));
   if (corner + edge / std::sqrt(3.0) <= limit) return true;
   if (depth == kMaxSplitDepth) return false;
-  const Vec3 ab = 0.5 * (a + b), bc = 0.5 * (b + c), ca = 0.5 * (c + a);
-  const double dab = surface.Distance(ab), dbc = surface.Distance(bc), dca = surface.Distance(ca);
-  return WithinDistance(surface, a, ab, ca, da, dab, dca, limit, depth + 1) &&
-         WithinDistance(surface, ab, b, bc, dab, db, dbc, limit, depth + 1) &&
-         WithinDistance(surface, ca, bc, c, dca, dbc, dc, limit, depth + 1) &&
-         WithinDistance(surface, ab, bc, ca, dab, dbc, dca, limit, depth + 1);
+  // The midpoints' closest points, searched from a corner's (they are near).
+  const Vec3 ab = 0.5 * (a + b), bc = 0.5 * (b + c), cx = 0.5 * (c + a);
+  const SurfaceDistance::Closest cab = surface.Query(ab, ca), cbc = surface.Query(bc, cb), ccx = surface.Query(cx, cc);
+  return WithinDistance(surface, a, ab, cx, ca, cab, ccx, limit, depth + 1) &&
+         WithinDistance(surface, ab, b, bc, cab, cb, cbc, limit, depth + 1) &&
+         WithinDistance(surface, cx, bc, c, ccx, cbc, cc, limit, depth + 1) &&
+         WithinDistance(surface, ab, bc, cx, cab, cbc, ccx, limit, depth + 1);
 }
 
 // Per triangle of (positions, triangles): whether some point of it may be
@@ -230,16 +232,16 @@ bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b
 // deterministic.
 std::vector<uint8_t> TrianglesBeyond(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles,
                                      const SurfaceDistance& surface, double limit) {
-  std::vector<double> distance(positions.size());
+  std::vector<SurfaceDistance::Closest> closest(positions.size());
   tbb::parallel_for(tbb::blocked_range<size_t>(0, positions.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
-    for (size_t v = r.begin(); v != r.end(); ++v) distance[v] = surface.Distance(positions[v]);
+    for (size_t v = r.begin(); v != r.end(); ++v) closest[v] = surface.Query(positions[v]);
   });
   std::vector<uint8_t> beyond(triangles.size());
   tbb::parallel_for(tbb::blocked_range<size_t>(0, triangles.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t f = r.begin(); f != r.end(); ++f) {
       const Triangle& t = triangles[f];
-      beyond[f] = !WithinDistance(surface, positions[t[0]], positions[t[1]], positions[t[2]], distance[t[0]],
-                                  distance[t[1]], distance[t[2]], limit);
+      beyond[f] = !WithinDistance(surface, positions[t[0]], positions[t[1]], positions[t[2]], closest[t[0]],
+                                  closest[t[1]], closest[t[2]], limit);
     }
   });
   return beyond;
