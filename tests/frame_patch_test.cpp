@@ -9,6 +9,7 @@
 #include "amrg/codec.h"
 #include "amrg/container.h"
 #include "amrg/frame_patch.h"
+#include "amrg/gltf.h"
 #include "amrg/io.h"
 #include "amrg/metrics.h"
 #include "amrg/surface_distance.h"
@@ -265,6 +266,13 @@ TEST(LocalPatches, KeepTheSegmentWithinTheBoundInFewerBytes) {
       }
   }
   EXPECT_EQ(patched_frames, report.patched_frames);
+  // glTF keeps one mesh per segment: the export leaves the patches out and
+  // says how far that is.
+  GltfReport gltf;
+  auto glb = ExportGltf(*decoded, GltfOptions{}, &gltf);
+  ASSERT_TRUE(glb.ok()) << glb.status().ToString();
+  EXPECT_EQ(gltf.patched_frames, report.patched_frames);
+  EXPECT_GT(gltf.patch_error_pct, 0.0);
 
   // A 1.7 reader: PTCH is a chunk it does not know (renamed here).
   const std::string plain = test::WithoutFrameIndex(*bytes);
