@@ -206,7 +206,8 @@ constexpr int kMaxSplitDepth = 6;
 // 1-Lipschitz, and every point of a triangle is within its longest edge /
 // √3 of a corner (the circumradius of an acute triangle, at most that; half
 // the longest edge otherwise), so the largest corner distance plus that
-// bounds the triangle. Where the bound is not within the limit, the
+// bounds the triangle; so does the largest corner distance to any one
+// surface triangle (below). Where neither is within the limit, the
 // triangle is split at its edge midpoints, down to kMaxSplitDepth levels;
 // a piece still unproven there counts as beyond. So "within" is a proof
 // (up to the rounding of the closest points), not a sample.
@@ -217,6 +218,17 @@ bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b
   if (corner > limit) return false;
   const double edge = std::sqrt(std::max({(a - b).squaredNorm(), (b - c).squaredNorm(), (c - a).squaredNorm()}));
   if (corner + edge / std::sqrt(3.0) <= limit) return true;
+  // The distance to one surface triangle is convex, so over (a, b, c) it is
+  // largest at a corner; the surface is at least that near. Tried on the
+  // corners' own closest triangles: where the triangle lies along one of
+  // them, no split is needed.
+  const double squared_limit = limit * limit;
+  for (const uint32_t f : {ca.triangle, cb.triangle, cc.triangle}) {
+    if (surface.SquaredDistanceToTriangle(a, f) <= squared_limit &&
+        surface.SquaredDistanceToTriangle(b, f) <= squared_limit &&
+        surface.SquaredDistanceToTriangle(c, f) <= squared_limit)
+      return true;
+  }
   if (depth == kMaxSplitDepth) return false;
   // The midpoints' closest points, searched from a corner's (they are near).
   const Vec3 ab = 0.5 * (a + b), bc = 0.5 * (b + c), cx = 0.5 * (c + a);

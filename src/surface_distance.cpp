@@ -187,6 +187,12 @@ SurfaceDistance::Closest SurfaceDistance::Query(const Vec3& p) const {
   return Search(p, none);
 }
 
+double SurfaceDistance::SquaredDistanceToTriangle(const Vec3& p, uint32_t triangle) const {
+  if (triangle >= slot_.size() || slot_[triangle] == kInvalidIndex) return std::numeric_limits<double>::infinity();
+  const Corners& t = corners_[slot_[triangle]];
+  return (ClosestPointOnTriangle(p, t.a, t.b, t.c) - p).squaredNorm();
+}
+
 SurfaceDistance::Closest SurfaceDistance::Query(const Vec3& p, const Closest& near) const {
   return QueryBeyond(p, near, -1.0);  // no floor: always searched
 }

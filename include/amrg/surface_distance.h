@@ -58,6 +58,9 @@ class SurfaceDistance {
   // that (`near`'s triangle's or the first found: the search stops there).
   Closest QueryBeyond(const Vec3& p, const Closest& near, double squared_floor) const;
   double Distance(const Vec3& p) const;
+  // Squared distance from p to one triangle of the surface (a mesh triangle
+  // index, as in Closest::triangle); infinity for one left out (zero area).
+  double SquaredDistanceToTriangle(const Vec3& p, uint32_t triangle) const;
 
   static constexpr uint32_t kLeafTriangles = 4;
 
