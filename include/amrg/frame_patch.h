@@ -8,7 +8,7 @@
 // the frame in its segment instead: the decoded triangles with a point
 // beyond a distance of the input's surface are removed, and the input's own
 // triangles with a point beyond that distance of what is left are added, as
-// a small mesh quantised to the bound. Both directions of the surface
+// a small mesh quantised to the bound ("beyond": not proven within). Both directions of the surface
 // distance are then covered: the kept decoded triangles lie near the input,
 // and every part of the input lies near a kept or an added triangle. The
 // patch is not stitched to the surface around it: its borders are cracks
@@ -67,10 +67,13 @@ StatusOr<std::vector<FramePatch>> DecodeFramePatches(std::string_view payload, u
 // ---------------------------------------------------------------------------
 
 struct PatchOptions {
-  // Absolute. A decoded triangle goes when one of its points (vertices,
-  // centroid, edge midpoints) is farther than this from the input's surface;
-  // an input triangle comes in when one of its points is farther than this
-  // from the decoded triangles kept.
+  // Absolute. A decoded triangle goes unless every point of it is proven
+  // within this of the input's surface; an input triangle comes in unless
+  // every point of it is proven within this of the decoded triangles kept
+  // (the distance's Lipschitz and convexity bounds, the triangle split at
+  // its edge midpoints where they do not settle it: src/frame_patch.cpp).
+  // The patched frame is then within max(distance, quantisation) of the
+  // input in both directions.
   double distance = 0;
   // Absolute: the largest distance of a patch vertex, decoded, from its
   // input vertex (half the diagonal of Draco's quantisation cell at most).
