@@ -57,12 +57,12 @@ set_target_properties(amrg_oiio PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINA
 target_compile_definitions(amrg PRIVATE AMRG_PLUGIN_DIR="${CMAKE_BINARY_DIR}")
 add_dependencies(amrg amrg_oiio)
 if(AMRG_SANITIZE)
-  # LeakSanitizer's at-exit tracer crashed (SIGSEGV, 1 run in 2) scanning a
-  # process that had opened OpenImageIO with dlopen: the sanitizer build
-  # links the plugin's code and OpenImageIO directly, as before the plugin.
-  target_sources(amrg PRIVATE ${PROJECT_SOURCE_DIR}/src/plugins/oiio_texture.cpp)
-  target_link_libraries(amrg PRIVATE PkgConfig::OIIO)
-  set_source_files_properties(${PROJECT_SOURCE_DIR}/src/io_texture.cpp PROPERTIES COMPILE_DEFINITIONS AMRG_LINK_OIIO=1)
+  # LeakSanitizer's tracer crashed (SIGSEGV, 1 run in 2) scanning a process
+  # that had opened OpenImageIO with dlopen; linking OpenImageIO instead cost
+  # every sanitized process 0.7 s of start-up (267 libraries). So the plugin
+  # stays, and src/io_texture.cpp runs the process's leak check just before
+  # it opens the plugin (AMRG_LEAK_CHECK_BEFORE_PLUGIN).
+  target_compile_definitions(amrg PRIVATE AMRG_LEAK_CHECK_BEFORE_PLUGIN=1)
 endif()
 
 if(AMRG_BUILD_TOOLS)

@@ -22,9 +22,8 @@
 #define AMRG_PLUGIN_DIR ""
 #endif
 
-#ifdef AMRG_LINK_OIIO  // the sanitizer build: the plugin's code is linked in (CMakeLists.txt)
-extern "C" bool amrg_oiio_inspect(const std::string& path, amrg::TextureInfo* info, std::string* error);
-extern "C" bool amrg_oiio_transcode_jpeg(const std::string& path, int quality, std::string* jpeg, std::string* error);
+#ifdef AMRG_LEAK_CHECK_BEFORE_PLUGIN  // the sanitizer build (CMakeLists.txt)
+#include <sanitizer/lsan_interface.h>
 #endif
 
 namespace amrg {
@@ -117,11 +116,6 @@ const OiioPlugin& Plugin() {
   static OiioPlugin plugin;
   static std::once_flag once;
   std::call_once(once, [] {
-#ifdef AMRG_LINK_OIIO
-    plugin.inspect = amrg_oiio_inspect;
-    plugin.transcode = amrg_oiio_transcode_jpeg;
-    return;
-#endif
     std::vector<std::filesystem::path> dirs;
     if (const char* env = std::getenv("AMRG_PLUGIN_DIR"); env && *env) dirs.emplace_back(env);
     std::error_code ec;
@@ -138,6 +132,12 @@ const OiioPlugin& Plugin() {
         tried += (tried.empty() ? "" : ", ") + path;
         continue;
       }
+#ifdef AMRG_LEAK_CHECK_BEFORE_PLUGIN
+      // LeakSanitizer crashes scanning a process with OpenImageIO opened: this
+      // process's one leak check runs now (a leak so far still fails it), and
+      // none at exit; AddressSanitizer and UBSan stay on.
+      __lsan_do_leak_check();
+#endif
       void* handle = ::dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
       if (!handle) {
         plugin.error = std::string("cannot load ") + path + ": " + ::dlerror();

@@ -94,13 +94,6 @@ TEST(Texture, OnlyRunsThatTranscodeLoadOpenImageIO) {
                             (std::string(variant) == "textured" ? " --texture --texture-size 64" : "");
     ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   }
-  {  // the sanitizer build links OpenImageIO (CMakeLists.txt): nothing to test there
-    const std::string log = dir.File("help.log");
-    const std::string cmd = "LD_DEBUG=files '" + tools + "/amrg-encode' --help > /dev/null 2> '" + log + "'";
-    ASSERT_EQ(std::system(cmd.c_str()), 0);
-    if (ReadBytes(log).find("libOpenImageIO") != std::string::npos)
-      GTEST_SKIP() << "this build links OpenImageIO (AMRG_SANITIZE: LeakSanitizer and dlopen)";
-  }
   EXPECT_FALSE(loads_oiio(dir.File("plain"), ""));
   EXPECT_FALSE(loads_oiio(dir.File("textured"), "")) << "a PNG texture is checked from its header";
   EXPECT_TRUE(loads_oiio(dir.File("textured"), "--texture-quality 80")) << "transcoding needs OpenImageIO";
