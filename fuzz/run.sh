@@ -20,7 +20,9 @@ TARGETS=("$@")
 if [ ${#TARGETS[@]} -eq 0 ]; then TARGETS=(container obj_reader ply_reader roundtrip); fi
 BUILD=build-fuzz
 if [ "${NO_BUILD:-0}" != 1 ]; then
+  # -O1 -g1, as libFuzzer's docs build (and scripts/test.sh's sanitizer pass).
   cmake -S . -B "$BUILD" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" \
     -DAMRG_BUILD_FUZZ=ON -DAMRG_BUILD_TESTS=OFF -DAMRG_BUILD_TOOLS=OFF -DAMRG_BUILD_BENCH=OFF >/dev/null
   cmake --build "$BUILD" -j"${JOBS:-2}" --target $(printf 'fuzz_%s ' "${TARGETS[@]}")
 fi
