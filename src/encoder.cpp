@@ -3,6 +3,7 @@
 // per segment: canonical base mesh, graph description, quantised tracks.
 // See include/amrg/codec.h.
 #include <algorithm>
+#include <sstream>
 #include <chrono>
 #include <cstring>
 #include <cmath>
@@ -582,6 +583,17 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
   if (pending) AMRG_RETURN_IF_ERROR(track_frame(pending->first, std::move(pending->second)));
   AMRG_RETURN_IF_ERROR(close_consistent());
   AMRG_RETURN_IF_ERROR(close_tracker());
+  // Tracked frames go unmeasured where tracked_error_samples is 0; they are
+  // then held to no bound: said, not left silent (samba_tvm at E 0.5 gave 59
+  // of 60 frames beyond it, the worst at 8.2 %, with no word).
+  const size_t unmeasured = static_cast<size_t>(std::count_if(
+      rep.frame_quality.begin(), rep.frame_quality.end(), [](const FrameQuality& q) { return q.max_error_pct < 0; }));
+  if (unmeasured > 0) {
+    std::ostringstream w;
+    w << unmeasured << " of " << files.size() << " frames were not measured (measure samples 0)";
+    if (!options.pose_only) w << ": the bound (max error " << options.max_error_pct << " %) is not checked on them";
+    rep.warnings.push_back(w.str());
+  }
 
   seq.source_bytes = rep.input_bytes;
   rep.frames = files.size();

@@ -2,6 +2,7 @@
 // along their local normal onto each frame's surface.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -206,6 +207,38 @@ TEST(BoundRestarts, EveryRemeshedFrameMeetsTheBound) {
   std::printf("[ restarts ] bound %.2f %%: %zu restarts, %zu segments, %zu bytes; without: %zu frames over, %zu bytes\n",
               kRestartTestBound, strict_report.bound_restarts, strict_report.segments, a->size(), lenient_misses,
               b->size());
+}
+
+// Tracked frames measured with no samples (tracked_error_samples = 0) are
+// not measured at all, so no bound holds them: the report says so in a
+// warning that counts them and names the bound, and only then.
+TEST(BoundRestarts, UnmeasuredFramesAreNamedInAWarning) {
+  TempDir dir;
+  const std::string frames_dir = dir.File("frames");
+  auto seq = WriteRemeshedFigure(4, frames_dir);
+  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+  auto warning = [](const EncodeReport& r) {
+    for (const std::string& w : r.warnings)
+      if (w.find("not measured") != std::string::npos) return w;
+    return std::string();
+  };
+  EncoderOptions options;
+  options.max_error_pct = kRestartTestBound;
+  EncodeReport measured, unmeasured, pose;
+  ASSERT_TRUE(EncodeToBytes(frames_dir, options, &measured).ok());
+  EXPECT_EQ(warning(measured), "") << "every frame was measured";
+  options.tracked_error_samples = 0;
+  ASSERT_TRUE(EncodeToBytes(frames_dir, options, &unmeasured).ok());
+  const size_t count = static_cast<size_t>(std::count_if(unmeasured.frame_quality.begin(), unmeasured.frame_quality.end(),
+                                                         [](const FrameQuality& q) { return q.max_error_pct < 0; }));
+  ASSERT_GT(count, 0u);
+  const std::string w = warning(unmeasured);
+  EXPECT_EQ(w.rfind(std::to_string(count) + " of 4 frames were not measured", 0), 0u) << w;
+  EXPECT_NE(w.find("is not checked on them"), std::string::npos) << w;
+  options.pose_only = true;
+  ASSERT_TRUE(EncodeToBytes(frames_dir, options, &pose).ok());
+  EXPECT_NE(warning(pose), "") << "pose only: not measured either";
+  EXPECT_EQ(warning(pose).find("not checked"), std::string::npos) << "pose only has no bound to check";
 }
 
 // The generated figure remeshed per frame, in unwelded pieces (copies of

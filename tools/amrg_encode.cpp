@@ -128,7 +128,8 @@ int main(int argc, char** argv) {
                "(format 1.8: the decoded triangles beyond the bound replaced by the input's own)");
   app.add_option("--measure-samples", options.tracked_error_samples,
                  "remeshed frames: samples per surface for the encoder's own Hausdorff measurement, on top of every "
-                 "vertex and decoded triangle centroid (0 = none)")
+                 "vertex and decoded triangle centroid; 0 = those frames not measured at all (a warning says how many: the "
+                 "bound is not checked on them)")
       ->capture_default_str();
   app.add_option("--levels,-r", options.reeb.levels, "finest Reeb graph level R")->check(CLI::Range(1, 8))->capture_default_str();
   app.add_option("--base-points,-k", options.mu.base_points, "base points K for mu")->check(CLI::Range(4, 4096))->capture_default_str();
