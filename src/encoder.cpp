@@ -3,7 +3,6 @@
 // per segment: canonical base mesh, graph description, quantised tracks.
 // See include/amrg/codec.h.
 #include <algorithm>
-#include <sstream>
 #include <chrono>
 #include <cstring>
 #include <cmath>
@@ -13,6 +12,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <sstream>
 #include <unordered_map>
 
 #include <tbb/task_group.h>
