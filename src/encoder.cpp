@@ -417,7 +417,7 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
   // end), and those frames are not analysed at all (no μ, no graph). The
   // bytes are those of packing the whole range first (on the sequences of
   // docs/RECONSTRUCTION.md); the analysis of most keyframes is spared.
-  const bool probing = !options.pose_only && options.restart_where_bound_missed && options.tracked_error_samples > 0;
+  const bool probing = !options.pose_only && options.restart_where_bound_missed;
   int probe_misses = 0;  // in a row
   auto emit_keyframe = [&](int index, const Frame& frame) -> Status {
     AMRG_ASSIGN_OR_RETURN(EncodedSegment still, finish_still(index, frame));
@@ -583,15 +583,16 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
   if (pending) AMRG_RETURN_IF_ERROR(track_frame(pending->first, std::move(pending->second)));
   AMRG_RETURN_IF_ERROR(close_consistent());
   AMRG_RETURN_IF_ERROR(close_tracker());
-  // Tracked frames go unmeasured where tracked_error_samples is 0; they are
-  // then held to no bound: said, not left silent (samba_tvm at E 0.5 gave 59
-  // of 60 frames beyond it, the worst at 8.2 %, with no word).
+  // Tracked frames of a pose-only encode go unmeasured where
+  // tracked_error_samples is 0: said, not left silent. (With corrections
+  // the bound is proven whatever the samples; before 2026-12-22 it was
+  // sampled, and 0 samples held samba_tvm at E 0.5 to no bound: 59 of 60
+  // frames beyond it, the worst at 8.2 %, with no word.)
   const size_t unmeasured = static_cast<size_t>(std::count_if(
       rep.frame_quality.begin(), rep.frame_quality.end(), [](const FrameQuality& q) { return q.max_error_pct < 0; }));
   if (unmeasured > 0) {
     std::ostringstream w;
     w << unmeasured << " of " << files.size() << " frames were not measured (measure samples 0)";
-    if (!options.pose_only) w << ": the bound (max error " << options.max_error_pct << " %) is not checked on them";
     rep.warnings.push_back(w.str());
   }
 

@@ -5,10 +5,9 @@
 #include <cmath>
 #include <limits>
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include "amrg/materials.h"
+#include "amrg/metrics.h"
+#include "amrg/proven_distance.h"
 #include "bitstream.h"
 
 namespace amrg {
@@ -196,72 +195,7 @@ size_t FramePatchBytes(const FramePatch& p) {
 // The encoder's search
 // ---------------------------------------------------------------------------
 
-namespace {
-
-// How deep WithinDistance splits a triangle: 4^6 pieces, edges 1/64 of it.
-constexpr int kMaxSplitDepth = 6;
-
-// Whether every point of triangle (a, b, c), whose corners are da, db, dc
-// from `surface`, is within `limit` of it. The distance to a surface is
-// 1-Lipschitz, and every point of a triangle is within its longest edge /
-// √3 of a corner (the circumradius of an acute triangle, at most that; half
-// the longest edge otherwise), so the largest corner distance plus that
-// bounds the triangle; so does the largest corner distance to any one
-// surface triangle (below). Where neither is within the limit, the
-// triangle is split at its edge midpoints, down to kMaxSplitDepth levels;
-// a piece still unproven there counts as beyond. So "within" is a proof
-// (up to the rounding of the closest points), not a sample.
-bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b, const Vec3& c,
-                    const SurfaceDistance::Closest& ca, const SurfaceDistance::Closest& cb,
-                    const SurfaceDistance::Closest& cc, double limit, int depth = 0) {
-  const double corner = std::sqrt(std::max({ca.squared_distance, cb.squared_distance, cc.squared_distance}));
-  if (corner > limit) return false;
-  const double edge = std::sqrt(std::max({(a - b).squaredNorm(), (b - c).squaredNorm(), (c - a).squaredNorm()}));
-  if (corner + edge / std::sqrt(3.0) <= limit) return true;
-  // The distance to one surface triangle is convex, so over (a, b, c) it is
-  // largest at a corner; the surface is at least that near. Tried on the
-  // corners' own closest triangles: where the triangle lies along one of
-  // them, no split is needed.
-  const double squared_limit = limit * limit;
-  for (const uint32_t f : {ca.triangle, cb.triangle, cc.triangle}) {
-    if (surface.SquaredDistanceToTriangle(a, f) <= squared_limit &&
-        surface.SquaredDistanceToTriangle(b, f) <= squared_limit &&
-        surface.SquaredDistanceToTriangle(c, f) <= squared_limit)
-      return true;
-  }
-  if (depth == kMaxSplitDepth) return false;
-  // The midpoints' closest points, searched from a corner's (they are near).
-  const Vec3 ab = 0.5 * (a + b), bc = 0.5 * (b + c), cx = 0.5 * (c + a);
-  const SurfaceDistance::Closest cab = surface.Query(ab, ca), cbc = surface.Query(bc, cb), ccx = surface.Query(cx, cc);
-  return WithinDistance(surface, a, ab, cx, ca, cab, ccx, limit, depth + 1) &&
-         WithinDistance(surface, ab, b, bc, cab, cb, cbc, limit, depth + 1) &&
-         WithinDistance(surface, cx, bc, c, ccx, cbc, cc, limit, depth + 1) &&
-         WithinDistance(surface, ab, bc, cx, cab, cbc, ccx, limit, depth + 1);
-}
-
-// Per triangle of (positions, triangles): whether some point of it may be
-// farther than `limit` from `surface` (not WithinDistance). Parallel;
-// deterministic.
-std::vector<uint8_t> TrianglesBeyond(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles,
-                                     const SurfaceDistance& surface, double limit) {
-  std::vector<SurfaceDistance::Closest> closest(positions.size());
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, positions.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
-    for (size_t v = r.begin(); v != r.end(); ++v) closest[v] = surface.Query(positions[v]);
-  });
-  std::vector<uint8_t> beyond(triangles.size());
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, triangles.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
-    for (size_t f = r.begin(); f != r.end(); ++f) {
-      const Triangle& t = triangles[f];
-      beyond[f] = !WithinDistance(surface, positions[t[0]], positions[t[1]], positions[t[2]], closest[t[0]],
-                                  closest[t[1]], closest[t[2]], limit);
-    }
-  });
-  return beyond;
-}
-
-}  // namespace
-
-StatusOr<std::optional<FramePatch>> BuildFramePatch(const Frame& input, const SurfaceDistance& input_surface,
+StatusOr<std::optional<BuiltPatch>> BuildFramePatch(const Frame& input, const SurfaceDistance& input_surface,
                                                     const Frame& decoded, uint32_t frame,
                                                     const PatchOptions& options) {
   if (!(options.distance > 0) || !(options.quantisation > 0))
@@ -270,26 +204,38 @@ StatusOr<std::optional<FramePatch>> BuildFramePatch(const Frame& input, const Su
   // triangles not proven within it of the decoded triangles kept come in.
   // The patched frame is then within max(distance, quantisation) of the
   // input in both directions (the added triangles' points are within the
-  // quantisation of the input's), whatever the sampled measure finds.
-  FramePatch patch;
+  // quantisation of the input's).
+  BuiltPatch built;
+  FramePatch& patch = built.patch;
   patch.frame = frame;
-  const std::vector<uint8_t> remove = TrianglesBeyond(decoded.positions, decoded.triangles, input_surface,
-                                                      options.distance);
+  ProvenTriangles own_proof;
+  if (options.decoded_proof == nullptr)
+    own_proof = ProveTrianglesWithin(decoded.positions, decoded.triangles, input_surface, options.distance);
+  const ProvenTriangles& removal = options.decoded_proof != nullptr ? *options.decoded_proof : own_proof;
+  if (removal.beyond.size() != decoded.triangles.size())
+    return InvalidArgument("patch: the decoded proof is not of the decoded frame's triangles");
   std::vector<Triangle> kept;
   kept.reserve(decoded.triangles.size());
   for (size_t f = 0; f < decoded.triangles.size(); ++f) {
-    if (remove[f])
+    if (removal.beyond[f]) {
       patch.removed.push_back(static_cast<uint32_t>(f));
-    else
+    } else {
       kept.push_back(decoded.triangles[f]);
+      built.largest_measured = std::max(built.largest_measured, removal.largest[f]);
+    }
   }
   auto kept_surface = SurfaceDistance::Build(decoded.positions, kept);
-  if (!kept_surface.ok()) return std::optional<FramePatch>();  // nothing of the decoded frame would stay
-  const std::vector<uint8_t> add = TrianglesBeyond(input.positions, input.triangles, *kept_surface, options.distance);
+  if (!kept_surface.ok()) return std::optional<BuiltPatch>();  // nothing of the decoded frame would stay
+  const ProvenTriangles addition = ProveTrianglesWithin(input.positions, input.triangles, *kept_surface, options.distance);
   std::vector<uint32_t> added;
-  for (size_t f = 0; f < input.triangles.size(); ++f)
-    if (add[f]) added.push_back(static_cast<uint32_t>(f));
-  if (added.empty() && patch.removed.empty()) return std::optional<FramePatch>();
+  for (size_t f = 0; f < input.triangles.size(); ++f) {
+    if (addition.beyond[f])
+      added.push_back(static_cast<uint32_t>(f));
+    else
+      built.largest_measured = std::max(built.largest_measured, addition.largest[f]);
+  }
+  if (added.empty() && patch.removed.empty()) return std::optional<BuiltPatch>();
+  built.proven = true;
   if (!added.empty()) {
     // The added triangles as a mesh of their own: their vertices, corner UVs,
     // colours and materials, in the input's order.
@@ -333,15 +279,20 @@ StatusOr<std::optional<FramePatch>> BuildFramePatch(const Frame& input, const Su
         side > 0 ? std::clamp(static_cast<int>(std::ceil(std::log2(side * std::sqrt(3.0) / (2.0 * options.quantisation) + 1.0))), 1, 30)
                  : 1;
     auto encoded = EncodeBaseMeshCanonical(sub, quantisation);
-    if (!encoded.ok()) return std::optional<FramePatch>();  // Draco kept none of them (slivers): no patch
+    if (!encoded.ok()) return std::optional<BuiltPatch>();  // Draco kept none of them (slivers): no patch
     patch.mesh = std::move(encoded).value();
     AMRG_RETURN_IF_ERROR(AttachFaceMaterials(sub, /*exact_layout=*/false, static_cast<uint32_t>(sub.materials.size()),
                                              &patch.mesh));
     // The decoded frame's attributes: a patch without them cannot be applied.
     if (patch.mesh.mesh.has_uvs() != decoded.has_uvs() || patch.mesh.mesh.has_colors() != decoded.has_colors())
-      return std::optional<FramePatch>();
+      return std::optional<BuiltPatch>();
+    // The added triangles as decoded, each within the quantisation of its
+    // input triangle (point for point), or the caller measures.
+    const std::optional<double> moved = MatchedVertexBound(sub, patch.mesh.mesh, 2 * options.quantisation);
+    built.proven = moved.has_value() && *moved <= options.quantisation;
+    if (moved) built.largest_measured = std::max(built.largest_measured, *moved);
   }
-  return std::optional<FramePatch>(std::move(patch));
+  return std::optional<BuiltPatch>(std::move(built));
 }
 
 }  // namespace amrg

@@ -8,6 +8,7 @@
 #include "amrg/frame_patch.h"
 #include "amrg/io.h"
 #include "amrg/metrics.h"
+#include "amrg/proven_distance.h"
 #include "amrg/subdivision.h"
 #include "amrg/surface_corrections.h"
 #include "amrg/surface_distance.h"
@@ -41,15 +42,15 @@ StatusOr<Analysis> Analyse(const Frame& frame, const std::string& name, const En
 }
 
 bool MissesTheBound(const FrameQuality& q, const EncoderOptions& options) {
-  if (options.pose_only || !options.restart_where_bound_missed || options.tracked_error_samples == 0) return false;
-  return q.sampled && q.max_error_pct > kMeasuredShareOfBound * options.max_error_pct;
+  if (options.pose_only || !options.restart_where_bound_missed) return false;
+  return q.proven && !q.within_bound;
 }
 
 bool WorthSubdividingFurther(const FrameQuality& second, uint32_t levels, const EncoderOptions& options) {
   FrameQuality unpatched = second;
-  unpatched.max_error_pct = second.unpatched_error_pct;
+  unpatched.within_bound = second.unpatched_within_bound;
   return MissesTheBound(unpatched, options) &&
-         unpatched.max_error_pct <= kSubdivisionReach * kMeasuredShareOfBound * options.max_error_pct &&
+         second.unpatched_error_pct <= kSubdivisionReach * options.max_error_pct &&
          levels < std::min(options.subdivision_levels, kMaxSubdivisionLevels);
 }
 
@@ -70,30 +71,33 @@ namespace {
 
 struct PatchedFrame {
   FramePatch patch;
-  FrameError error;
+  double largest_measured = 0;  // absolute
 };
 
-// The local patch of a decoded frame that misses the bound: searched at the
-// distances kPatchDistanceShares of the measured bound, nearest last, and
-// kept at the first whose patched frame is measured within it. None where
-// the patch would take more than `max_bytes` or no distance gets there.
+// The local patch of a decoded frame that misses the bound (`bound`,
+// absolute; `decoded_proof`: the frame's triangles proven against it):
+// searched at the distances kPatchDistanceShares of it, nearest last, and
+// kept at the first whose patched frame is proven within the bound. None
+// where the patch would take more than `max_bytes` or no distance gets there.
 StatusOr<std::optional<PatchedFrame>> PatchMissedFrame(const Frame& original, const SurfaceDistance& surface,
-                                                       const Frame& decoded, uint32_t t, double diagonal,
-                                                       size_t max_bytes, const EncoderOptions& options,
-                                                       const EvalOptions& eval) {
-  const double measured_bound = kMeasuredShareOfBound * options.max_error_pct / 100.0 * diagonal;
+                                                       const Frame& decoded, const ProvenTriangles& decoded_proof,
+                                                       uint32_t t, double bound, size_t max_bytes,
+                                                       const EncoderOptions& options) {
   PatchOptions search;
-  search.quantisation = kPatchQuantisationShare * measured_bound;
+  search.quantisation = kPatchQuantisationShare * bound;
   search.base_mesh = options.base_mesh;
   for (const double share : kPatchDistanceShares) {
-    search.distance = share * measured_bound;
-    AMRG_ASSIGN_OR_RETURN(std::optional<FramePatch> patch, BuildFramePatch(original, surface, decoded, t, search));
-    if (!patch || FramePatchBytes(*patch) > max_bytes) break;  // a nearer distance only adds to it
+    search.distance = share * bound;
+    search.decoded_proof = share == 1.0 ? &decoded_proof : nullptr;  // the frame's proof is at the bound
+    AMRG_ASSIGN_OR_RETURN(std::optional<BuiltPatch> built, BuildFramePatch(original, surface, decoded, t, search));
+    if (!built || FramePatchBytes(built->patch) > max_bytes) break;  // a nearer distance only adds to it
+    if (built->proven) return std::optional<PatchedFrame>(PatchedFrame{std::move(built->patch), built->largest_measured});
+    // Draco changed the added triangles: the patched frame is proven afresh.
     Frame patched = decoded;
-    AMRG_RETURN_IF_ERROR(ApplyFramePatch(*patch, patched));
-    AMRG_ASSIGN_OR_RETURN(FrameError error, CompareFrames(original, patched, eval, &surface));
-    if (error.hausdorff_pct <= kMeasuredShareOfBound * options.max_error_pct)
-      return std::optional<PatchedFrame>(PatchedFrame{std::move(*patch), std::move(error)});
+    AMRG_RETURN_IF_ERROR(ApplyFramePatch(built->patch, patched));
+    AMRG_ASSIGN_OR_RETURN(ProvenFrameDistance distance, ProveFrameDistance(original, surface, patched, bound));
+    if (distance.within)
+      return std::optional<PatchedFrame>(PatchedFrame{std::move(built->patch), distance.largest_measured});
   }
   return std::optional<PatchedFrame>();
 }
@@ -112,7 +116,8 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
                            std::to_string(packed.frame_count) + " frames x " + std::to_string(V) +
                            " base vertices) is too long for corrections (at most 2^25 vertex-frames): pose layer only");
   const bool correct = !options.pose_only && fits;
-  if (!correct && options.tracked_error_samples == 0) return packed.frame_count;
+  const bool measured = !options.pose_only || options.tracked_error_samples > 0;
+  if (!correct && !measured) return packed.frame_count;
   EncodedSegment seg = packed;
   if (seg.binding.vertices.empty()) {  // derived as the decoder derives it
     AMRG_ASSIGN_OR_RETURN(seg.binding, ComputeSkinBinding(seg.base_mesh.mesh, seg.graph.vertex_node,
@@ -139,6 +144,8 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
     coincident = FindCoincidentVertices(seg.CorrectedMesh(), frames);
     corrections.vertex_count = static_cast<uint32_t>(V);
   }
+  // A pose-only encode samples its frames for the report; otherwise each
+  // frame is proven within the bound or not (proven_distance.h).
   EvalOptions eval;
   eval.samples = options.tracked_error_samples;
   eval.threads = options.mu.threads;
@@ -189,40 +196,48 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
     } else {
       AMRG_RETURN_IF_ERROR(Reconstruct(seg, t, ReconstructMethod::kSkin, decoded.positions));
     }
-    if (options.tracked_error_samples > 0) {
-      AMRG_ASSIGN_OR_RETURN(FrameError error, CompareFrames(original, decoded, eval, &*surface));
-      FrameQuality& q = rep.frame_quality[seg.first_frame + t];
-      q.max_error_pct = q.unpatched_error_pct = error.hausdorff_pct;
-      q.sampled = true;
-      q.patch_bytes = 0;  // set when the segment is emitted
+    FrameQuality& q = rep.frame_quality[seg.first_frame + t];
+    q.patch_bytes = 0;  // set when the segment is emitted
+    if (!options.pose_only) {
+      const double bound = options.max_error_pct / 100.0 * diagonal;
+      AMRG_ASSIGN_OR_RETURN(ProvenFrameDistance distance, ProveFrameDistance(original, *surface, decoded, bound));
+      q.max_error_pct = q.unpatched_error_pct = 100.0 * distance.largest_measured / diagonal;
+      q.proven = true;
+      q.within_bound = q.unpatched_within_bound = distance.within;
       // What the corrections leave, unpatched.
-      floor = error.rms_pct / 100.0 * diagonal;
+      floor = distance.vertex_rms;
       // Before a subdivision level more (finish_subdividing tries one where
       // the second frame misses unpatched): on samba_tvm at E 0.5 that
       // order took 177 008 B at surface RMS 0.0708 %, subdividing first
       // 199 499 B at 0.0696 %.
       if (patching && t >= 1 && MissesTheBound(q, options)) {
         AMRG_ASSIGN_OR_RETURN(std::optional<PatchedFrame> patched,
-                              PatchMissedFrame(original, *surface, decoded, t, diagonal, max_patch_bytes, options, eval));
+                              PatchMissedFrame(original, *surface, decoded, distance.decoded, t, bound,
+                                               max_patch_bytes, options));
         if (patched) {
-          q.max_error_pct = patched->error.hausdorff_pct;
+          q.max_error_pct = 100.0 * patched->largest_measured / diagonal;
+          q.within_bound = true;
           patches.push_back(std::move(patched->patch));
         }
       }
-      if (t >= 1 && t <= stop_after_miss_by && MissesTheBound(rep.frame_quality[seg.first_frame + t], options)) {
-        if (before_miss != nullptr && correct) {
-          before_miss->levels = levels;
-          before_miss->corrections = std::move(corrections);
-          VertexCorrections& k = before_miss->corrections;
-          k.frame_count = t;
-          k.steps.resize(t);
-          k.modes.resize(t);
-          k.values.resize(size_t{t} * V);
-          before_miss->decoded_hash.assign(decoded_hash.begin(), decoded_hash.begin() + t);
-          before_miss->patches = std::move(patches);  // all of frames before t
-        }
-        return t + 1;
+    } else if (measured) {
+      AMRG_ASSIGN_OR_RETURN(FrameError error, CompareFrames(original, decoded, eval, &*surface));
+      q.max_error_pct = q.unpatched_error_pct = error.hausdorff_pct;
+      q.sampled = true;
+    }
+    if (t >= 1 && t <= stop_after_miss_by && MissesTheBound(rep.frame_quality[seg.first_frame + t], options)) {
+      if (before_miss != nullptr && correct) {
+        before_miss->levels = levels;
+        before_miss->corrections = std::move(corrections);
+        VertexCorrections& k = before_miss->corrections;
+        k.frame_count = t;
+        k.steps.resize(t);
+        k.modes.resize(t);
+        k.values.resize(size_t{t} * V);
+        before_miss->decoded_hash.assign(decoded_hash.begin(), decoded_hash.begin() + t);
+        before_miss->patches = std::move(patches);  // all of frames before t
       }
+      return t + 1;
     }
   }
   // --store-binding: the binding derived above goes with the segment (not

@@ -14,11 +14,6 @@
 
 namespace amrg::internal {
 
-// The encoder's measure of a remeshed frame samples both surfaces
-// (tracked_error_samples), so it can only underestimate the true maximum:
-// a frame counts as a miss above this share of the bound.
-constexpr double kMeasuredShareOfBound = 0.8;
-
 // How far (share of the diagonal) a remeshed frame's surface correction may
 // move a base vertex: the pose layer of a tracked segment is off by 0.3–0.8 %
 // RMS, a few per cent at worst; a surface farther than this along the normal
@@ -71,8 +66,10 @@ class AnalysedFrames {
   size_t vertices_ = 0;
 };
 
-// Whether a measured frame misses the bound (kMeasuredShareOfBound of it) in a
-// way the encoder acts on: corrections on, frames measured, restarts kept.
+// Whether a measured frame misses the bound in a way the encoder acts on:
+// not proven within it (proven_distance.h), corrections on, restarts kept.
+// Until 2026-12-22 the measure sampled the surfaces and a frame missed above
+// 0.8 of the bound (the samples' tolerance); the proof needs none.
 bool MissesTheBound(const FrameQuality& q, const EncoderOptions& options);
 
 // What a tracked segment's pass keeps of the frames before a miss (see
@@ -112,13 +109,12 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
 // layer, and the patches of the frames after it tend to grow as the pose
 // layer drifts.
 constexpr double kPatchShareOfBaseMesh = 0.25;
-// The patch's distance (PatchOptions::distance), as shares of the
-// measured bound (kMeasuredShareOfBound of E), tried in turn until the
-// patched frame is measured within it; and its vertices' quantisation
-// distance. The search proves the patched frame within the distance (and
-// the quantisation), so the first mostly holds; the others are for a patch
-// mesh Draco changed (a sliver dropped).
-constexpr double kPatchDistanceShares[] = {0.95, 0.75, 0.5};
+// The patch's distance (PatchOptions::distance), as shares of the bound E,
+// tried in turn until the patched frame is proven within E; and its
+// vertices' quantisation distance. The search proves the patched frame
+// within the distance (and the quantisation), so the first mostly holds;
+// the others are for a patch mesh Draco changed (a sliver dropped).
+constexpr double kPatchDistanceShares[] = {1.0, 0.75, 0.5};
 constexpr double kPatchQuantisationShare = 0.4;
 
 // How segments restart where frames miss the bound (EncodeFramesToSink):

@@ -118,7 +118,7 @@ std::string EncodeRemeshedGoldenSequence() {
   EXPECT_TRUE(seq.ok()) << seq.status().ToString();
   if (!seq.ok()) return {};
   EncoderOptions encoder;
-  encoder.max_error_pct = 0.3;
+  encoder.max_error_pct = 0.2;  // 0.3 needs no patch since the measure is proven (2026-12-22)
   auto bytes = EncodeToBytes(dir.path(), encoder);
   EXPECT_TRUE(bytes.ok()) << bytes.status().ToString();
   return bytes.ok() ? *bytes : std::string();

@@ -192,18 +192,37 @@ TEST(FramePatch, SearchCoversWhatTheDecodedFrameMisses) {
   PatchOptions options;
   options.distance = 0.002 * diagonal;
   options.quantisation = 0.001 * diagonal;
-  auto patch = BuildFramePatch(input, *surface, decoded, 5, options);
-  ASSERT_TRUE(patch.ok()) << patch.status().ToString();
-  ASSERT_TRUE(patch->has_value());
-  EXPECT_EQ((*patch)->frame, 5u);
-  EXPECT_GT((*patch)->removed.size(), 0u);
-  EXPECT_LT((*patch)->removed.size(), decoded.triangles.size() / 4) << "only around the bump";
-  EXPECT_GT((*patch)->mesh.mesh.triangles.size(), 0u);
+  auto built = BuildFramePatch(input, *surface, decoded, 5, options);
+  ASSERT_TRUE(built.ok()) << built.status().ToString();
+  ASSERT_TRUE(built->has_value());
+  const FramePatch& patch = (*built)->patch;
+  EXPECT_EQ(patch.frame, 5u);
+  EXPECT_GT(patch.removed.size(), 0u);
+  EXPECT_LT(patch.removed.size(), decoded.triangles.size() / 4) << "only around the bump";
+  EXPECT_GT(patch.mesh.mesh.triangles.size(), 0u);
+  EXPECT_TRUE((*built)->proven) << "Draco keeps every added triangle of this smooth bump";
   Frame patched = decoded;
-  ASSERT_TRUE(ApplyFramePatch(**patch, patched).ok());
+  ASSERT_TRUE(ApplyFramePatch(patch, patched).ok());
   auto after = CompareFrames(input, patched, eval, &*surface);
   ASSERT_TRUE(after.ok());
-  EXPECT_LE(after->hausdorff_pct, 100.0 * (options.distance + options.quantisation) / diagonal);
+  const double proven = 100.0 * std::max(options.distance, options.quantisation) / diagonal;
+  EXPECT_LE(after->hausdorff_pct, proven);
+  EXPECT_LE((*built)->largest_measured, std::max(options.distance, options.quantisation));
+  // The proof agrees: the patched frame is within max(distance,
+  // quantisation) of the input, both ways.
+  auto proof = ProveFrameDistance(input, *surface, patched, std::max(options.distance, options.quantisation));
+  ASSERT_TRUE(proof.ok());
+  EXPECT_TRUE(proof->within);
+  // The caller's proof of the decoded frame stands for the search's first
+  // step: the same patch.
+  const ProvenTriangles decoded_proof =
+      ProveTrianglesWithin(decoded.positions, decoded.triangles, *surface, options.distance);
+  options.decoded_proof = &decoded_proof;
+  auto again = BuildFramePatch(input, *surface, decoded, 5, options);
+  ASSERT_TRUE(again.ok() && again->has_value());
+  EXPECT_EQ((*again)->patch.removed, patch.removed);
+  EXPECT_EQ((*again)->patch.mesh.bytes, patch.mesh.bytes);
+  options.decoded_proof = nullptr;
   // Nothing beyond the distance: no patch.
   auto none = BuildFramePatch(input, *surface, input, 5, options);
   ASSERT_TRUE(none.ok());
@@ -217,7 +236,7 @@ TEST(FramePatch, SearchCoversWhatTheDecodedFrameMisses) {
 // back and writes byte for byte; a 1.7 reader (PTCH skipped as unknown)
 // decodes the corrected frames unpatched; damage to PTCH is refused naming it.
 TEST(LocalPatches, KeepTheSegmentWithinTheBoundInFewerBytes) {
-  constexpr double kBound = 0.3;
+  constexpr double kBound = 0.2;
   test::TempDir dir;
   const std::string frames_dir = dir.File("frames");
   auto seq = test::WriteRemeshedFigure(5, 20000, frames_dir);

@@ -46,7 +46,7 @@ std::string EncodeFigure(const TempDir& dir, int segments, bool remesh = false) 
   test::WriteFigureFrames(frames, synth);
   EncoderOptions options;
   options.segment_every = 6;
-  options.tracked_error_samples = 0;
+  options.restart_where_bound_missed = false;  // the segments as cut, whatever the bound
   auto bytes = EncodeToBytes(frames, options);
   EXPECT_TRUE(bytes.ok()) << bytes.status().ToString();
   return bytes.ok() ? *bytes : std::string();

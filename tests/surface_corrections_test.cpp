@@ -209,10 +209,13 @@ TEST(BoundRestarts, EveryRemeshedFrameMeetsTheBound) {
               b->size());
 }
 
-// Tracked frames measured with no samples (tracked_error_samples = 0) are
-// not measured at all, so no bound holds them: the report says so in a
-// warning that counts them and names the bound, and only then.
-TEST(BoundRestarts, UnmeasuredFramesAreNamedInAWarning) {
+// With corrections every tracked frame is proven within the bound or not
+// (proven_distance.h), so the samples (tracked_error_samples) change
+// nothing: with 0 every frame is still measured, no warning, the same bytes.
+// (Until 2026-12-22 the measure was sampled and 0 turned it off: no bound
+// held.) A pose-only encode samples for its report alone: 0 leaves those
+// frames unmeasured, and a warning counts them.
+TEST(BoundRestarts, WithCorrectionsEveryFrameIsProvenWhateverTheSamples) {
   TempDir dir;
   const std::string frames_dir = dir.File("frames");
   auto seq = WriteRemeshedFigure(4, frames_dir);
@@ -222,23 +225,40 @@ TEST(BoundRestarts, UnmeasuredFramesAreNamedInAWarning) {
       if (w.find("not measured") != std::string::npos) return w;
     return std::string();
   };
+  auto unmeasured = [](const EncodeReport& r) {
+    return static_cast<size_t>(std::count_if(r.frame_quality.begin(), r.frame_quality.end(),
+                                             [](const FrameQuality& q) { return q.max_error_pct < 0; }));
+  };
   EncoderOptions options;
   options.max_error_pct = kRestartTestBound;
-  EncodeReport measured, unmeasured, pose;
-  ASSERT_TRUE(EncodeToBytes(frames_dir, options, &measured).ok());
-  EXPECT_EQ(warning(measured), "") << "every frame was measured";
+  EncodeReport sampled, unsampled;
+  auto a = EncodeToBytes(frames_dir, options, &sampled);
   options.tracked_error_samples = 0;
-  ASSERT_TRUE(EncodeToBytes(frames_dir, options, &unmeasured).ok());
-  const size_t count = static_cast<size_t>(std::count_if(unmeasured.frame_quality.begin(), unmeasured.frame_quality.end(),
-                                                         [](const FrameQuality& q) { return q.max_error_pct < 0; }));
-  ASSERT_GT(count, 0u);
-  const std::string w = warning(unmeasured);
-  EXPECT_EQ(w.rfind(std::to_string(count) + " of 4 frames were not measured", 0), 0u) << w;
-  EXPECT_NE(w.find("is not checked on them"), std::string::npos) << w;
+  auto b = EncodeToBytes(frames_dir, options, &unsampled);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(*a, *b) << "the samples change no byte";
+  for (const EncodeReport* r : {&sampled, &unsampled}) {
+    EXPECT_EQ(warning(*r), "");
+    EXPECT_EQ(unmeasured(*r), 0u);
+    for (size_t t = 0; t < r->frame_quality.size(); ++t) {
+      const FrameQuality& q = r->frame_quality[t];
+      if (q.keyframe) continue;
+      EXPECT_TRUE(q.proven) << "frame " << t;
+      EXPECT_TRUE(q.within_bound) << "frame " << t;
+      EXPECT_LE(q.max_error_pct, kRestartTestBound) << "frame " << t;
+    }
+  }
   options.pose_only = true;
+  EncodeReport pose, pose_sampled;
   ASSERT_TRUE(EncodeToBytes(frames_dir, options, &pose).ok());
-  EXPECT_NE(warning(pose), "") << "pose only: not measured either";
-  EXPECT_EQ(warning(pose).find("not checked"), std::string::npos) << "pose only has no bound to check";
+  const size_t count = unmeasured(pose);
+  EXPECT_GT(count, 0u);
+  EXPECT_EQ(warning(pose).rfind(std::to_string(count) + " of 4 frames were not measured", 0), 0u) << warning(pose);
+  options.tracked_error_samples = 2000;
+  ASSERT_TRUE(EncodeToBytes(frames_dir, options, &pose_sampled).ok());
+  EXPECT_EQ(warning(pose_sampled), "") << "every pose-only frame sampled";
+  EXPECT_EQ(unmeasured(pose_sampled), 0u);
+  for (const FrameQuality& q : pose_sampled.frame_quality) EXPECT_TRUE(q.sampled && !q.proven);
 }
 
 // The generated figure remeshed per frame, in unwelded pieces (copies of
@@ -346,15 +366,18 @@ TEST(Keyframes, QuantisedToTheBoundNeedNoCorrectionsAndBoundTheSurface) {
       EXPECT_LE(error->hausdorff_pct, q.max_error_pct * (1 + 1e-9)) << "bound " << bound << ", frame " << seg.first_frame;
       EXPECT_GT(error->hausdorff_pct, 0.2 * q.max_error_pct) << "the bound is not loose";
     }
-    EXPECT_GT(keyframes, 0u) << "bound " << bound << ": no keyframe, nothing was tested";
+    // Below the coarse bounds every segment of one frame is one; at 0.5 the
+    // tracked segment holds the four frames (each proven within the bound).
+    if (bound < 0.25) {
+      EXPECT_GT(keyframes, 0u) << "bound " << bound << ": no keyframe, nothing was tested";
+    }
     // At coarse bounds a segment of one frame is corrected (the lower RMS
-    // for its bytes) unless that misses the restart threshold (0.8 of the
-    // bound), which on this coarse figure every one does: then it is
+    // for its bytes) unless that is not proven within the bound: then it is
     // quantised, as below them.
     for (const EncodedSegment& seg : decoded->segments) {
       const FrameQuality& q = report.frame_quality[seg.first_frame];
       if (seg.frame_count == 1 && !q.keyframe) {
-        EXPECT_LE(q.max_error_pct, 0.8 * bound) << "a corrected keyframe over the threshold, frame " << seg.first_frame;
+        EXPECT_TRUE(q.proven && q.within_bound) << "a corrected keyframe not proven, frame " << seg.first_frame;
       }
     }
   }

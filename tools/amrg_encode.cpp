@@ -22,6 +22,7 @@ nlohmann::json FrameQualityJson(const amrg::EncodeReport& rep) {
   for (const amrg::FrameQuality& q : rep.frame_quality)
     frames.push_back({{"max_error_pct", q.max_error_pct >= 0 ? nlohmann::json(q.max_error_pct) : nlohmann::json(nullptr)},
                       {"measured", q.max_error_pct < 0 ? "no"
+                                   : q.proven   ? (q.within_bound ? "proven within the bound" : "not proven within the bound")
                                    : q.sampled  ? "sampled Hausdorff"
                                    : q.keyframe ? "keyframe vertex distance"
                                                 : "vertex distance"},
@@ -33,15 +34,15 @@ void PrintErrorSummary(const amrg::EncodeReport& rep, const amrg::EncoderOptions
   struct Worst {
     size_t frames = 0, frame = 0, over = 0, correction_bytes = 0;
     double value = -1;
-  } consistent, tracked, keyframes;
+  } consistent, tracked, proven, keyframes;
   for (size_t t = 0; t < rep.frame_quality.size(); ++t) {
     const amrg::FrameQuality& q = rep.frame_quality[t];
     if (q.max_error_pct < 0) continue;
-    Worst& w = q.sampled ? tracked : q.keyframe ? keyframes : consistent;
+    Worst& w = q.proven ? proven : q.sampled ? tracked : q.keyframe ? keyframes : consistent;
     ++w.frames;
     w.correction_bytes += q.correction_bytes;
     if (q.max_error_pct > w.value) w.value = q.max_error_pct, w.frame = t;
-    if (!options.pose_only && q.max_error_pct > options.max_error_pct) ++w.over;
+    if (!options.pose_only && (q.proven ? !q.within_bound : q.max_error_pct > options.max_error_pct)) ++w.over;
   }
   char bound[64];
   if (options.pose_only)
@@ -69,11 +70,17 @@ void PrintErrorSummary(const amrg::EncodeReport& rep, const amrg::EncoderOptions
                 "%s)\n",
                 bound, tracked.value, tracked.frame, tracked.frames,
                 options.pose_only ? "the pose layer alone" : "base vertices moved onto each frame's surface");
-  if (tracked.over)
+  if (proven.frames)
+    std::printf("error (%s): remeshed frames: every point of both surfaces proven within the bound in %zu of %zu "
+                "frames; largest distance measured %.4f %% of the diagonal (frame %zu)\n",
+                bound, proven.frames - proven.over, proven.frames, proven.value, proven.frame);
+  // A frame not proven within the bound restarts its segment: this is
+  // --allow-misses, or a keyframe that no quantisation proved either.
+  if (proven.over)
     amrg::cli::Log(amrg::cli::LogLevel::kWarning,
-                   "%zu of %zu remeshed frames exceed the bound (%g %%): a remeshed frame's corrections put the base "
-                   "vertices on its surface, but nothing bounds the surface between them or what the base mesh does "
-                   "not cover (docs/RECONSTRUCTION.md)", tracked.over, tracked.frames, options.max_error_pct);
+                   "%zu of %zu remeshed frames are not proven within the bound (%g %%): some point of one surface may "
+                   "be farther from the other (docs/RECONSTRUCTION.md)", proven.over, proven.frames,
+                   options.max_error_pct);
   if (consistent.over)  // never: the closed loop guarantees the bound (the encoder checks its own decode)
     amrg::cli::Log(amrg::cli::LogLevel::kWarning, "%zu consistent frames exceed the bound", consistent.over);
   if (keyframes.over)  // never: a keyframe is quantised to the bound or corrected and measured
@@ -94,7 +101,7 @@ int main(int argc, char** argv) {
   app.add_option("--max-error,-e", options.max_error_pct,
                  "error bound in % of each frame's bbox diagonal: every decoded frame of a consistent-connectivity "
                  "sequence is within it of its input (per vertex, so Hausdorff too); corrections are stored to meet it; "
-                 "a remeshed frame that misses it (measured) starts a new segment; below 0.25 a remeshed frame alone "
+                 "a remeshed frame not proven within it gets a local patch or starts a new segment; below 0.25 a remeshed frame alone "
                  "in its segment (a keyframe) is quantised so that every vertex is within it, faces as the input's")
       ->check(CLI::Range(1e-4, 100.0))->capture_default_str();
   app.add_flag("--pose-only", options.pose_only, "no corrections: the pose layer alone (the paper's mode, smallest files)");
@@ -127,9 +134,10 @@ int main(int argc, char** argv) {
                "remeshed frames that miss the bound start a new segment instead of keeping theirs with a local patch "
                "(format 1.8: the decoded triangles beyond the bound replaced by the input's own)");
   app.add_option("--measure-samples", options.tracked_error_samples,
-                 "remeshed frames: samples per surface for the encoder's own Hausdorff measurement, on top of every "
-                 "vertex and decoded triangle centroid; 0 = those frames not measured at all (a warning says how many: the "
-                 "bound is not checked on them)")
+                 "pose-only remeshed frames: samples per surface for the encoder's own Hausdorff measurement in the "
+                 "report, on top of every vertex, triangle centroid and edge midpoint; 0 = those frames not measured (a "
+                 "warning says how many). With corrections every remeshed frame is proven within the bound instead, "
+                 "whatever this says")
       ->capture_default_str();
   app.add_option("--levels,-r", options.reeb.levels, "finest Reeb graph level R")->check(CLI::Range(1, 8))->capture_default_str();
   app.add_option("--base-points,-k", options.mu.base_points, "base points K for mu")->check(CLI::Range(4, 4096))->capture_default_str();

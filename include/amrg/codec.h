@@ -57,9 +57,11 @@ struct EncoderOptions {
   // 1.7, CORS in 1.6) onto each frame's surface, which halves per level the
   // chords between the corrected vertices. 0: the base mesh itself.
   uint32_t subdivision_levels = 1;
-  // Tracked (remeshed) frames: samples per surface with which the encoder
-  // measures each decoded frame's Hausdorff distance to its input (the
-  // frames are read a second time); 0 = not measured.
+  // Tracked (remeshed) frames of a pose-only encode: samples per surface
+  // with which the encoder measures each decoded frame's Hausdorff distance
+  // to its input for the report (the frames are read a second time); 0 = not
+  // measured. With corrections the bound is proven on every frame
+  // (proven_distance.h), whatever this says.
   size_t tracked_error_samples = 2000;  // samba_tvm: +30 ms per frame (two surface trees, the queries)
   // Tracked frames whose measured error misses the bound start a new
   // segment, tracked afresh from them (a frame alone in a segment is its own
@@ -125,22 +127,32 @@ struct EncoderOptions {
 struct FrameQuality {
   // Consistent-connectivity frames: the largest distance of a decoded vertex
   // to its input vertex, % of the frame's bbox diagonal (an upper bound of
-  // the Hausdorff distance: the faces are the same). Tracked frames (sampled
-  // = true): the Hausdorff distance itself, by area-uniform sampling plus
-  // every vertex and decoded triangle centroid (a lower estimate). Remeshed
-  // keyframes quantised to the bound (keyframe = true): the largest distance
-  // of a decoded vertex to the input vertex it stands for, faces matched one
-  // to one (an upper bound, as for consistent frames). < 0: not measured.
+  // the Hausdorff distance: the faces are the same). Tracked frames with
+  // corrections (proven = true): the largest distance the proof of the bound
+  // measured (proven_distance.h: every vertex of both meshes and every point
+  // it split a triangle at, against the other surface; a lower bound of the
+  // Hausdorff distance), and within_bound says whether every point of both
+  // surfaces is proven within the bound. Tracked frames of a pose-only
+  // encode (sampled = true): the Hausdorff distance by area-uniform sampling
+  // plus every vertex, triangle centroid and edge midpoint (a lower
+  // estimate). Remeshed keyframes quantised to the bound (keyframe = true):
+  // the largest distance of a decoded vertex to the input vertex it stands
+  // for, faces matched one to one (an upper bound, as for consistent
+  // frames). < 0: not measured.
   double max_error_pct = -1;
   bool sampled = false;
+  bool proven = false;
+  bool within_bound = false;  // proven frames: every point within the bound
   bool keyframe = false;
   size_t correction_bytes = 0;  // the frame's share of the CORR chunk
   // Bytes of the frame's local patch (PTCH, frame_patch.h), 0 without one;
   // max_error_pct is then the patched frame's.
   size_t patch_bytes = 0;
   // Tracked frames: the measured error before any patch (max_error_pct
-  // where the frame has none).
+  // where the frame has none), and for proven ones whether they kept the
+  // bound before it.
   double unpatched_error_pct = -1;
+  bool unpatched_within_bound = false;
 };
 
 struct EncodeReport {

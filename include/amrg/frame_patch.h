@@ -27,6 +27,7 @@
 #include "amrg/container.h"
 #include "amrg/encoded_sequence.h"
 #include "amrg/mesh.h"
+#include "amrg/proven_distance.h"
 #include "amrg/status.h"
 #include "amrg/surface_distance.h"
 
@@ -70,8 +71,7 @@ struct PatchOptions {
   // Absolute. A decoded triangle goes unless every point of it is proven
   // within this of the input's surface; an input triangle comes in unless
   // every point of it is proven within this of the decoded triangles kept
-  // (the distance's Lipschitz and convexity bounds, the triangle split at
-  // its edge midpoints where they do not settle it: src/frame_patch.cpp).
+  // (proven_distance.h).
   // The patched frame is then within max(distance, quantisation) of the
   // input in both directions.
   double distance = 0;
@@ -80,13 +80,31 @@ struct PatchOptions {
   double quantisation = 0;
   // UV bits, keep_uvs, keep_colors, encoding speed: the base mesh's.
   BaseMeshOptions base_mesh;
+  // Where the caller has it: ProveTrianglesWithin of the decoded frame's
+  // triangles against the input's surface at `distance` (the search's first
+  // step, not done again).
+  const ProvenTriangles* decoded_proof = nullptr;
+};
+
+struct BuiltPatch {
+  FramePatch patch;
+  // Whether the patched frame is proven within max(distance, quantisation)
+  // of the input in both directions: so where the added triangles, as
+  // Draco decodes them, match the input's one to one within the
+  // quantisation (MatchedVertexBound). Where not (Draco dropped a sliver or
+  // merged vertices), the caller must measure the patched frame.
+  bool proven = false;
+  // The largest distance the proofs measured on the patched frame: the kept
+  // decoded triangles', the input triangles' not added, and the added
+  // vertices' match (absolute).
+  double largest_measured = 0;
 };
 
 // The patch of `decoded` (a corrected frame, CorrectedMesh()'s faces)
 // against its `input` frame (materials mapped to the sequence's) and the
 // input's surface; none where nothing is beyond `options.distance` or no
 // decoded triangle would be kept.
-StatusOr<std::optional<FramePatch>> BuildFramePatch(const Frame& input, const SurfaceDistance& input_surface,
+StatusOr<std::optional<BuiltPatch>> BuildFramePatch(const Frame& input, const SurfaceDistance& input_surface,
                                                     const Frame& decoded, uint32_t frame,
                                                     const PatchOptions& options);
 

@@ -1,0 +1,76 @@
+// Stage 8b: the encoder's measure of a remeshed frame, proven rather than
+// sampled.
+//
+// A decoded remeshed frame and its input are two tessellations of nearly one
+// surface. Samples of them can only underestimate the largest distance
+// between them (the Hausdorff distance); until 2026-12-22 the encoder
+// therefore held tracked frames to 0.8 of the bound by a sampled measure,
+// and a frame it passed could still lie beyond the bound between its
+// samples. Here every point of every triangle of one mesh is proven within a
+// distance of the other surface: the distance to a surface is 1-Lipschitz
+// and every point of a triangle is within its longest edge / √3 of a corner;
+// the distance to one surface triangle is convex, so a triangle whose
+// corners are all within the limit of one of the corners' closest triangles
+// is within it; where neither settles a triangle, it is split at its edge
+// midpoints, down to 1/64 of its edges, and a piece unproven there counts
+// as beyond. "Within" is a proof up to the rounding of the closest points.
+//
+// Used by the local patches' search (frame_patch.h: which triangles go and
+// come) and by the tracked pass (whether a decoded frame keeps the bound).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "amrg/mesh.h"
+#include "amrg/status.h"
+#include "amrg/surface_distance.h"
+
+namespace amrg {
+
+// What the proof of one mesh against a surface found.
+struct ProvenTriangles {
+  // Per triangle: 1 where some point of it may be farther than the limit
+  // from the surface (not proven within), 0 where every point is proven
+  // within.
+  std::vector<uint8_t> beyond;
+  // Per triangle: the largest distance measured on it (below).
+  std::vector<double> largest;
+  // The largest distance from a point the proof measured (every vertex a
+  // triangle uses, every split point) to the surface: a lower bound of the
+  // one-sided Hausdorff distance (where nothing is beyond, the limit is an
+  // upper bound of it).
+  double largest_measured = 0;
+  // Root mean square of the distances of the vertices the triangles use
+  // (each counted once).
+  double vertex_rms = 0;
+  size_t beyond_count() const;
+};
+
+// Proves each triangle of (positions, triangles) within `limit` (absolute,
+// > 0) of `surface`. Parallel; the result does not depend on the thread
+// count.
+ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles,
+                                     const SurfaceDistance& surface, double limit);
+
+// Both directions of the surface distance between an input frame and its
+// decoded frame, proven against `limit` (absolute).
+struct ProvenFrameDistance {
+  // Every point of each surface is within the limit of the other.
+  bool within = false;
+  // The larger of the two directions' ProvenTriangles::largest_measured.
+  double largest_measured = 0;
+  // The larger of the two directions' vertex RMS.
+  double vertex_rms = 0;
+  // The decoded frame's triangles against the input's surface, and the
+  // input's against the decoded frame's.
+  ProvenTriangles decoded, input;
+};
+
+// `input_surface`: SurfaceDistance::Build of the input's positions and
+// triangles. Fails (kInvalidData) where the decoded frame has no triangle of
+// non-zero area.
+StatusOr<ProvenFrameDistance> ProveFrameDistance(const Frame& input, const SurfaceDistance& input_surface,
+                                                 const Frame& decoded, double limit);
+
+}  // namespace amrg

@@ -1,0 +1,101 @@
+// Proven surface distances: see amrg/proven_distance.h.
+#include "amrg/proven_distance.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace amrg {
+namespace {
+
+// How deep a triangle is split: 4^6 pieces, edges 1/64 of it.
+constexpr int kMaxSplitDepth = 6;
+
+// Whether every point of triangle (a, b, c), whose corners' closest points
+// on `surface` are ca, cb, cc, is within `limit` of it (the header says
+// why this is a proof); `largest` gets the largest distance measured on the
+// way (corners and split points).
+bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b, const Vec3& c,
+                    const SurfaceDistance::Closest& ca, const SurfaceDistance::Closest& cb,
+                    const SurfaceDistance::Closest& cc, double limit, double* largest, int depth = 0) {
+  const double corner = std::sqrt(std::max({ca.squared_distance, cb.squared_distance, cc.squared_distance}));
+  *largest = std::max(*largest, corner);
+  if (corner > limit) return false;
+  // Every point of a triangle is within its longest edge / √3 of a corner
+  // (the circumradius of an acute triangle, at most that; half the longest
+  // edge otherwise).
+  const double edge = std::sqrt(std::max({(a - b).squaredNorm(), (b - c).squaredNorm(), (c - a).squaredNorm()}));
+  if (corner + edge / std::sqrt(3.0) <= limit) return true;
+  // The distance to one surface triangle is convex, so over (a, b, c) it is
+  // largest at a corner; the surface is at least that near. Tried on the
+  // corners' own closest triangles: where the triangle lies along one of
+  // them, no split is needed.
+  const double squared_limit = limit * limit;
+  for (const uint32_t f : {ca.triangle, cb.triangle, cc.triangle}) {
+    if (surface.SquaredDistanceToTriangle(a, f) <= squared_limit &&
+        surface.SquaredDistanceToTriangle(b, f) <= squared_limit &&
+        surface.SquaredDistanceToTriangle(c, f) <= squared_limit)
+      return true;
+  }
+  if (depth == kMaxSplitDepth) return false;
+  // The midpoints' closest points, searched from a corner's (they are near).
+  const Vec3 ab = 0.5 * (a + b), bc = 0.5 * (b + c), cx = 0.5 * (c + a);
+  const SurfaceDistance::Closest cab = surface.Query(ab, ca), cbc = surface.Query(bc, cb), ccx = surface.Query(cx, cc);
+  return WithinDistance(surface, a, ab, cx, ca, cab, ccx, limit, largest, depth + 1) &&
+         WithinDistance(surface, ab, b, bc, cab, cb, cbc, limit, largest, depth + 1) &&
+         WithinDistance(surface, cx, bc, c, ccx, cbc, cc, limit, largest, depth + 1) &&
+         WithinDistance(surface, ab, bc, cx, cab, cbc, ccx, limit, largest, depth + 1);
+}
+
+}  // namespace
+
+size_t ProvenTriangles::beyond_count() const {
+  return static_cast<size_t>(std::count(beyond.begin(), beyond.end(), uint8_t{1}));
+}
+
+ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles,
+                                     const SurfaceDistance& surface, double limit) {
+  std::vector<uint8_t> used(positions.size(), 0);
+  for (const Triangle& t : triangles)
+    for (const uint32_t v : t) used[v] = 1;
+  std::vector<SurfaceDistance::Closest> closest(positions.size());
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, positions.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t v = r.begin(); v != r.end(); ++v)
+      if (used[v]) closest[v] = surface.Query(positions[v]);
+  });
+  ProvenTriangles proof;
+  proof.beyond.assign(triangles.size(), 0);
+  std::vector<double>& largest = proof.largest;
+  largest.assign(triangles.size(), 0.0);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, triangles.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t f = r.begin(); f != r.end(); ++f) {
+      const Triangle& t = triangles[f];
+      proof.beyond[f] = !WithinDistance(surface, positions[t[0]], positions[t[1]], positions[t[2]], closest[t[0]],
+                                        closest[t[1]], closest[t[2]], limit, &largest[f]);
+    }
+  });
+  // Serial sums, so that the result does not depend on the threads.
+  for (const double d : largest) proof.largest_measured = std::max(proof.largest_measured, d);
+  double sum = 0;
+  size_t count = 0;
+  for (size_t v = 0; v < positions.size(); ++v)
+    if (used[v]) sum += closest[v].squared_distance, ++count;
+  proof.vertex_rms = count > 0 ? std::sqrt(sum / static_cast<double>(count)) : 0.0;
+  return proof;
+}
+
+StatusOr<ProvenFrameDistance> ProveFrameDistance(const Frame& input, const SurfaceDistance& input_surface,
+                                                 const Frame& decoded, double limit) {
+  AMRG_ASSIGN_OR_RETURN(SurfaceDistance decoded_surface, SurfaceDistance::Build(decoded.positions, decoded.triangles));
+  ProvenFrameDistance d;
+  d.decoded = ProveTrianglesWithin(decoded.positions, decoded.triangles, input_surface, limit);
+  d.input = ProveTrianglesWithin(input.positions, input.triangles, decoded_surface, limit);
+  d.within = d.decoded.beyond_count() == 0 && d.input.beyond_count() == 0;
+  d.largest_measured = std::max(d.decoded.largest_measured, d.input.largest_measured);
+  d.vertex_rms = std::max(d.decoded.vertex_rms, d.input.vertex_rms);
+  return d;
+}
+
+}  // namespace amrg
