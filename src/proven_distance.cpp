@@ -13,15 +13,25 @@ namespace {
 // How deep a triangle is split: 4^6 pieces, edges 1/64 of it.
 constexpr int kMaxSplitDepth = 6;
 
-// Whether every point of triangle (a, b, c), whose corners' closest points
-// on `surface` are ca, cb, cc, is within `limit` of it (the header says
-// why this is a proof); `largest` gets the largest distance measured on the
-// way (corners and split points).
-bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b, const Vec3& c,
-                    const SurfaceDistance::Closest& ca, const SurfaceDistance::Closest& cb,
-                    const SurfaceDistance::Closest& cc, double limit, double* largest, int depth = 0) {
-  const double corner = std::sqrt(std::max({ca.squared_distance, cb.squared_distance, cc.squared_distance}));
-  *largest = std::max(*largest, corner);
+// A corner's distance as the proof knows it: `closest` is the point of the
+// surface nearest to it where `exact`, else some surface point within the
+// target its query stopped at (an upper bound of the distance, enough for
+// the test it serves).
+struct Corner {
+  SurfaceDistance::Closest closest;
+  bool exact = true;
+};
+
+// Whether every point of triangle (a, b, c), whose corners are ca, cb, cc,
+// is within `limit` of `surface` (the header says why this is a proof);
+// `largest` gets the largest exact distance measured on the way (corners
+// and split points).
+bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b, const Vec3& c, const Corner& ca,
+                    const Corner& cb, const Corner& cc, double limit, double* largest, int depth = 0) {
+  for (const Corner* k : {&ca, &cb, &cc})
+    if (k->exact) *largest = std::max(*largest, std::sqrt(k->closest.squared_distance));
+  const double corner = std::sqrt(std::max(
+      {ca.closest.squared_distance, cb.closest.squared_distance, cc.closest.squared_distance}));
   if (corner > limit) return false;
   // Every point of a triangle is within its longest edge / √3 of a corner
   // (the circumradius of an acute triangle, at most that; half the longest
@@ -33,16 +43,29 @@ bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b
   // corners' own closest triangles: where the triangle lies along one of
   // them, no split is needed.
   const double squared_limit = limit * limit;
-  for (const uint32_t f : {ca.triangle, cb.triangle, cc.triangle}) {
+  for (const uint32_t f : {ca.closest.triangle, cb.closest.triangle, cc.closest.triangle}) {
     if (surface.SquaredDistanceToTriangle(a, f) <= squared_limit &&
         surface.SquaredDistanceToTriangle(b, f) <= squared_limit &&
         surface.SquaredDistanceToTriangle(c, f) <= squared_limit)
       return true;
   }
   if (depth == kMaxSplitDepth) return false;
-  // The midpoints' closest points, searched from a corner's (they are near).
+  // The midpoints, searched from a corner's closest point (they are near).
+  // Every child's longest edge is half this one, so a child whose corners
+  // are all within `target` passes the Lipschitz test: a midpoint's search
+  // stops at the first surface point within it (the test's outcome is the
+  // one its exact distance would give), and finds the closest point only
+  // where the midpoint is farther.
+  const double target = limit - 0.5 * edge / std::sqrt(3.0);
+  const double squared_target = target > 0 ? target * target : -1.0;
+  auto midpoint = [&](const Vec3& p, const Corner& near) {
+    Corner m;
+    m.closest = surface.QueryBeyond(p, near.closest, squared_target);
+    m.exact = !(m.closest.squared_distance <= squared_target);
+    return m;
+  };
   const Vec3 ab = 0.5 * (a + b), bc = 0.5 * (b + c), cx = 0.5 * (c + a);
-  const SurfaceDistance::Closest cab = surface.Query(ab, ca), cbc = surface.Query(bc, cb), ccx = surface.Query(cx, cc);
+  const Corner cab = midpoint(ab, ca), cbc = midpoint(bc, cb), ccx = midpoint(cx, cc);
   return WithinDistance(surface, a, ab, cx, ca, cab, ccx, limit, largest, depth + 1) &&
          WithinDistance(surface, ab, b, bc, cab, cb, cbc, limit, largest, depth + 1) &&
          WithinDistance(surface, cx, bc, c, ccx, cbc, cc, limit, largest, depth + 1) &&
@@ -60,10 +83,10 @@ ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const s
   std::vector<uint8_t> used(positions.size(), 0);
   for (const Triangle& t : triangles)
     for (const uint32_t v : t) used[v] = 1;
-  std::vector<SurfaceDistance::Closest> closest(positions.size());
+  std::vector<Corner> closest(positions.size());  // exact
   tbb::parallel_for(tbb::blocked_range<size_t>(0, positions.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t v = r.begin(); v != r.end(); ++v)
-      if (used[v]) closest[v] = surface.Query(positions[v]);
+      if (used[v]) closest[v].closest = surface.Query(positions[v]);
   });
   ProvenTriangles proof;
   proof.beyond.assign(triangles.size(), 0);
@@ -81,7 +104,7 @@ ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const s
   double sum = 0;
   size_t count = 0;
   for (size_t v = 0; v < positions.size(); ++v)
-    if (used[v]) sum += closest[v].squared_distance, ++count;
+    if (used[v]) sum += closest[v].closest.squared_distance, ++count;
   proof.vertex_rms = count > 0 ? std::sqrt(sum / static_cast<double>(count)) : 0.0;
   return proof;
 }
