@@ -79,12 +79,33 @@ std::vector<GraphNode> StoredGraphNodes(const TrackSegment& track) {
   return nodes;
 }
 
+PoseQuantisation PoseQuantisationFor(const EncoderOptions& options) {
+  PoseQuantisation q;
+  const double bound_share = options.pose_only ? 0.0 : options.max_error_pct / 100.0;
+  const double follows_bound = std::max(kDefaultTrackStepShare, kTrackStepShareOfBound * bound_share);
+  q.step_share = options.track_step_share > 0 ? options.track_step_share : follows_bound;
+  // A rotation's angle error is at most about √3 times the component step
+  // (half a step on each of three components, twice that in angle); at a
+  // reach of a tenth of the diagonal, within half the step.
+  const double reach = 0.1;
+  for (int bits = 10; bits < q.rotation_bits; ++bits) {
+    const double component_step = 1.0 / (std::sqrt(2.0) * static_cast<double>((1 << (bits - 1)) - 1));
+    if (std::sqrt(3.0) * component_step * reach <= 0.5 * follows_bound) {
+      q.rotation_bits = bits;
+      break;
+    }
+  }
+  return q;
+}
+
 StatusOr<NodeTracks> StoredTracks(const TrackSegment& track, const std::vector<uint32_t>& frames, double diagonal,
                                   bool store_rotations, const EncoderOptions& options) {
   NodeTracks tracks;
   tracks.node_count = static_cast<uint32_t>(track.nodes.size());
   tracks.frame_count = static_cast<uint32_t>(frames.size());
-  tracks.step = options.track_step_share * std::max(diagonal, 1e-9);
+  const PoseQuantisation quantisation = PoseQuantisationFor(options);
+  tracks.step = quantisation.step_share * std::max(diagonal, 1e-9);
+  tracks.rotation_bits = quantisation.rotation_bits;
   for (uint32_t t : frames)
     for (const NodeTrack& node : track.nodes) {
       const NodePose& pose = node.poses[t];

@@ -44,6 +44,25 @@ std::unordered_map<uint32_t, uint32_t> NodeToTrack(const TrackSegment& track);
 // The graph nodes as stored: the tracks' nodes with their lower-μ neighbours.
 std::vector<GraphNode> StoredGraphNodes(const TrackSegment& track);
 
+// How finely the pose layer is stored. Pose-only, or where the bound is
+// fine: positions on a step of 1e-4 of the diagonal and 12 bits per
+// rotation component (each bit more costs about one per component, and
+// the pose fit is off by far more). With corrections, the step is
+// kTrackStepShareOfBound of the bound where that is coarser, and the
+// rotations take the fewest bits (10 at least) whose error at a tenth of
+// the diagonal from the node stays within half the step: a coarser pose
+// layer the corrections make up for costs fewer bytes than it adds to them
+// (samba E 1: 131 940 -> 126 557 B; samba_tvm E 1: 103 678 -> 97 912 B; the
+// RMS within 0.2 %). An explicit EncoderOptions::track_step_share sets the
+// step; the rotations still follow the bound.
+constexpr double kDefaultTrackStepShare = 1e-4;
+constexpr double kTrackStepShareOfBound = 0.08;
+struct PoseQuantisation {
+  double step_share = kDefaultTrackStepShare;
+  int rotation_bits = 12;
+};
+PoseQuantisation PoseQuantisationFor(const EncoderOptions& options);
+
 // The tracks of `frames` (segment frame indices) as stored, quantised.
 StatusOr<NodeTracks> StoredTracks(const TrackSegment& track, const std::vector<uint32_t>& frames, double diagonal,
                                   bool store_rotations, const EncoderOptions& options);

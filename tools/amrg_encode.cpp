@@ -147,8 +147,10 @@ int main(int argc, char** argv) {
                  "texture coordinate quantisation bits (0 = by the texture: a step of about one texel, each UV "
                  "within half a texel; 12 without a texture image)")
       ->check(CLI::Range(0, 30))->capture_default_str();
-  app.add_option("--track-step", options.track_step_share, "track quantisation step, share of the bbox diagonal")
-      ->check(CLI::Range(1e-7, 1e-2))->capture_default_str();
+  app.add_option("--track-step", options.track_step_share,
+                 "track quantisation step, share of the bbox diagonal; 0 = 1e-4, or with corrections 8 % of the bound "
+                 "where that is coarser")
+      ->check(CLI::Range(0.0, 1e-2))->capture_default_str();
   app.add_option("--segment-share", options.tracker.segment_predicted_share,
                  "a new segment starts when more than this share of nodes is predicted ...")
       ->check(CLI::Range(0.0, 1.0))->capture_default_str();

@@ -22,8 +22,10 @@ struct EncoderOptions {
   BaseMeshOptions base_mesh;       // Draco quantisation
   SkinOptions skin;                // weight spread
   // Track quantisation step as a share of the base frame's bounding-box
-  // diagonal (default 1e-4 = 0.01 %).
-  double track_step_share = 1e-4;
+  // diagonal. 0 (the default): 1e-4 (0.01 %), or with corrections 8 % of
+  // the bound where that is coarser (the corrections take up the rest; the
+  // rotations' bits follow it too: src/segment_packing.cpp, PoseQuantisation).
+  double track_step_share = 0;
   bool store_rotations = true;     // the tracker's node rotations (else derived at decode)
   // Error bound, in % of each frame's bounding-box diagonal: corrections
   // (corrections.h) are stored so that every decoded frame of a
