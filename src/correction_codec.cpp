@@ -76,6 +76,32 @@ LowerNeighbours FindLowerNeighbours(const std::vector<Triangle>& triangles, uint
   return lower;
 }
 
+// FindLowerNeighbours of the mesh the caller passed last on this thread,
+// recomputed only where the mesh differs: the encoder quantises a
+// segment's frames one by one on one mesh (AppendQuantizedFrame once per
+// frame), so it would otherwise sort the same neighbours 60 times for 60
+// frames (samba at E 0.1: 46 ms of a 1.08 s encode). The comparison is a
+// copy of the triangles, not their address, so a mesh changed in place is
+// seen. The reference it returns stays valid while the caller runs no other
+// call of it on this thread (nothing in this file starts parallel work that
+// could run one in between).
+const LowerNeighbours& CachedLowerNeighbours(const std::vector<Triangle>& triangles, uint32_t vertex_count) {
+  struct Entry {
+    std::vector<Triangle> triangles;
+    uint32_t vertex_count = 0;
+    LowerNeighbours lower;
+    bool valid = false;
+  };
+  thread_local Entry entry;
+  if (!entry.valid || entry.vertex_count != vertex_count || entry.triangles != triangles) {
+    entry.lower = FindLowerNeighbours(triangles, vertex_count);
+    entry.triangles = triangles;
+    entry.vertex_count = vertex_count;
+    entry.valid = true;
+  }
+  return entry.lower;
+}
+
 int TemporalClass(int64_t last_change, bool first_frame) {
   if (first_frame) return 0;
   const int64_t m = last_change < 0 ? -last_change : last_change;
@@ -255,7 +281,7 @@ StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& correctio
   w.PutVarint(k.vertex_count);
   w.PutVarint(k.frame_count);
   if (frame_bytes) frame_bytes->assign(k.frame_count, 0);
-  const LowerNeighbours lower = FindLowerNeighbours(triangles, k.vertex_count);
+  const LowerNeighbours& lower = CachedLowerNeighbours(triangles, k.vertex_count);
   std::vector<std::array<int32_t, 3>> last_change(k.vertex_count, {0, 0, 0});
   std::vector<std::array<int32_t, 3>> scratch(k.vertex_count), rescaled(k.vertex_count);
   auto models = std::make_unique<Models>();  // CORA: carried over the frames
@@ -349,7 +375,7 @@ Status AppendQuantizedFrame(VertexCorrections* corrections, const std::vector<Tr
   if (target.size() != k.vertex_count || k.steps.size() != k.frame_count || k.modes.size() != k.frame_count ||
       k.values.size() != size_t{k.vertex_count} * k.frame_count || !ValidSteps(steps))
     return InvalidArgument("corrections: the frame does not fit the corrections it is appended to");
-  const LowerNeighbours lower = FindLowerNeighbours(triangles, k.vertex_count);
+  const LowerNeighbours& lower = CachedLowerNeighbours(triangles, k.vertex_count);
   // The coder's state at frame t: the rescaled previous frame and each
   // vertex's last change (frame t-1 against t-2), as the decoder will have them.
   const uint32_t t = k.frame_count;
