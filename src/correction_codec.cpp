@@ -251,11 +251,8 @@ void RescalePrevious(const std::array<int32_t, 3>* previous, const CorrectionSte
       out[v][c] = ratio[c] == 1.0 ? previous[v][c] : round_clamped(previous[v][c] * ratio[c]);
 }
 
-}  // namespace
-
-StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& corrections,
-                                              const std::vector<Triangle>& triangles,
-                                              std::vector<size_t>* frame_bytes) {
+StatusOr<std::string> EncodeUncached(const VertexCorrections& corrections, const std::vector<Triangle>& triangles,
+                                     std::vector<size_t>* frame_bytes) {
   const VertexCorrections& k = corrections;
   if (k.steps.size() != k.frame_count) return InvalidArgument("corrections: steps for " + std::to_string(k.steps.size()) + " of " + std::to_string(k.frame_count) + " frames");
   for (const CorrectionSteps& st : k.steps)
@@ -307,6 +304,62 @@ StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& correctio
     if (frame_bytes) (*frame_bytes)[t] = out.size() - before;
   }
   return out;
+}
+
+bool SameCorrections(const VertexCorrections& a, const VertexCorrections& b) {
+  if (a.vertex_count != b.vertex_count || a.frame_count != b.frame_count || a.coding != b.coding ||
+      a.modes != b.modes || a.values != b.values || a.steps.size() != b.steps.size())
+    return false;
+  for (size_t t = 0; t < a.steps.size(); ++t)
+    if (a.steps[t].normal != b.steps[t].normal || a.steps[t].tangent != b.steps[t].tangent) return false;
+  return true;
+}
+
+// Segments of at most this many values are remembered (below): 24 MB.
+constexpr size_t kRememberedValues = size_t{1} << 21;
+
+}  // namespace
+
+// The encoder codes a segment's corrections twice: for the report's bytes
+// per frame when it packs the segment (ConsistentSegment::Pack,
+// FinishTrackedSegment) and when it writes it (samba at E 0.1: ~80 ms of a
+// 0.7 s encode each). So the last payload coded on this thread is kept
+// with a copy of what it codes (at most kRememberedValues values: samba
+// +11 MB of peak memory, 31.7 -> 40-43 MB), and given once again for the
+// same corrections on the same mesh (compared by content, not address).
+// Deterministic: the same input gives the same bytes whether remembered or
+// coded.
+StatusOr<std::string> EncodeVertexCorrections(const VertexCorrections& corrections,
+                                              const std::vector<Triangle>& triangles,
+                                              std::vector<size_t>* frame_bytes) {
+  struct Remembered {
+    VertexCorrections corrections;
+    std::vector<Triangle> triangles;
+    std::string payload;
+    std::vector<size_t> frame_bytes;
+    bool valid = false;
+  };
+  thread_local Remembered last;
+  if (last.valid && last.triangles == triangles && SameCorrections(last.corrections, corrections)) {
+    if (frame_bytes) *frame_bytes = last.frame_bytes;
+    std::string payload = std::move(last.payload);
+    last = Remembered();  // used once (pack, then write): the copy is freed
+    return payload;
+  }
+  std::vector<size_t> bytes;
+  AMRG_ASSIGN_OR_RETURN(std::string payload, EncodeUncached(corrections, triangles, &bytes));
+  if (frame_bytes) *frame_bytes = bytes;
+  last.valid = false;
+  if (corrections.values.size() <= kRememberedValues) {
+    last.corrections = corrections;
+    last.triangles = triangles;
+    last.payload = payload;
+    last.frame_bytes = std::move(bytes);
+    last.valid = true;
+  } else {
+    last = Remembered();  // nothing large kept
+  }
+  return payload;
 }
 
 StatusOr<VertexCorrections> DecodeVertexCorrections(std::string_view bytes, const std::vector<Triangle>& triangles,

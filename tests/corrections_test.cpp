@@ -106,6 +106,44 @@ TEST(CorrectionCodec, RoundTripsExactlyAndReportsEachFramesBytes) {
   }
 }
 
+// EncodeVertexCorrections gives back its last payload for the same input
+// (the encoder codes a segment twice): what it gives must be the payload of
+// what it is asked, whatever came before, so changing one value, one step,
+// the coding or the mesh is seen.
+TEST(CorrectionCodec, ARememberedPayloadIsOnlyGivenForTheSameInput) {
+  const VertexCorrections a = RandomCorrections(300, 5, 9);
+  const auto strip = Strip(300);
+  auto pa = EncodeVertexCorrections(a, strip);
+  ASSERT_TRUE(pa.ok());
+  auto check = [&](const VertexCorrections& k, const std::vector<Triangle>& triangles) {
+    std::vector<size_t> frame_bytes;
+    auto payload = EncodeVertexCorrections(k, triangles, &frame_bytes);
+    ASSERT_TRUE(payload.ok());
+    EXPECT_EQ(frame_bytes.size(), k.frame_count);
+    auto back = DecodeVertexCorrections(*payload, triangles, k.coding);
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    EXPECT_TRUE(back->values == k.values);
+    EXPECT_EQ(back->steps[1].normal, k.steps[1].normal);
+    EXPECT_EQ(back->modes, k.modes);
+  };
+  VertexCorrections b = a;
+  b.values[1234][2] += 1;
+  check(b, strip);
+  check(b, strip);  // the same again: the remembered one
+  VertexCorrections c = a;
+  c.steps[1].normal *= 2;
+  check(c, strip);
+  VertexCorrections d = a;
+  d.coding = CorrectionCoding::kPerFrame;
+  check(d, strip);
+  std::vector<Triangle> other = strip;
+  std::swap(other[3][0], other[3][1]);  // the same vertices, other neighbours' order
+  check(a, other);
+  auto again = EncodeVertexCorrections(a, strip);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(*again, *pa) << "deterministic, remembered or not";
+}
+
 // CORA against CORR on what the encoder stores: values that mostly keep
 // their last one and drift with their neighbours. The same values cost less
 // once the models carry over the frames and the signs follow the neighbours.
