@@ -52,9 +52,10 @@ std::vector<GraphNode> StoredGraphNodes(const TrackSegment& track);
 // rotations take the fewest bits (10 at least) whose error at a tenth of
 // the diagonal from the node stays within half the step: a coarser pose
 // layer the corrections make up for costs fewer bytes than it adds to them
-// (samba E 1: 131 940 -> 126 557 B; samba_tvm E 1: 103 678 -> 97 912 B; the
-// RMS within 0.2 %). An explicit EncoderOptions::track_step_share sets the
-// step; the rotations still follow the bound.
+// (samba E 1: 131 940 -> 126 124 B, surface RMS 0.1084 -> 0.1081 %;
+// samba_tvm E 1: 103 678 -> 97 119 B, 0.1342 -> 0.1348 %; docs/BENCHMARKS.md).
+// An explicit EncoderOptions::track_step_share sets the step; the
+// rotations still follow the bound.
 constexpr double kDefaultTrackStepShare = 1e-4;
 constexpr double kTrackStepShareOfBound = 0.08;
 struct PoseQuantisation {
