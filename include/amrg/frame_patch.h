@@ -15,8 +15,8 @@
 // narrower than the bound.
 //
 // The decoder (ApplyFramePatch) only removes and appends; which triangles
-// go and come is the encoder's search (BuildFramePatch), whose result the
-// encoder measures like any decoded frame.
+// go and come is the encoder's search (BuildFramePatch), whose patched frame
+// is proven within the bound like any decoded frame (proven_distance.h).
 #pragma once
 
 #include <optional>
