@@ -41,15 +41,17 @@ StatusOr<Analysis> Analyse(const Frame& frame, const std::string& name, const En
   return a;
 }
 
+namespace {
+// Whether the encoder acts on frames that miss the bound at all.
+bool ActsOnMisses(const EncoderOptions& options) { return !options.pose_only && options.restart_where_bound_missed; }
+}  // namespace
+
 bool MissesTheBound(const FrameQuality& q, const EncoderOptions& options) {
-  if (options.pose_only || !options.restart_where_bound_missed) return false;
-  return q.proven && !q.within_bound;
+  return ActsOnMisses(options) && q.proven && !q.within_bound;
 }
 
 bool WorthSubdividingFurther(const FrameQuality& second, uint32_t levels, const EncoderOptions& options) {
-  FrameQuality unpatched = second;
-  unpatched.within_bound = second.unpatched_within_bound;
-  return MissesTheBound(unpatched, options) &&
+  return ActsOnMisses(options) && second.proven && !second.unpatched_within_bound &&
          second.unpatched_error_pct <= kSubdivisionReach * options.max_error_pct &&
          levels < std::min(options.subdivision_levels, kMaxSubdivisionLevels);
 }

@@ -65,11 +65,10 @@ void PrintErrorSummary(const amrg::EncodeReport& rep, const amrg::EncoderOptions
     std::printf("error (%s): remeshed keyframes: largest vertex distance %.4f %% of the diagonal (frame %zu, %zu "
                 "frames; quantised to the bound, faces as the input's)\n",
                 bound, keyframes.value, keyframes.frame, keyframes.frames);
-  if (tracked.frames)
+  if (tracked.frames)  // sampled: pose-only encodes (with corrections every remeshed frame is proven)
     std::printf("error (%s): remeshed frames: Hausdorff up to %.4f %% of the diagonal (frame %zu, %zu frames, sampled; "
-                "%s)\n",
-                bound, tracked.value, tracked.frame, tracked.frames,
-                options.pose_only ? "the pose layer alone" : "base vertices moved onto each frame's surface");
+                "the pose layer alone)\n",
+                bound, tracked.value, tracked.frame, tracked.frames);
   if (proven.frames)
     std::printf("error (%s): remeshed frames: every point of both surfaces proven within the bound in %zu of %zu "
                 "frames; largest distance measured %.4f %% of the diagonal (frame %zu)\n",
