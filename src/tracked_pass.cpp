@@ -156,8 +156,11 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
   std::vector<uint64_t> decoded_hash;
   std::vector<FramePatch> patches;
   const bool patching = correct && options.local_patches && options.restart_where_bound_missed;
-  // A patch costs at most this: a restart would cost a base mesh.
+  // A patch costs at most this: a restart would cost a base mesh. The base
+  // frame (t = 0) has no restart to fall back on, so its patch may cost up
+  // to the base mesh itself.
   const size_t max_patch_bytes = static_cast<size_t>(kPatchShareOfBaseMesh * packed.base_mesh.bytes.size());
+  const size_t max_base_frame_patch_bytes = packed.base_mesh.bytes.size();
   bool reused = false;
   if (correct && reuse != nullptr && reuse->levels == levels && reuse->corrections.vertex_count == V &&
       reuse->corrections.frame_count == seg.frame_count) {
@@ -211,11 +214,13 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
       // Before a subdivision level more (finish_subdividing tries one where
       // the second frame misses unpatched): on samba_tvm at E 0.5 that
       // order took 177 008 B at surface RMS 0.0708 %, subdividing first
-      // 199 499 B at 0.0696 %.
-      if (patching && t >= 1 && MissesTheBound(q, options)) {
+      // 199 499 B at 0.0696 %. The base frame itself can miss too, where its
+      // base mesh's grid moved vertices along the surface past a border or
+      // a crease that frame 0's normal corrections cannot bring back.
+      if (patching && MissesTheBound(q, options)) {
         AMRG_ASSIGN_OR_RETURN(std::optional<PatchedFrame> patched,
                               PatchMissedFrame(original, *surface, decoded, distance.decoded, t, bound,
-                                               max_patch_bytes, options));
+                                               t == 0 ? max_base_frame_patch_bytes : max_patch_bytes, options));
         if (patched) {
           q.max_error_pct = 100.0 * patched->largest_measured / diagonal;
           q.within_bound = true;

@@ -329,3 +329,47 @@ TEST(LocalPatches, KeepTheSegmentWithinTheBoundInFewerBytes) {
 
 }  // namespace
 }  // namespace amrg
+
+namespace amrg {
+namespace {
+
+// A tracked segment's base frame has no restart to fall back on: where its
+// own base mesh's grid leaves it beyond the bound (vertices moved along the
+// surface past a crease, which frame 0's normal corrections cannot bring
+// back; here a 7-bit grid), it is patched like any later frame, and every
+// decoded frame, the first too, is within the bound.
+TEST(LocalPatches, TheBaseFrameIsPatchedWhereItsOwnGridMisses) {
+  constexpr double kBound = 0.5;
+  test::TempDir dir;
+  const std::string frames_dir = dir.File("frames");
+  auto seq = test::WriteRemeshedFigure(3, 8000, frames_dir);
+  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+  EncoderOptions options;
+  options.max_error_pct = kBound;
+  options.subdivision_levels = 0;
+  options.base_mesh.position_bits = 7;
+  EncodeReport report;
+  auto bytes = EncodeToBytes(frames_dir, options, &report);
+  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+  auto decoded = ReadContainer(*bytes);
+  ASSERT_TRUE(decoded.ok()) << decoded.status().ToString();
+  ASSERT_TRUE(BindSegments(*decoded).ok());
+  size_t patched_bases = 0;
+  for (const EncodedSegment& s : decoded->segments) patched_bases += FindFramePatch(s, 0) != nullptr;
+  EXPECT_GT(patched_bases, 0u) << "the 7-bit grid leaves a base frame beyond the bound";
+  EvalOptions eval;
+  eval.samples = 100000;
+  eval.vertices_in_hausdorff = true;
+  for (uint32_t t = 0; t < decoded->frame_count; ++t) {
+    EXPECT_TRUE(report.frame_quality[t].proven && report.frame_quality[t].within_bound) << "frame " << t;
+    auto frame = DecodeFrame(*decoded, t, ReconstructMethod::kSkin);
+    ASSERT_TRUE(frame.ok()) << frame.status().ToString();
+    auto error = CompareFrames((*seq)[t], *frame, eval);
+    ASSERT_TRUE(error.ok());
+    EXPECT_LE(error->hausdorff_pct, kBound) << "frame " << t;
+  }
+  EXPECT_TRUE(report.warnings.empty()) << report.warnings.front();
+}
+
+}  // namespace
+}  // namespace amrg
