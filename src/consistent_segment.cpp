@@ -157,7 +157,7 @@ Status ConsistentSegment::Record(const std::vector<Vec3>& positions, const std::
     const CorrectionSteps steps = StepsFor(positions);
     AMRG_RETURN_IF_ERROR(AppendQuantizedFrame(&*corrections_, base_mesh_.mesh.triangles, steps,
                                               LocalResiduals(decoded, positions, frames_, transforms, steps),
-                                              0.5 * Stickiness(*options_, CorrectionKind::kVertex),
+                                              PredictionSlack(*options_, CorrectionKind::kVertex),
                                               options_->correction_slack_per_vertex ? QuantiserSlack::kPerVertex
                                                                                     : QuantiserSlack::kPerComponent));
     ApplyCorrections(&corrections_->values[size_t{t} * corrections_->vertex_count], frames_, transforms, steps,

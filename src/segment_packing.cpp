@@ -165,6 +165,10 @@ CorrectionSteps QuantisationSteps(double bound, const EncoderOptions& options, C
   return steps;
 }
 
+double PredictionSlack(const EncoderOptions& options, CorrectionKind kind) {
+  return (kind == CorrectionKind::kSurface ? kSurfaceKeepSteps : 0.5) * Stickiness(options, kind);
+}
+
 int BasePositionBitsFor(const Frame& frame, double normal_step, int max_bits) {
   Vec3 lo = Vec3::Constant(std::numeric_limits<double>::max()), hi = -lo;
   for (const Vec3& p : frame.positions)

@@ -85,10 +85,19 @@ StatusOr<SkinBinding> BindAcrossPieces(const Frame& canonical, const std::vector
                                        uint32_t node_count, SkinOptions skin);
 
 // Remeshed (tracked) segments: their corrections are normal offsets, with
-// tangents only where the normal line misses the surface, and their base
-// mesh's position bits follow the normal step; a finer normal step would
-// cost every keyframe bits, so they keep tangents twice the normal step.
-constexpr double kSurfaceTangentStepRatio = 2.0;
+// tangents only where the normal line misses the surface, and every decoded
+// frame is proven within the bound (proven_distance.h) rather than held to
+// it vertex by vertex, so the quantiser is chosen for bytes against surface
+// RMS (docs/RECONSTRUCTION.md, "The surface corrections' quantiser"): a
+// normal step of about a third of the bound (tangents 4 times it, so that
+// an off-normal vertex's box corner is the bound), and a dead zone, a value
+// keeping its prediction while its target is within 0.8 steps of it (most
+// frame-to-frame changes were ±1 flickers of a target near a half step).
+// Against tangents twice the normal step and plain rounding, on five
+// remeshed sequences at E 1, 0.5 and 0.3: 5–18 % fewer bytes at equal
+// surface RMS on each. The base mesh's position bits follow the normal step.
+constexpr double kSurfaceTangentStepRatio = 4.0;
+constexpr double kSurfaceKeepSteps = 0.8;
 
 enum class CorrectionKind { kVertex, kSurface };
 
@@ -102,7 +111,8 @@ enum class CorrectionKind { kVertex, kSurface };
 //   is what shows; 2 at a fine one (near-lossless), where the vertex-to-
 //   vertex error counts as much (samba at 7.66 bpvf: KG 0.062 % against
 //   0.070 % with 3).
-// Remeshed segments keep λ = 1 and the ratio kSurfaceTangentStepRatio.
+// Remeshed segments keep λ = 1, the ratio kSurfaceTangentStepRatio and the
+// slack kSurfaceKeepSteps.
 constexpr double kCoarseBoundPct = 0.25;
 
 bool CoarseBound(const EncoderOptions& options);
@@ -115,8 +125,14 @@ double TangentStepRatio(const EncoderOptions& options, CorrectionKind kind);
 CorrectionSteps BoundSteps(double bound, const EncoderOptions& options, CorrectionKind kind);
 
 // The corrections' quantisation grid for a bound: λ times finer than the
-// bound alone needs, the quantiser's slack λ/2 steps (AppendQuantizedFrame).
+// bound alone needs.
 CorrectionSteps QuantisationSteps(double bound, const EncoderOptions& options, CorrectionKind kind);
+
+// The quantiser's slack on that grid (AppendQuantizedFrame: a value keeps
+// its prediction while its target is within this many steps): λ/2 for
+// consistent segments, whose every vertex is held within the bound by its
+// box; λ · kSurfaceKeepSteps for remeshed ones, whose frames are proven.
+double PredictionSlack(const EncoderOptions& options, CorrectionKind kind);
 
 // Base mesh position bits when corrections follow: a step no finer than the
 // normal step the bound needs (frame 0's corrections absorb the rest, and

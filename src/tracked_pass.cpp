@@ -195,7 +195,7 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
       fit.off_normal_distance = kOffNormalShareOfBound * bound;
       AMRG_ASSIGN_OR_RETURN(decoded.positions,
                             AppendSurfaceCorrectionFrame(seg, frames, coincident, t, *surface, steps,
-                                                         0.5 * Stickiness(options, CorrectionKind::kSurface), fit,
+                                                         PredictionSlack(options, CorrectionKind::kSurface), fit,
                                                          &corrections));
       decoded_hash.push_back(HashPositions(decoded.positions));
     } else {

@@ -144,15 +144,16 @@ StatusOr<std::vector<Frame>> WriteRemeshedFigure(int frames, const std::string& 
   return test::WriteRemeshedFigure(frames, 20000, dir);
 }
 
-// At 0.25 % the base mesh's chords alone miss the bound on the generated
+// At 0.2 % the base mesh's chords alone miss the bound on the generated
 // figure (its frames become keyframes: 5 segments); subdivided once, one
 // tracked segment holds every frame within it (proven by the encoder, and
 // measured here with 100 000 samples), in fewer bytes. (At 0.3 % the base
 // mesh alone holds since the measure is a proof rather than sampled at 0.8
-// of the bound.) The decoded frames have the subdivided mesh's
+// of the bound, and at 0.25 % since the surface corrections' normal step is
+// a third of the bound, 2026-12-25.) The decoded frames have the subdivided mesh's
 // vertices and faces; the pose layer alone has the base mesh's.
 TEST(SubdividedCorrections, HoldTheBoundWhereTheBaseMeshsChordsMissIt) {
-  constexpr double kBound = 0.25;
+  constexpr double kBound = 0.2;
   test::TempDir dir;
   const std::string frames_dir = dir.File("frames");
   auto seq = WriteRemeshedFigure(5, frames_dir);
@@ -263,7 +264,7 @@ TEST(SubdividedCorrections, RoundTripSkippedAsUnknownAndDamagedChunksRefused) {
   const std::string frames_dir = dir.File("frames");
   ASSERT_TRUE(WriteRemeshedFigure(3, frames_dir).ok());
   EncoderOptions options;
-  options.max_error_pct = 0.25;  // where the base mesh alone misses (above)
+  options.max_error_pct = 0.2;  // where the base mesh alone misses (above)
   options.local_patches = false;  // patches would hold the base mesh's segment (frame_patch_test.cpp)
   auto bytes = EncodeToBytes(frames_dir, options);
   ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
