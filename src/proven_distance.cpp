@@ -33,11 +33,9 @@ bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b
   const double corner = std::sqrt(std::max(
       {ca.closest.squared_distance, cb.closest.squared_distance, cc.closest.squared_distance}));
   if (corner > limit) return false;
-  // Every point of a triangle is within its longest edge / √3 of a corner
-  // (the circumradius of an acute triangle, at most that; half the longest
-  // edge otherwise).
-  const double edge = std::sqrt(std::max({(a - b).squaredNorm(), (b - c).squaredNorm(), (c - a).squaredNorm()}));
-  if (corner + edge / std::sqrt(3.0) <= limit) return true;
+  // Every point of a triangle is within this of a corner.
+  const double cover = CornerCoverRadius(a, b, c);
+  if (corner + cover <= limit) return true;
   // The distance to one surface triangle is convex, so over (a, b, c) it is
   // largest at a corner; the surface is at least that near. Tried on the
   // corners' own closest triangles: where the triangle lies along one of
@@ -51,12 +49,13 @@ bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b
   }
   if (depth == kMaxSplitDepth) return false;
   // The midpoints, searched from a corner's closest point (they are near).
-  // Every child's longest edge is half this one, so a child whose corners
-  // are all within `target` passes the Lipschitz test: a midpoint's search
+  // Every child is this triangle halved (the four are similar to it), so
+  // its cover radius is half this one, and a child whose corners are all
+  // within `target` passes the Lipschitz test: a midpoint's search
   // stops at the first surface point within it (the test's outcome is the
   // one its exact distance would give), and finds the closest point only
   // where the midpoint is farther.
-  const double target = limit - 0.5 * edge / std::sqrt(3.0);
+  const double target = limit - 0.5 * cover;
   const double squared_target = target > 0 ? target * target : -1.0;
   auto midpoint = [&](const Vec3& p, const Corner& near) {
     Corner m;
@@ -73,6 +72,36 @@ bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b
 }
 
 }  // namespace
+
+double CornerCoverRadius(const Vec3& a, const Vec3& b, const Vec3& c) {
+  constexpr double kRoundUp = 1.0 + 1e-12;
+  const double ab = (a - b).squaredNorm(), bc = (b - c).squaredNorm(), ca = (c - a).squaredNorm();
+  const double longest = std::max({ab, bc, ca});
+  const double half = 0.5 * std::sqrt(longest) * kRoundUp;
+  const double uniform = std::sqrt(longest / 3.0) * kRoundUp;  // the equilateral triangle's
+  if (2.0 * longest >= ab + bc + ca) {
+    // Not acute: with (p, q) the longest edge and r the corner opposite, the
+    // farthest points are where the perpendicular bisectors of rp and rq
+    // meet pq, |rp|² / (2 d) from p, d the projection of rp on pq (the same
+    // from q), both at most half of pq.
+    const Vec3 *p = &a, *q = &b, *r = &c;
+    if (longest == bc) p = &b, q = &c, r = &a;
+    else if (longest == ca) p = &c, q = &a, r = &b;
+    const double length = std::sqrt(longest);
+    if (!(length > 0)) return 0.0;
+    const Vec3 along = (*q - *p) / length;
+    const double from_p = (*r - *p).dot(along), from_q = length - from_p;
+    if (!(from_p > 0) || !(from_q > 0)) return half;
+    const double farthest =
+        std::max((*r - *p).squaredNorm() / (2.0 * from_p), (*r - *q).squaredNorm() / (2.0 * from_q)) * kRoundUp;
+    return std::min(farthest, half);
+  }
+  const double twice_area_squared = (b - a).cross(c - a).squaredNorm();
+  if (!(twice_area_squared > 0)) return uniform;
+  // Acute: the circumcentre, R = |ab| |bc| |ca| / (4 area) from all three.
+  const double circumradius = 0.5 * std::sqrt(ab * bc * ca / twice_area_squared) * kRoundUp;
+  return std::clamp(circumradius, half, uniform);
+}
 
 size_t ProvenTriangles::beyond_count() const {
   return static_cast<size_t>(std::count(beyond.begin(), beyond.end(), uint8_t{1}));

@@ -4,7 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <vector>
 
 #include "amrg/metrics.h"
 
@@ -137,6 +140,47 @@ TEST(ProvenDistance, BoundsTheSampledHausdorffDistance) {
   auto under = Prove(input, decoded, 0.98 * hausdorff);
   ASSERT_TRUE(under.ok());
   EXPECT_FALSE(under->within) << "a point the samples found is beyond this";
+}
+
+// The Lipschitz test's radius: no point of a triangle is farther from its
+// nearest corner (sampled densely over acute, right, obtuse and needle
+// triangles), some point comes within 2 % of it (it is tight), and it never
+// exceeds the longest edge / √3 (the equilateral triangle's, reached).
+TEST(ProvenDistance, CornerCoverRadiusIsTheFarthestPointsDistanceToItsNearestCorner) {
+  const std::vector<std::array<Vec3, 3>> triangles = {
+      {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0.5, std::sqrt(3.0) / 2, 0)},  // equilateral
+      {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0.4, 0.7, 0.1)},               // acute
+      {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 1, 0)},                     // right
+      {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0.3, 0.2, 0)},                 // obtuse
+      {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0.5, 1e-4, 0)},                // needle
+      {Vec3(0.2, -1, 3), Vec3(1.7, 0.4, 2.2), Vec3(0.9, 1.1, 3.8)},      // tilted
+  };
+  for (const auto& t : triangles) {
+    const double radius = CornerCoverRadius(t[0], t[1], t[2]);
+    const double longest =
+        std::sqrt(std::max({(t[0] - t[1]).squaredNorm(), (t[1] - t[2]).squaredNorm(), (t[2] - t[0]).squaredNorm()}));
+    EXPECT_LE(radius, longest / std::sqrt(3.0) * (1 + 1e-9));
+    double farthest = 0;
+    constexpr int kSteps = 400;
+    for (int i = 0; i <= kSteps; ++i)
+      for (int j = 0; i + j <= kSteps; ++j) {
+        const double u = double(i) / kSteps, v = double(j) / kSteps;
+        const Vec3 p = (1 - u - v) * t[0] + u * t[1] + v * t[2];
+        farthest = std::max(farthest, std::min({(p - t[0]).norm(), (p - t[1]).norm(), (p - t[2]).norm()}));
+      }
+    EXPECT_LE(farthest, radius);
+    EXPECT_GE(farthest, 0.98 * radius) << "the radius is tight (a dense grid comes within 2 %)";
+  }
+  // The equilateral triangle: the uniform bound itself.
+  EXPECT_NEAR(CornerCoverRadius(triangles[0][0], triangles[0][1], triangles[0][2]), 1 / std::sqrt(3.0), 1e-9);
+  // Right: half the hypotenuse. Obtuse: where the bisector of the edge to
+  // (1, 0) meets the longest edge, 0.53 / 1.4 from (1, 0); the needle: a
+  // quarter of its length.
+  EXPECT_NEAR(CornerCoverRadius(triangles[2][0], triangles[2][1], triangles[2][2]), std::sqrt(0.5), 1e-9);
+  EXPECT_NEAR(CornerCoverRadius(triangles[3][0], triangles[3][1], triangles[3][2]), 0.53 / 1.4, 1e-9);
+  EXPECT_NEAR(CornerCoverRadius(triangles[4][0], triangles[4][1], triangles[4][2]), 0.25, 1e-6);
+  // A degenerate triangle (a point): 0.
+  EXPECT_EQ(CornerCoverRadius(Vec3(1, 2, 3), Vec3(1, 2, 3), Vec3(1, 2, 3)), 0.0);
 }
 
 }  // namespace

@@ -8,7 +8,7 @@
 // and a frame it passed could still lie beyond the bound between its
 // samples. Here every point of every triangle of one mesh is proven within a
 // distance of the other surface: the distance to a surface is 1-Lipschitz
-// and every point of a triangle is within its longest edge / √3 of a corner;
+// and every point of a triangle is within CornerCoverRadius of a corner;
 // the distance to one surface triangle is convex, so a triangle whose
 // corners are all within the limit of one of the corners' closest triangles
 // is within it; where neither settles a triangle, it is split at its edge
@@ -27,6 +27,14 @@
 #include "amrg/surface_distance.h"
 
 namespace amrg {
+
+// The largest distance from a point of triangle (a, b, c) to its nearest
+// corner: the circumradius where every angle is acute (the circumcentre
+// lies inside and is that far from all three), else the distance from an
+// end of the longest edge to where a shorter edge's perpendicular bisector
+// meets it (at most half the longest edge). At most the longest edge / √3
+// (equilateral); rounded up by a relative 1e-12.
+double CornerCoverRadius(const Vec3& a, const Vec3& b, const Vec3& c);
 
 // What the proof of one mesh against a surface found.
 struct ProvenTriangles {
