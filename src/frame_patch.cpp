@@ -226,7 +226,22 @@ StatusOr<std::optional<BuiltPatch>> BuildFramePatch(const Frame& input, const Su
   }
   auto kept_surface = SurfaceDistance::Build(decoded.positions, kept);
   if (!kept_surface.ok()) return std::optional<BuiltPatch>();  // nothing of the decoded frame would stay
-  const ProvenTriangles addition = ProveTrianglesWithin(input.positions, input.triangles, *kept_surface, options.distance);
+  // Only the input triangles whose proof against the whole decoded frame
+  // leant on a triangle removed (or that it did not prove) are proven again.
+  std::vector<uint8_t> again;
+  const ProvenTriangles* earlier = options.input_proof;
+  if (earlier != nullptr && earlier->beyond.size() == input.triangles.size()) {
+    again.assign(input.triangles.size(), 1);
+    for (size_t f = 0; f < input.triangles.size(); ++f)
+      again[f] = !StillProvenOn(*earlier, input.triangles, f, removal.beyond);
+  } else {
+    earlier = nullptr;
+  }
+  ProvenTriangles addition = ProveTrianglesWithin(input.positions, input.triangles, *kept_surface, options.distance,
+                                                  earlier != nullptr ? &again : nullptr);
+  if (earlier != nullptr)
+    for (size_t f = 0; f < input.triangles.size(); ++f)
+      if (!again[f]) addition.largest[f] = earlier->largest[f];
   std::vector<uint32_t> added;
   for (size_t f = 0; f < input.triangles.size(); ++f) {
     if (addition.beyond[f])

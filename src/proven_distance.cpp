@@ -27,7 +27,8 @@ struct Corner {
 // `largest` gets the largest exact distance measured on the way (corners
 // and split points).
 bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b, const Vec3& c, const Corner& ca,
-                    const Corner& cb, const Corner& cc, double limit, double* largest, int depth = 0) {
+                    const Corner& cb, const Corner& cc, double limit, double* largest, uint8_t* split,
+                    int depth = 0) {
   for (const Corner* k : {&ca, &cb, &cc})
     if (k->exact) *largest = std::max(*largest, std::sqrt(k->closest.squared_distance));
   const double corner = std::sqrt(std::max(
@@ -48,6 +49,7 @@ bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b
       return true;
   }
   if (depth == kMaxSplitDepth) return false;
+  *split = 1;
   // The midpoints, searched from a corner's closest point (they are near).
   // Every child is this triangle halved (the four are similar to it), so
   // its cover radius is half this one, and a child whose corners are all
@@ -65,10 +67,10 @@ bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b
   };
   const Vec3 ab = 0.5 * (a + b), bc = 0.5 * (b + c), cx = 0.5 * (c + a);
   const Corner cab = midpoint(ab, ca), cbc = midpoint(bc, cb), ccx = midpoint(cx, cc);
-  return WithinDistance(surface, a, ab, cx, ca, cab, ccx, limit, largest, depth + 1) &&
-         WithinDistance(surface, ab, b, bc, cab, cb, cbc, limit, largest, depth + 1) &&
-         WithinDistance(surface, cx, bc, c, ccx, cbc, cc, limit, largest, depth + 1) &&
-         WithinDistance(surface, ab, bc, cx, cab, cbc, ccx, limit, largest, depth + 1);
+  return WithinDistance(surface, a, ab, cx, ca, cab, ccx, limit, largest, split, depth + 1) &&
+         WithinDistance(surface, ab, b, bc, cab, cb, cbc, limit, largest, split, depth + 1) &&
+         WithinDistance(surface, cx, bc, c, ccx, cbc, cc, limit, largest, split, depth + 1) &&
+         WithinDistance(surface, ab, bc, cx, cab, cbc, ccx, limit, largest, split, depth + 1);
 }
 
 }  // namespace
@@ -103,15 +105,30 @@ double CornerCoverRadius(const Vec3& a, const Vec3& b, const Vec3& c) {
   return std::clamp(circumradius, half, uniform);
 }
 
+bool StillProvenOn(const ProvenTriangles& proof, const std::vector<Triangle>& triangles, size_t f,
+                   const std::vector<uint8_t>& removed) {
+  if (f >= triangles.size() || f >= proof.beyond.size() || f >= proof.split.size() || proof.beyond[f] ||
+      proof.split[f])
+    return false;
+  for (const uint32_t v : triangles[f]) {
+    if (v >= proof.corner_triangle.size()) return false;
+    const uint32_t near = proof.corner_triangle[v];
+    if (near >= removed.size() || removed[near]) return false;
+  }
+  return true;
+}
+
 size_t ProvenTriangles::beyond_count() const {
   return static_cast<size_t>(std::count(beyond.begin(), beyond.end(), uint8_t{1}));
 }
 
 ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles,
-                                     const SurfaceDistance& surface, double limit) {
+                                     const SurfaceDistance& surface, double limit, const std::vector<uint8_t>* only) {
+  auto proven = [&](size_t f) { return only == nullptr || (f < only->size() && (*only)[f]); };
   std::vector<uint8_t> used(positions.size(), 0);
-  for (const Triangle& t : triangles)
-    for (const uint32_t v : t) used[v] = 1;
+  for (size_t f = 0; f < triangles.size(); ++f)
+    if (proven(f))
+      for (const uint32_t v : triangles[f]) used[v] = 1;
   std::vector<Corner> closest(positions.size());  // exact
   tbb::parallel_for(tbb::blocked_range<size_t>(0, positions.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t v = r.begin(); v != r.end(); ++v)
@@ -119,15 +136,20 @@ ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const s
   });
   ProvenTriangles proof;
   proof.beyond.assign(triangles.size(), 0);
+  proof.split.assign(triangles.size(), 0);
   std::vector<double>& largest = proof.largest;
   largest.assign(triangles.size(), 0.0);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, triangles.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t f = r.begin(); f != r.end(); ++f) {
+      if (!proven(f)) continue;
       const Triangle& t = triangles[f];
       proof.beyond[f] = !WithinDistance(surface, positions[t[0]], positions[t[1]], positions[t[2]], closest[t[0]],
-                                        closest[t[1]], closest[t[2]], limit, &largest[f]);
+                                        closest[t[1]], closest[t[2]], limit, &largest[f], &proof.split[f]);
     }
   });
+  proof.corner_triangle.assign(positions.size(), kInvalidIndex);
+  for (size_t v = 0; v < positions.size(); ++v)
+    if (used[v]) proof.corner_triangle[v] = closest[v].closest.triangle;
   // Serial sums, so that the result does not depend on the threads.
   for (const double d : largest) proof.largest_measured = std::max(proof.largest_measured, d);
   double sum = 0;

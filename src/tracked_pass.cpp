@@ -77,12 +77,13 @@ struct PatchedFrame {
 };
 
 // The local patch of a decoded frame that misses the bound (`bound`,
-// absolute; `decoded_proof`: the frame's triangles proven against it):
+// absolute; `decoded_proof`, `input_proof`: the frame's own proof, both directions):
 // searched at the distances kPatchDistanceShares of it, nearest last, and
 // kept at the first whose patched frame is proven within the bound. None
 // where the patch would take more than `max_bytes` or no distance gets there.
 StatusOr<std::optional<PatchedFrame>> PatchMissedFrame(const Frame& original, const SurfaceDistance& surface,
                                                        const Frame& decoded, const ProvenTriangles& decoded_proof,
+                                                       const ProvenTriangles& input_proof,
                                                        uint32_t t, double bound, size_t max_bytes,
                                                        const EncoderOptions& options) {
   PatchOptions search;
@@ -90,7 +91,9 @@ StatusOr<std::optional<PatchedFrame>> PatchMissedFrame(const Frame& original, co
   search.base_mesh = options.base_mesh;
   for (const double share : kPatchDistanceShares) {
     search.distance = share * bound;
-    search.decoded_proof = share == 1.0 ? &decoded_proof : nullptr;  // the frame's proof is at the bound
+    // The frame's proofs are at the bound.
+    search.decoded_proof = share == 1.0 ? &decoded_proof : nullptr;
+    search.input_proof = share == 1.0 ? &input_proof : nullptr;
     AMRG_ASSIGN_OR_RETURN(std::optional<BuiltPatch> built, BuildFramePatch(original, surface, decoded, t, search));
     if (!built || FramePatchBytes(built->patch) > max_bytes) break;  // a nearer distance only adds to it
     if (built->proven) return std::optional<PatchedFrame>(PatchedFrame{std::move(built->patch), built->largest_measured});
@@ -219,7 +222,7 @@ StatusOr<uint32_t> FinishTrackedSegment(EncodedSegment& packed, const std::vecto
       // a crease that frame 0's normal corrections cannot bring back.
       if (patching && MissesTheBound(q, options)) {
         AMRG_ASSIGN_OR_RETURN(std::optional<PatchedFrame> patched,
-                              PatchMissedFrame(original, *surface, decoded, distance.decoded, t, bound,
+                              PatchMissedFrame(original, *surface, decoded, distance.decoded, distance.input, t, bound,
                                                t == 0 ? max_base_frame_patch_bytes : max_patch_bytes, options));
         if (patched) {
           q.max_error_pct = 100.0 * patched->largest_measured / diagonal;

@@ -222,6 +222,26 @@ TEST(FramePatch, SearchCoversWhatTheDecodedFrameMisses) {
   ASSERT_TRUE(again.ok() && again->has_value());
   EXPECT_EQ((*again)->patch.removed, patch.removed);
   EXPECT_EQ((*again)->patch.mesh.bytes, patch.mesh.bytes);
+  // So does the proof of the input against the whole decoded frame, for
+  // the input triangles that leant on decoded triangles kept: the same
+  // patch, and much of the input (the rest was split) is not proven again.
+  auto decoded_surface = SurfaceDistance::Build(decoded.positions, decoded.triangles);
+  ASSERT_TRUE(decoded_surface.ok());
+  const ProvenTriangles input_proof =
+      ProveTrianglesWithin(input.positions, input.triangles, *decoded_surface, options.distance);
+  std::vector<uint8_t> removed(decoded.triangles.size(), 0);
+  for (uint32_t f : patch.removed) removed[f] = 1;
+  size_t kept_proofs = 0;
+  for (size_t f = 0; f < input.triangles.size(); ++f) kept_proofs += StillProvenOn(input_proof, input.triangles, f, removed);
+  EXPECT_GT(kept_proofs, input.triangles.size() / 3);
+  EXPECT_LT(kept_proofs, input.triangles.size()) << "the triangles over the bump leant on removed ones";
+  options.input_proof = &input_proof;
+  auto reused = BuildFramePatch(input, *surface, decoded, 5, options);
+  ASSERT_TRUE(reused.ok() && reused->has_value());
+  EXPECT_EQ((*reused)->patch.removed, patch.removed);
+  EXPECT_EQ((*reused)->patch.mesh.bytes, patch.mesh.bytes);
+  EXPECT_EQ((*reused)->largest_measured, (*built)->largest_measured);
+  options.input_proof = nullptr;
   options.decoded_proof = nullptr;
   // Nothing beyond the distance: no patch.
   auto none = BuildFramePatch(input, *surface, input, 5, options);

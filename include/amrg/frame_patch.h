@@ -84,6 +84,11 @@ struct PatchOptions {
   // triangles against the input's surface at `distance` (the search's first
   // step, not done again).
   const ProvenTriangles* decoded_proof = nullptr;
+  // And ProveTrianglesWithin of the input's triangles against the whole
+  // decoded frame at `distance`: an input triangle whose proof leant only
+  // on decoded triangles kept (StillProvenOn) is not proven again against
+  // the kept ones.
+  const ProvenTriangles* input_proof = nullptr;
 };
 
 struct BuiltPatch {

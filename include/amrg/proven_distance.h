@@ -52,14 +52,34 @@ struct ProvenTriangles {
   // Root mean square of the distances of the vertices the triangles use
   // (each counted once).
   double vertex_rms = 0;
+  // What the proof of each triangle leant on, so that a proof against a
+  // part of the surface can keep it (StillProvenOn): per vertex the
+  // surface triangle nearest to it (kInvalidIndex for a vertex no triangle
+  // uses), per triangle 1 where it was split (its split points leant on
+  // other surface triangles too).
+  std::vector<uint32_t> corner_triangle;
+  std::vector<uint8_t> split;
   size_t beyond_count() const;
 };
 
 // Proves each triangle of (positions, triangles) within `limit` (absolute,
 // > 0) of `surface`. Parallel; the result does not depend on the thread
-// count.
+// count. With `only` (one entry per triangle), the triangles where it is
+// 0 are not proven (beyond 0, largest 0) and their vertices not queried,
+// unless a proven triangle uses them; vertex_rms is then over the vertices
+// queried.
 ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles,
-                                     const SurfaceDistance& surface, double limit);
+                                     const SurfaceDistance& surface, double limit,
+                                     const std::vector<uint8_t>* only = nullptr);
+
+// Whether triangle `f`, proven within the limit of a surface by `proof`,
+// is so of the part of that surface kept (`removed`: 1 per surface
+// triangle not kept) by the same argument: it was not split and the
+// nearest surface triangles of its three corners are all kept (the
+// Lipschitz test's distances and the convexity test's triangle are then
+// the same on the part). Its `largest` stands too.
+bool StillProvenOn(const ProvenTriangles& proof, const std::vector<Triangle>& triangles, size_t f,
+                   const std::vector<uint8_t>& removed);
 
 // Both directions of the surface distance between an input frame and its
 // decoded frame, proven against `limit` (absolute).
