@@ -347,12 +347,6 @@ TEST(LocalPatches, KeepTheSegmentWithinTheBoundInFewerBytes) {
               restart_report.segments, restarted->size());
 }
 
-}  // namespace
-}  // namespace amrg
-
-namespace amrg {
-namespace {
-
 // A tracked segment's base frame has no restart to fall back on: where its
 // own base mesh's grid leaves it beyond the bound (vertices moved along the
 // surface past a crease, which frame 0's normal corrections cannot bring
