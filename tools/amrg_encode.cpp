@@ -111,7 +111,8 @@ int main(int argc, char** argv) {
   app.add_option("--stickiness", options.correction_stickiness,
                  "corrections: quantisation grid this many times finer than the bound needs; a value keeps its "
                  "prediction while within the bound (1 = plain rounding; 0 = by the bound: 2 for consistent input "
-                 "at --max-error 0.25 and more, else 1)")
+                 "at --max-error 0.25 and more, else 1). Remeshed input, whose frames are proven within the bound: "
+                 "a normal step of about a third of it and a value kept while within 0.8 steps, both scaled by this")
       ->check(CLI::Range(0.0, 16.0))->capture_default_str();
   app.add_option("--subdivide", options.subdivision_levels,
                  "remeshed input: the corrections move the base mesh subdivided this many times (midpoints, each "
