@@ -27,7 +27,7 @@ struct Corner {
 // `largest` gets the largest exact distance measured on the way (corners
 // and split points).
 bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b, const Vec3& c, const Corner& ca,
-                    const Corner& cb, const Corner& cc, double limit, double* largest, uint8_t* split,
+                    const Corner& cb, const Corner& cc, double limit, double* largest, std::vector<uint32_t>* leant,
                     int depth = 0) {
   for (const Corner* k : {&ca, &cb, &cc})
     if (k->exact) *largest = std::max(*largest, std::sqrt(k->closest.squared_distance));
@@ -49,7 +49,6 @@ bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b
       return true;
   }
   if (depth == kMaxSplitDepth) return false;
-  *split = 1;
   // The midpoints, searched from a corner's closest point (they are near).
   // Every child is this triangle halved (the four are similar to it), so
   // its cover radius is half this one, and a child whose corners are all
@@ -67,10 +66,12 @@ bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b
   };
   const Vec3 ab = 0.5 * (a + b), bc = 0.5 * (b + c), cx = 0.5 * (c + a);
   const Corner cab = midpoint(ab, ca), cbc = midpoint(bc, cb), ccx = midpoint(cx, cc);
-  return WithinDistance(surface, a, ab, cx, ca, cab, ccx, limit, largest, split, depth + 1) &&
-         WithinDistance(surface, ab, b, bc, cab, cb, cbc, limit, largest, split, depth + 1) &&
-         WithinDistance(surface, cx, bc, c, ccx, cbc, cc, limit, largest, split, depth + 1) &&
-         WithinDistance(surface, ab, bc, cx, cab, cbc, ccx, limit, largest, split, depth + 1);
+  // The surface triangles the pieces' tests lean on, beyond the corners'.
+  for (const Corner* k : {&cab, &cbc, &ccx}) leant->push_back(k->closest.triangle);
+  return WithinDistance(surface, a, ab, cx, ca, cab, ccx, limit, largest, leant, depth + 1) &&
+         WithinDistance(surface, ab, b, bc, cab, cb, cbc, limit, largest, leant, depth + 1) &&
+         WithinDistance(surface, cx, bc, c, ccx, cbc, cc, limit, largest, leant, depth + 1) &&
+         WithinDistance(surface, ab, bc, cx, cab, cbc, ccx, limit, largest, leant, depth + 1);
 }
 
 }  // namespace
@@ -107,14 +108,13 @@ double CornerCoverRadius(const Vec3& a, const Vec3& b, const Vec3& c) {
 
 bool StillProvenOn(const ProvenTriangles& proof, const std::vector<Triangle>& triangles, size_t f,
                    const std::vector<uint8_t>& removed) {
-  if (f >= triangles.size() || f >= proof.beyond.size() || f >= proof.split.size() || proof.beyond[f] ||
-      proof.split[f])
+  if (f >= triangles.size() || f >= proof.beyond.size() || f + 1 >= proof.split_offsets.size() || proof.beyond[f])
     return false;
-  for (const uint32_t v : triangles[f]) {
-    if (v >= proof.corner_triangle.size()) return false;
-    const uint32_t near = proof.corner_triangle[v];
-    if (near >= removed.size() || removed[near]) return false;
-  }
+  auto kept = [&](uint32_t near) { return near < removed.size() && !removed[near]; };
+  for (const uint32_t v : triangles[f])
+    if (v >= proof.corner_triangle.size() || !kept(proof.corner_triangle[v])) return false;
+  for (uint32_t i = proof.split_offsets[f]; i < proof.split_offsets[f + 1]; ++i)
+    if (!kept(proof.split_triangles[i])) return false;
   return true;
 }
 
@@ -136,7 +136,7 @@ ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const s
   });
   ProvenTriangles proof;
   proof.beyond.assign(triangles.size(), 0);
-  proof.split.assign(triangles.size(), 0);
+  std::vector<std::vector<uint32_t>> leant(triangles.size());
   std::vector<double>& largest = proof.largest;
   largest.assign(triangles.size(), 0.0);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, triangles.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
@@ -144,9 +144,14 @@ ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const s
       if (!proven(f)) continue;
       const Triangle& t = triangles[f];
       proof.beyond[f] = !WithinDistance(surface, positions[t[0]], positions[t[1]], positions[t[2]], closest[t[0]],
-                                        closest[t[1]], closest[t[2]], limit, &largest[f], &proof.split[f]);
+                                        closest[t[1]], closest[t[2]], limit, &largest[f], &leant[f]);
     }
   });
+  proof.split_offsets.assign(triangles.size() + 1, 0);
+  for (size_t f = 0; f < triangles.size(); ++f) {
+    proof.split_offsets[f + 1] = proof.split_offsets[f] + static_cast<uint32_t>(leant[f].size());
+    proof.split_triangles.insert(proof.split_triangles.end(), leant[f].begin(), leant[f].end());
+  }
   proof.corner_triangle.assign(positions.size(), kInvalidIndex);
   for (size_t v = 0; v < positions.size(); ++v)
     if (used[v]) proof.corner_triangle[v] = closest[v].closest.triangle;

@@ -55,10 +55,12 @@ struct ProvenTriangles {
   // What the proof of each triangle leant on, so that a proof against a
   // part of the surface can keep it (StillProvenOn): per vertex the
   // surface triangle nearest to it (kInvalidIndex for a vertex no triangle
-  // uses), per triangle 1 where it was split (its split points leant on
-  // other surface triangles too).
+  // uses); per triangle, split_triangles[split_offsets[f] ..
+  // split_offsets[f + 1]) the surface triangles of its split points (the
+  // nearest, or the one a search stopped at within its target).
   std::vector<uint32_t> corner_triangle;
-  std::vector<uint8_t> split;
+  std::vector<uint32_t> split_offsets;
+  std::vector<uint32_t> split_triangles;
   size_t beyond_count() const;
 };
 
@@ -74,10 +76,11 @@ ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const s
 
 // Whether triangle `f`, proven within the limit of a surface by `proof`,
 // is so of the part of that surface kept (`removed`: 1 per surface
-// triangle not kept) by the same argument: it was not split and the
-// nearest surface triangles of its three corners are all kept (the
-// Lipschitz test's distances and the convexity test's triangle are then
-// the same on the part). Its `largest` stands too.
+// triangle not kept) by the same argument: every surface triangle its
+// proof leant on (its corners' nearest, its split points') is kept, so the
+// Lipschitz tests' distances are upper bounds on the part too and the
+// convexity tests' triangles are there. Its `largest` stands too (those
+// exact distances are to kept triangles).
 bool StillProvenOn(const ProvenTriangles& proof, const std::vector<Triangle>& triangles, size_t f,
                    const std::vector<uint8_t>& removed);
 
