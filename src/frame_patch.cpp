@@ -237,8 +237,9 @@ StatusOr<std::optional<BuiltPatch>> BuildFramePatch(const Frame& input, const Su
   } else {
     earlier = nullptr;
   }
-  ProvenTriangles addition = ProveTrianglesWithin(input.positions, input.triangles, *kept_surface, options.distance,
-                                                  earlier != nullptr ? &again : nullptr);
+  ProofOptions subset;
+  if (earlier != nullptr) subset.only = &again;
+  ProvenTriangles addition = ProveTrianglesWithin(input.positions, input.triangles, *kept_surface, options.distance, subset);
   if (earlier != nullptr)
     for (size_t f = 0; f < input.triangles.size(); ++f)
       if (!again[f]) addition.largest[f] = earlier->largest[f];

@@ -67,7 +67,8 @@ bool WithinDistance(const SurfaceDistance& surface, const Vec3& a, const Vec3& b
   const Vec3 ab = 0.5 * (a + b), bc = 0.5 * (b + c), cx = 0.5 * (c + a);
   const Corner cab = midpoint(ab, ca), cbc = midpoint(bc, cb), ccx = midpoint(cx, cc);
   // The surface triangles the pieces' tests lean on, beyond the corners'.
-  for (const Corner* k : {&cab, &cbc, &ccx}) leant->push_back(k->closest.triangle);
+  if (leant != nullptr)
+    for (const Corner* k : {&cab, &cbc, &ccx}) leant->push_back(k->closest.triangle);
   return WithinDistance(surface, a, ab, cx, ca, cab, ccx, limit, largest, leant, depth + 1) &&
          WithinDistance(surface, ab, b, bc, cab, cb, cbc, limit, largest, leant, depth + 1) &&
          WithinDistance(surface, cx, bc, c, ccx, cbc, cc, limit, largest, leant, depth + 1) &&
@@ -123,7 +124,9 @@ size_t ProvenTriangles::beyond_count() const {
 }
 
 ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles,
-                                     const SurfaceDistance& surface, double limit, const std::vector<uint8_t>* only) {
+                                     const SurfaceDistance& surface, double limit, const ProofOptions& proof_options) {
+  const std::vector<uint8_t>* only = proof_options.only;
+  const bool record = proof_options.record_leant;
   auto proven = [&](size_t f) { return only == nullptr || (f < only->size() && (*only)[f]); };
   std::vector<uint8_t> used(positions.size(), 0);
   for (size_t f = 0; f < triangles.size(); ++f)
@@ -136,7 +139,7 @@ ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const s
   });
   ProvenTriangles proof;
   proof.beyond.assign(triangles.size(), 0);
-  std::vector<std::vector<uint32_t>> leant(triangles.size());
+  std::vector<std::vector<uint32_t>> leant(record ? triangles.size() : 0);
   std::vector<double>& largest = proof.largest;
   largest.assign(triangles.size(), 0.0);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, triangles.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
@@ -144,17 +147,19 @@ ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const s
       if (!proven(f)) continue;
       const Triangle& t = triangles[f];
       proof.beyond[f] = !WithinDistance(surface, positions[t[0]], positions[t[1]], positions[t[2]], closest[t[0]],
-                                        closest[t[1]], closest[t[2]], limit, &largest[f], &leant[f]);
+                                        closest[t[1]], closest[t[2]], limit, &largest[f], record ? &leant[f] : nullptr);
     }
   });
-  proof.split_offsets.assign(triangles.size() + 1, 0);
-  for (size_t f = 0; f < triangles.size(); ++f) {
-    proof.split_offsets[f + 1] = proof.split_offsets[f] + static_cast<uint32_t>(leant[f].size());
-    proof.split_triangles.insert(proof.split_triangles.end(), leant[f].begin(), leant[f].end());
+  if (record) {
+    proof.split_offsets.assign(triangles.size() + 1, 0);
+    for (size_t f = 0; f < triangles.size(); ++f) {
+      proof.split_offsets[f + 1] = proof.split_offsets[f] + static_cast<uint32_t>(leant[f].size());
+      proof.split_triangles.insert(proof.split_triangles.end(), leant[f].begin(), leant[f].end());
+    }
+    proof.corner_triangle.assign(positions.size(), kInvalidIndex);
+    for (size_t v = 0; v < positions.size(); ++v)
+      if (used[v]) proof.corner_triangle[v] = closest[v].closest.triangle;
   }
-  proof.corner_triangle.assign(positions.size(), kInvalidIndex);
-  for (size_t v = 0; v < positions.size(); ++v)
-    if (used[v]) proof.corner_triangle[v] = closest[v].closest.triangle;
   // Serial sums, so that the result does not depend on the threads.
   for (const double d : largest) proof.largest_measured = std::max(proof.largest_measured, d);
   double sum = 0;
@@ -170,7 +175,9 @@ StatusOr<ProvenFrameDistance> ProveFrameDistance(const Frame& input, const Surfa
   AMRG_ASSIGN_OR_RETURN(SurfaceDistance decoded_surface, SurfaceDistance::Build(decoded.positions, decoded.triangles));
   ProvenFrameDistance d;
   d.decoded = ProveTrianglesWithin(decoded.positions, decoded.triangles, input_surface, limit);
-  d.input = ProveTrianglesWithin(input.positions, input.triangles, decoded_surface, limit);
+  ProofOptions recorded;
+  recorded.record_leant = true;
+  d.input = ProveTrianglesWithin(input.positions, input.triangles, decoded_surface, limit, recorded);
   d.within = d.decoded.beyond_count() == 0 && d.input.beyond_count() == 0;
   d.largest_measured = std::max(d.decoded.largest_measured, d.input.largest_measured);
   d.vertex_rms = std::max(d.decoded.vertex_rms, d.input.vertex_rms);

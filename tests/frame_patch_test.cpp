@@ -227,8 +227,10 @@ TEST(FramePatch, SearchCoversWhatTheDecodedFrameMisses) {
   // patch, and much of the input (the rest was split) is not proven again.
   auto decoded_surface = SurfaceDistance::Build(decoded.positions, decoded.triangles);
   ASSERT_TRUE(decoded_surface.ok());
+  ProofOptions recorded;
+  recorded.record_leant = true;
   const ProvenTriangles input_proof =
-      ProveTrianglesWithin(input.positions, input.triangles, *decoded_surface, options.distance);
+      ProveTrianglesWithin(input.positions, input.triangles, *decoded_surface, options.distance, recorded);
   std::vector<uint8_t> removed(decoded.triangles.size(), 0);
   for (uint32_t f : patch.removed) removed[f] = 1;
   size_t kept_proofs = 0;

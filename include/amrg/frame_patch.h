@@ -85,7 +85,8 @@ struct PatchOptions {
   // step, not done again).
   const ProvenTriangles* decoded_proof = nullptr;
   // And ProveTrianglesWithin of the input's triangles against the whole
-  // decoded frame at `distance`: an input triangle whose proof leant only
+  // decoded frame at `distance`, with record_leant (ProveFrameDistance's
+  // `input`): an input triangle whose proof leant only
   // on decoded triangles kept (StillProvenOn) is not proven again against
   // the kept ones.
   const ProvenTriangles* input_proof = nullptr;

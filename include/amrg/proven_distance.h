@@ -52,8 +52,9 @@ struct ProvenTriangles {
   // Root mean square of the distances of the vertices the triangles use
   // (each counted once).
   double vertex_rms = 0;
-  // What the proof of each triangle leant on, so that a proof against a
-  // part of the surface can keep it (StillProvenOn): per vertex the
+  // With ProofOptions::record_leant (else empty): what the proof of each
+  // triangle leant on, so that a proof against a part of the surface can
+  // keep it (StillProvenOn): per vertex the
   // surface triangle nearest to it (kInvalidIndex for a vertex no triangle
   // uses); per triangle, split_triangles[split_offsets[f] ..
   // split_offsets[f + 1]) the surface triangles of its split points (the
@@ -64,15 +65,22 @@ struct ProvenTriangles {
   size_t beyond_count() const;
 };
 
+struct ProofOptions {
+  // One entry per triangle: the triangles where it is 0 are not proven
+  // (beyond 0, largest 0) and their vertices not queried, unless a proven
+  // triangle uses them; vertex_rms is then over the vertices queried.
+  const std::vector<uint8_t>* only = nullptr;
+  // Keep what each triangle's proof leant on (ProvenTriangles::
+  // corner_triangle, split_offsets, split_triangles), for StillProvenOn.
+  bool record_leant = false;
+};
+
 // Proves each triangle of (positions, triangles) within `limit` (absolute,
 // > 0) of `surface`. Parallel; the result does not depend on the thread
-// count. With `only` (one entry per triangle), the triangles where it is
-// 0 are not proven (beyond 0, largest 0) and their vertices not queried,
-// unless a proven triangle uses them; vertex_rms is then over the vertices
-// queried.
+// count.
 ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles,
                                      const SurfaceDistance& surface, double limit,
-                                     const std::vector<uint8_t>* only = nullptr);
+                                     const ProofOptions& proof_options = {});
 
 // Whether triangle `f`, proven within the limit of a surface by `proof`,
 // is so of the part of that surface kept (`removed`: 1 per surface
@@ -80,7 +88,8 @@ ProvenTriangles ProveTrianglesWithin(const std::vector<Vec3>& positions, const s
 // proof leant on (its corners' nearest, its split points') is kept, so the
 // Lipschitz tests' distances are upper bounds on the part too and the
 // convexity tests' triangles are there. Its `largest` stands too (those
-// exact distances are to kept triangles).
+// exact distances are to kept triangles). False where the proof did not
+// record what it leant on.
 bool StillProvenOn(const ProvenTriangles& proof, const std::vector<Triangle>& triangles, size_t f,
                    const std::vector<uint8_t>& removed);
 
@@ -94,7 +103,8 @@ struct ProvenFrameDistance {
   // The larger of the two directions' vertex RMS.
   double vertex_rms = 0;
   // The decoded frame's triangles against the input's surface, and the
-  // input's against the decoded frame's.
+  // input's against the decoded frame's (recording what it leant on: the
+  // local patch's search keeps it where that is not removed).
   ProvenTriangles decoded, input;
 };
 
