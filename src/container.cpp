@@ -63,6 +63,7 @@ enum ChunkType : uint32_t {
   kChunkSubdividedCorrections = FourCc("CORS"),  // segment: CORA's on the subdivided base mesh (optional; since 1.6)
   kChunkWeldedCorrections = FourCc("CORW"),  // segment: CORS's at levels 0..2, copies welded (optional; since 1.7)
   kChunkPatches = FourCc("PTCH"),  // segment: local patches of corrected frames (optional; since 1.8)
+  kChunkCodedPatches = FourCc("PTCA"),  // segment: PTCH's, the removed triangles range coded (optional; since 1.9)
   kChunkFrameIndex = FourCc("FIDX"),   // where each segment starts (optional, before END; since 1.3)
   kChunkEnd = FourCc("END "),      // last chunk, empty
 };
@@ -79,7 +80,8 @@ bool IsKnownType(uint32_t t) {
     case kChunkGraph: case kChunkSkin: case kChunkTracks: case kChunkCornerUvs:
     case kChunkSkinParameters: case kChunkMaterials: case kChunkExtraTexture: case kChunkFaceMaterials:
     case kChunkCorrections: case kChunkAdaptiveCorrections: case kChunkSubdividedCorrections:
-    case kChunkWeldedCorrections: case kChunkPatches: case kChunkFrameIndex: case kChunkEnd:
+    case kChunkWeldedCorrections: case kChunkPatches: case kChunkCodedPatches: case kChunkFrameIndex:
+    case kChunkEnd:
       return true;
     default:
       return false;
@@ -736,17 +738,14 @@ Status ContainerParser::CloseSegment() {
     g.corrections = std::move(corrections).value();
   }
   if (open->ptch) {
-    if (!g.corrections) return ChunkError(*open->ptch, "PTCH chunk in a segment without corrections");
-    const Frame& base = g.base_mesh.mesh;
-    PatchedSegmentShape shape;
-    shape.frame_count = g.frame_count;
-    shape.corrected_triangles = uint64_t{base.triangles.size()} << (2 * g.subdivision_levels);
-    shape.uvs = base.has_uvs();
-    shape.colors = base.has_colors();
-    shape.material_count = static_cast<uint32_t>(s->materials.size());
+    const std::string type = PrintableType(open->ptch->type);
+    if (!g.corrections) return ChunkError(*open->ptch, type + " chunk in a segment without corrections");
+    const PatchedSegmentShape shape = ShapeOfPatchedSegment(g, static_cast<uint32_t>(s->materials.size()));
     DecodeBudget left = budget_;
     left.max_memory_bytes = budget_left();
-    auto patches = DecodeFramePatches(open->ptch->payload, open->ptch->offset + 8, shape, left);
+    auto patches = DecodeFramePatches(open->ptch->payload, open->ptch->offset + 8, shape,
+                                      TypeOf(open->ptch->type) == kChunkCodedPatches ? PatchCoding::kContexts : PatchCoding::kGaps,
+                                      left);
     if (!patches.ok()) return ChunkError(*open->ptch, patches.status());
     g.patches = std::move(patches).value();
   }
@@ -897,7 +896,8 @@ Status ContainerParser::Feed(const RawChunk& c) {
     case kChunkAdaptiveCorrections:
     case kChunkSubdividedCorrections:
     case kChunkWeldedCorrections:
-    case kChunkPatches: {
+    case kChunkPatches:
+    case kChunkCodedPatches: {
       if (!open_) return ChunkError(c, "segment chunk outside a segment (no SEGM before it)");
       OpenSegment& o = *open_;
       std::optional<RawChunk>& slot = type == kChunkBaseMesh ? o.bmsh
@@ -907,12 +907,15 @@ Status ContainerParser::Feed(const RawChunk& c) {
                                       : type == kChunkCornerUvs ? o.cuvs
                                       : type == kChunkFaceMaterials ? o.fmat
                                       : type == kChunkSkinParameters ? o.sknp
-                                      : type == kChunkPatches ? o.ptch
+                                      : type == kChunkPatches || type == kChunkCodedPatches ? o.ptch
                                                                      : o.corr;
       if (slot) {
-        // CORR, CORA, CORS and CORW share one slot: a segment has one set of corrections.
+        // CORR, CORA, CORS and CORW share one slot: a segment has one set
+        // of corrections; PTCH and PTCA one of patches.
+        const bool patches = type == kChunkPatches || type == kChunkCodedPatches;
         const std::string what = slot->type == c.type ? PrintableType(c.type) + " chunk"
-                                                      : "corrections chunk (" + PrintableType(slot->type) + " and " +
+                                                      : std::string(patches ? "patches" : "corrections") + " chunk (" +
+                                                            PrintableType(slot->type) + " and " +
                                                             PrintableType(c.type) + ")";
         return ChunkError(c, "a second " + what + " in segment " + std::to_string(next_segment_ - 1));
       }
@@ -1211,9 +1214,9 @@ Status AppendSegmentChunks(const EncodedSegment& g, uint32_t index, std::string*
              *corrections);
   }
   if (!g.patches.empty()) {
-    auto patches = EncodeFramePatches(g.patches);
+    auto patches = EncodeSmallerFramePatches(g.patches, ShapeOfPatchedSegment(g, 0));
     if (!patches.ok()) return Status(patches.status().code(), w + "." + patches.status().message());
-    PutChunk(out, kChunkPatches, *patches);
+    PutChunk(out, patches->coding == PatchCoding::kContexts ? kChunkCodedPatches : kChunkPatches, patches->payload);
   }
   for (const ExtraChunk& e : g.extra_chunks) PutChunk(out, TypeOf(e.type), e.payload);
   return Status::Ok();

@@ -181,9 +181,12 @@ StatusOr<EncodedSequence> EncodeFramesToSink(const std::string& frames_dir, cons
                                                segment.tracks.node_count, SegmentSkinOptions(segment)));
       segment.skin_parameters.reset();
     }
-    for (const FramePatch& patch : segment.patches) {
-      rep.frame_quality[segment.first_frame + patch.frame].patch_bytes = FramePatchBytes(patch);
-      rep.patched_frames += 1;
+    if (!segment.patches.empty()) {
+      AMRG_ASSIGN_OR_RETURN(EncodedPatches coded,
+                            EncodeSmallerFramePatches(segment.patches, ShapeOfPatchedSegment(segment, 0)));
+      for (size_t i = 0; i < segment.patches.size(); ++i)
+        rep.frame_quality[segment.first_frame + segment.patches[i].frame].patch_bytes = coded.patch_bytes[i];
+      rep.patched_frames += segment.patches.size();
     }
     rep.nodes += segment.tracks.node_count;
     rep.node_frames += static_cast<size_t>(segment.tracks.node_count) * segment.frame_count;
@@ -632,7 +635,7 @@ class PartCounter {
       else if (type == "TRCK") tracks_ += length;
       else if (type == "GRPH") graph_ += length;
       else if (IsCorrectionsChunk(type)) corrections_ += length;
-      else if (type == "PTCH") patches_ += length;
+      else if (type == "PTCH" || type == "PTCA") patches_ += length;
       pos += 12 + uint64_t{length};
     }
   }
@@ -711,8 +714,8 @@ StatusOr<PartSizes> MeasureParts(const EncodedSequence& sequence) {
       p.corrections += corrections.size();
     }
     if (!s.patches.empty()) {
-      AMRG_ASSIGN_OR_RETURN(std::string patches, EncodeFramePatches(s.patches));
-      p.patches += patches.size();
+      AMRG_ASSIGN_OR_RETURN(EncodedPatches patches, EncodeSmallerFramePatches(s.patches, ShapeOfPatchedSegment(s, 0)));
+      p.patches += patches.payload.size();
     }
     if (!s.binding.vertices.empty()) {
       AMRG_ASSIGN_OR_RETURN(std::string skin, EncodeSkinBinding(s.binding, s.tracks.node_count));

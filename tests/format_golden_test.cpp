@@ -112,13 +112,16 @@ TEST(FormatGolden, EncoderReproducesTheGoldenFileAndDecodeMatchesItsChecksum) {
 // the frames that miss, PTCH): 4 frames tessellated anew each, 20k
 // triangles, at a bound where one tracked segment holds them with local
 // patches (before 1.8: with its corrections on the subdivided base mesh).
-std::string EncodeRemeshedGoldenSequence() {
+// Since 1.9 also 6 frames of 8k triangles at 0.5, whose patches remove
+// regions (PTCA; the 4-frame figure's remove a few triangles each, which
+// PTCH still codes in fewer bytes).
+std::string EncodeRemeshedGoldenSequence(int frames = 4, uint32_t triangles = 20000, double bound = 0.2) {
   test::TempDir dir;
-  auto seq = test::WriteRemeshedFigure(4, 20000, dir.path());
+  auto seq = test::WriteRemeshedFigure(frames, triangles, dir.path());
   EXPECT_TRUE(seq.ok()) << seq.status().ToString();
   if (!seq.ok()) return {};
   EncoderOptions encoder;
-  encoder.max_error_pct = 0.2;  // 0.3 needs no patch since the measure is proven (2026-12-22)
+  encoder.max_error_pct = bound;  // 0.3 needs no patch at 20k since the measure is proven (2026-12-22)
   auto bytes = EncodeToBytes(dir.path(), encoder);
   EXPECT_TRUE(bytes.ok()) << bytes.status().ToString();
   return bytes.ok() ? *bytes : std::string();
@@ -129,6 +132,9 @@ TEST(FormatGolden, RemeshedGoldenFileHasWeldedCorrectionsAndPatchesAndDecodesToI
   ExpectGolden("figure_remeshed_4f", bytes);
   EXPECT_GT(test::CountChunks(bytes, "CORW"), 0u) << "the remeshed golden figure holds no CORW chunk: 1.7 is not covered";
   EXPECT_GT(test::CountChunks(bytes, "PTCH"), 0u) << "the remeshed golden figure holds no PTCH chunk: 1.8 is not covered";
+  const std::string regions = EncodeRemeshedGoldenSequence(6, 8000, 0.5);
+  ExpectGolden("figure_remeshed_6f", regions);
+  EXPECT_GT(test::CountChunks(regions, "PTCA"), 0u) << "the 6-frame remeshed golden figure holds no PTCA chunk: 1.9 is not covered";
 }
 
 // A sequence of one material (here none) has none of the material chunks.

@@ -1,4 +1,4 @@
-// Local patches of remeshed frames (format 1.8, PTCH; frame_patch.h): the
+// Local patches of remeshed frames (format 1.8 PTCH, 1.9 PTCA; frame_patch.h): the
 // decoder's rule, the payload's round trip and damage, the encoder's search,
 // and the encoder end to end.
 #include <gtest/gtest.h>
@@ -109,54 +109,126 @@ FramePatch MakePatch(uint32_t frame, std::vector<uint32_t> removed, bool attribu
   return p;
 }
 
-// The PTCH payload round-trips; every truncation, a frame or removed
-// triangle out of range, no patch, a patch that does nothing, and a patch
-// mesh without the segment's attributes are refused.
+// A strip of `count` triangles, each sharing an edge with the next.
+std::vector<Triangle> Strip(uint32_t count) {
+  std::vector<Triangle> strip;
+  for (uint32_t f = 0; f < count; ++f) strip.push_back(f % 2 ? Triangle{f + 1, f, f + 2} : Triangle{f, f + 1, f + 2});
+  return strip;
+}
+
+// Both payloads (PTCH, 1.8; PTCA, 1.9) round-trip; every truncation, a
+// frame or removed triangle out of range, no patch, a patch that does
+// nothing, and a patch mesh without the segment's attributes are refused.
 TEST(FramePatch, PayloadRoundTripsAndDamageIsRefused) {
   std::vector<FramePatch> patches = {MakePatch(1, {0, 5, 6}, true), MakePatch(4, {}, true)};
   FramePatch remove_only;
   remove_only.frame = 6;
   remove_only.removed = {17};
   patches.push_back(remove_only);
-  auto payload = EncodeFramePatches(patches);
-  ASSERT_TRUE(payload.ok()) << payload.status().ToString();
+  const std::vector<Triangle> base = Strip(18), coarse = Strip(17);
   PatchedSegmentShape shape;
   shape.frame_count = 7;
-  shape.corrected_triangles = 18;
+  shape.base_triangles = &base;
   shape.uvs = shape.colors = true;
-  auto back = DecodeFramePatches(*payload, 100, shape);
-  ASSERT_TRUE(back.ok()) << back.status().ToString();
-  ASSERT_EQ(back->size(), patches.size());
-  for (size_t i = 0; i < patches.size(); ++i) {
-    EXPECT_EQ((*back)[i].frame, patches[i].frame);
-    EXPECT_EQ((*back)[i].removed, patches[i].removed);
-    EXPECT_EQ((*back)[i].mesh.bytes, patches[i].mesh.bytes);
-    EXPECT_EQ((*back)[i].mesh.mesh.positions, patches[i].mesh.mesh.positions);
-    EXPECT_EQ((*back)[i].mesh.mesh.triangles, patches[i].mesh.mesh.triangles);
-    EXPECT_EQ(FramePatchBytes(patches[i]) > 0, true);
-  }
-  size_t sum = 0;
-  for (const FramePatch& p : patches) sum += FramePatchBytes(p);
-  EXPECT_EQ(sum + 1, payload->size()) << "the patches' bytes and the count";
+  for (PatchCoding coding : {PatchCoding::kGaps, PatchCoding::kContexts}) {
+    SCOPED_TRACE(coding == PatchCoding::kGaps ? "PTCH" : "PTCA");
+    std::vector<size_t> shares;
+    auto payload = EncodeFramePatches(patches, shape, coding, &shares);
+    ASSERT_TRUE(payload.ok()) << payload.status().ToString();
+    auto back = DecodeFramePatches(*payload, 100, shape, coding);
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    ASSERT_EQ(back->size(), patches.size());
+    ASSERT_EQ(shares.size(), patches.size());
+    size_t sum = 0;
+    for (size_t i = 0; i < patches.size(); ++i) {
+      EXPECT_EQ((*back)[i].frame, patches[i].frame);
+      EXPECT_EQ((*back)[i].removed, patches[i].removed);
+      EXPECT_EQ((*back)[i].mesh.bytes, patches[i].mesh.bytes);
+      EXPECT_EQ((*back)[i].mesh.mesh.positions, patches[i].mesh.mesh.positions);
+      EXPECT_EQ((*back)[i].mesh.mesh.triangles, patches[i].mesh.mesh.triangles);
+      EXPECT_GT(shares[i], 0u);
+      if (coding == PatchCoding::kGaps) {
+        EXPECT_EQ(shares[i], FramePatchBytes(patches[i])) << "PTCH's own bytes";
+      }
+      sum += shares[i];
+    }
+    if (coding == PatchCoding::kGaps) {
+      EXPECT_EQ(sum + 1, payload->size()) << "the patches' bytes and the count";
+    } else {
+      EXPECT_NEAR(static_cast<double>(sum), static_cast<double>(payload->size()), 4.0) << "shares of the stream";
+    }
 
-  for (size_t n = 0; n < payload->size(); ++n)
-    EXPECT_FALSE(DecodeFramePatches(payload->substr(0, n), 100, shape).ok()) << "truncated to " << n;
-  PatchedSegmentShape fewer = shape;
-  fewer.frame_count = 6;
-  EXPECT_FALSE(DecodeFramePatches(*payload, 100, fewer).ok()) << "frame 6 of 6";
-  fewer = shape;
-  fewer.corrected_triangles = 17;
-  EXPECT_FALSE(DecodeFramePatches(*payload, 100, fewer).ok()) << "triangle 17 of 17";
-  PatchedSegmentShape plain = shape;
-  plain.uvs = plain.colors = false;
-  EXPECT_FALSE(DecodeFramePatches(*payload, 100, plain).ok()) << "UVs and colours the segment has not";
-  EXPECT_FALSE(DecodeFramePatches(std::string(1, '\0'), 100, shape).ok()) << "no patch";
-  EXPECT_FALSE(DecodeFramePatches(std::string("\x01\x00\x00\x00\x00", 5), 100, shape).ok()) << "a patch doing nothing";
-  std::string trailing = *payload + std::string(1, '\0');
-  EXPECT_FALSE(DecodeFramePatches(trailing, 100, shape).ok()) << "a trailing byte";
-  // Frames out of order, refused by the writer.
-  std::swap(patches[0], patches[1]);
-  EXPECT_FALSE(EncodeFramePatches(patches).ok());
+    for (size_t n = 0; n < payload->size(); ++n)
+      EXPECT_FALSE(DecodeFramePatches(payload->substr(0, n), 100, shape, coding).ok()) << "truncated to " << n;
+    PatchedSegmentShape fewer = shape;
+    fewer.frame_count = 6;
+    EXPECT_FALSE(DecodeFramePatches(*payload, 100, fewer, coding).ok()) << "frame 6 of 6";
+    PatchedSegmentShape plain = shape;
+    plain.uvs = plain.colors = false;
+    EXPECT_FALSE(DecodeFramePatches(*payload, 100, plain, coding).ok()) << "UVs and colours the segment has not";
+    EXPECT_FALSE(DecodeFramePatches(std::string(1, '\0'), 100, shape, coding).ok()) << "no patch";
+    std::string trailing = *payload + std::string(1, '\0');
+    EXPECT_FALSE(DecodeFramePatches(trailing, 100, shape, coding).ok()) << "a trailing byte";
+    // Triangle 17 of 17: the PTCH reader refuses it; PTCA cannot name it,
+    // and the writer refuses it.
+    fewer = shape;
+    fewer.base_triangles = &coarse;
+    if (coding == PatchCoding::kGaps) {
+      EXPECT_FALSE(DecodeFramePatches(*payload, 100, fewer, coding).ok());
+    }
+    EXPECT_FALSE(EncodeFramePatches(patches, fewer, coding).ok());
+    // Frames out of order, refused by the writer.
+    std::vector<FramePatch> swapped = patches;
+    std::swap(swapped[0], swapped[1]);
+    EXPECT_FALSE(EncodeFramePatches(swapped, shape, coding).ok());
+  }
+  // A patch doing nothing: PTCH with no removed triangle and no mesh; PTCA
+  // with no mesh and a stream that removes nothing (that of a patch with a
+  // mesh and no removed triangle).
+  EXPECT_FALSE(DecodeFramePatches(std::string("\x01\x00\x00\x00\x00", 5), 100, shape, PatchCoding::kGaps).ok());
+  const FramePatch adds_only = MakePatch(2, {}, true);
+  auto adds = EncodeFramePatches({adds_only}, shape, PatchCoding::kContexts);
+  ASSERT_TRUE(adds.ok());
+  const size_t mesh_bytes = adds_only.mesh.bytes.size();
+  const size_t framing = 2 + (mesh_bytes < 128 ? 1 : mesh_bytes < 16384 ? 2 : 3) + mesh_bytes + 1;
+  ASSERT_LT(framing, adds->size());
+  const std::string does_nothing = std::string("\x01\x02\x00\x00", 4) + adds->substr(framing);
+  auto refused = DecodeFramePatches(does_nothing, 100, shape, PatchCoding::kContexts);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("neither removes nor adds"), std::string::npos) << refused.status().ToString();
+}
+
+// PTCA's removed sets cost much less than PTCH's gaps where patches are
+// connected regions that persist from frame to frame: 30 patches of a
+// 400-triangle strip, each removing a run of 40 that moves by 2 a frame.
+TEST(FramePatch, ContextCodedRemovedSetsAreSmallerThanGaps) {
+  const std::vector<Triangle> base = Strip(400);
+  PatchedSegmentShape shape;
+  shape.frame_count = 31;
+  shape.base_triangles = &base;
+  std::vector<FramePatch> patches;
+  for (uint32_t t = 1; t <= 30; ++t) {
+    FramePatch p;
+    p.frame = t;
+    for (uint32_t f = 100 + 2 * t; f < 140 + 2 * t; ++f) p.removed.push_back(f);
+    patches.push_back(p);
+  }
+  auto gaps = EncodeFramePatches(patches, shape, PatchCoding::kGaps);
+  auto contexts = EncodeFramePatches(patches, shape, PatchCoding::kContexts);
+  ASSERT_TRUE(gaps.ok() && contexts.ok());
+  EXPECT_LT(contexts->size() * 4, gaps->size()) << contexts->size() << " vs " << gaps->size();
+  auto back = DecodeFramePatches(*contexts, 0, shape, PatchCoding::kContexts);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  for (size_t i = 0; i < patches.size(); ++i) EXPECT_EQ((*back)[i].removed, patches[i].removed);
+  // Subdivided (levels 1): the same sets on the children, some of them.
+  shape.subdivision_levels = 1;
+  for (FramePatch& p : patches)
+    for (uint32_t& f : p.removed) f = 4 * f + (f % 3);
+  auto children = EncodeFramePatches(patches, shape, PatchCoding::kContexts);
+  ASSERT_TRUE(children.ok());
+  back = DecodeFramePatches(*children, 0, shape, PatchCoding::kContexts);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  for (size_t i = 0; i < patches.size(); ++i) EXPECT_EQ((*back)[i].removed, patches[i].removed);
 }
 
 // The encoder's search on a frame whose decoded surface is right except for
@@ -255,8 +327,9 @@ TEST(FramePatch, SearchCoversWhatTheDecodedFrameMisses) {
 // chords miss: with patches one tracked segment holds the frames in fewer
 // bytes than the restarts take; every decoded frame is within the bound
 // (100k samples, every vertex, centroid and edge midpoint); the file reads
-// back and writes byte for byte; a 1.7 reader (PTCH skipped as unknown)
-// decodes the corrected frames unpatched; damage to PTCH is refused naming it.
+// back and writes byte for byte; a reader that does not know the patches'
+// chunk (PTCA before 1.9, PTCH before 1.8: skipped as unknown) decodes the
+// corrected frames unpatched; damage to it is refused naming it.
 TEST(LocalPatches, KeepTheSegmentWithinTheBoundInFewerBytes) {
   constexpr double kBound = 0.2;
   test::TempDir dir;
@@ -274,14 +347,16 @@ TEST(LocalPatches, KeepTheSegmentWithinTheBoundInFewerBytes) {
   ASSERT_TRUE(restarted.ok()) << restarted.status().ToString();
   EXPECT_GT(report.patched_frames, 0u);
   EXPECT_EQ(restart_report.patched_frames, 0u);
-  EXPECT_EQ(test::CountChunks(*restarted, "PTCH"), 0u);
-  ASSERT_GT(test::CountChunks(*bytes, "PTCH"), 0u);
+  // The patches in one chunk per segment, PTCA or PTCH, whichever is smaller.
+  EXPECT_EQ(test::CountChunks(*restarted, "PTCA") + test::CountChunks(*restarted, "PTCH"), 0u);
+  ASSERT_EQ(test::CountChunks(*bytes, "PTCA") + test::CountChunks(*bytes, "PTCH"), report.segments);
   EXPECT_LT(report.segments, restart_report.segments);
   EXPECT_LT(bytes->size(), restarted->size());
   size_t patch_bytes = 0;
   for (const FrameQuality& q : report.frame_quality) patch_bytes += q.patch_bytes;
   EXPECT_GT(patch_bytes, 0u);
-  EXPECT_GE(report.bytes_patches, patch_bytes - report.patched_frames) << "the chunk holds every patch";
+  EXPECT_NEAR(static_cast<double>(report.bytes_patches), static_cast<double>(patch_bytes),
+              4.0 * report.segments) << "the frames' shares of the chunks";
 
   auto decoded = ReadContainer(*bytes);
   ASSERT_TRUE(decoded.ok()) << decoded.status().ToString();
@@ -303,7 +378,7 @@ TEST(LocalPatches, KeepTheSegmentWithinTheBoundInFewerBytes) {
       if (t >= s.first_frame && t < s.first_frame + s.frame_count && FindFramePatch(s, t - s.first_frame)) {
         ++patched_frames;
         EXPECT_NE(frame->triangles.size(), s.CorrectedMesh().triangles.size()) << "frame " << t;
-        EXPECT_EQ(report.frame_quality[t].patch_bytes, FramePatchBytes(*FindFramePatch(s, t - s.first_frame)));
+        EXPECT_GT(report.frame_quality[t].patch_bytes, 0u) << "frame " << t;
       }
   }
   EXPECT_EQ(patched_frames, report.patched_frames);
@@ -315,13 +390,13 @@ TEST(LocalPatches, KeepTheSegmentWithinTheBoundInFewerBytes) {
   EXPECT_EQ(gltf.patched_frames, report.patched_frames);
   EXPECT_GT(gltf.patch_error_pct, 0.0);
 
-  // A 1.7 reader: PTCH is a chunk it does not know (renamed here).
+  // An older reader: the patches' chunk is one it does not know (renamed here).
   const std::string plain = test::WithoutFrameIndex(*bytes);
   auto chunks = ListChunks(plain);
   ASSERT_TRUE(chunks.ok());
   const ChunkInfo* ptch = nullptr;
   for (const ChunkInfo& c : *chunks)
-    if (c.type == "PTCH") ptch = &c;
+    if (c.type == "PTCA" || c.type == "PTCH") ptch = &c;
   ASSERT_NE(ptch, nullptr);
   std::string renamed = plain;
   renamed.replace(ptch->offset, 4, "ptcx");
@@ -341,7 +416,7 @@ TEST(LocalPatches, KeepTheSegmentWithinTheBoundInFewerBytes) {
   for (size_t n : {size_t{0}, size_t{1}, size_t{3}, payload.size() / 2, payload.size() - 1}) {
     auto read = ReadContainer(test::WithChunkPayload(plain, *ptch, payload.substr(0, n)));
     ASSERT_FALSE(read.ok()) << "truncated to " << n;
-    EXPECT_NE(read.status().message().find("PTCH"), std::string::npos) << read.status().ToString();
+    EXPECT_NE(read.status().message().find(ptch->type), std::string::npos) << read.status().ToString();
   }
   std::printf("[ patches ] bound %.1f %%: %zu segments, %zu patched frames (%zu B of patches), %zu B; "
               "restarting instead: %zu segments, %zu B\n",

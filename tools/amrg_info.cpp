@@ -48,7 +48,7 @@ Parts CountParts(const std::vector<ChunkInfo>& chunks) {
     else if (c.type == "TRCK") p.tracks += c.length;
     else if (c.type == "GRPH") p.graph += c.length;
     else if (amrg::IsCorrectionsChunk(c.type)) p.corrections += c.length;
-    else if (c.type == "PTCH") p.patches += c.length;
+    else if (c.type == "PTCH" || c.type == "PTCA") p.patches += c.length;
     else if (c.type == "FIDX") p.frame_index += c.length;
     else p.header += c.length;  // HEAD, MATL, SEGM, END
   }

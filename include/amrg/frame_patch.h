@@ -1,4 +1,5 @@
-// Stage 6d: local patches of remeshed frames (the PTCH chunk, format 1.8).
+// Stage 6d: local patches of remeshed frames (the PTCA chunk, format 1.9;
+// PTCH in 1.8).
 //
 // A tracked segment holds while its pose layer, corrected along the normals,
 // stays within the bound of every frame's surface. Where it fails, it mostly
@@ -45,22 +46,52 @@ const FramePatch* FindFramePatch(const EncodedSegment& segment, uint32_t frame);
 // frame's (UVs, colours: both or neither).
 Status ApplyFramePatch(const FramePatch& patch, Frame& frame);
 
-// PTCH payload (docs/FORMAT.md §PTCH) of a segment's patches.
-StatusOr<std::string> EncodeFramePatches(const std::vector<FramePatch>& patches);
-// What a PTCH payload is decoded against: the segment's frame count, its
-// corrected mesh's triangles and attributes, the sequence's materials (MATL;
-// 0 without).
+// How a patches chunk codes the triangles each patch removes.
+enum class PatchCoding {
+  kGaps,      // PTCH (1.8): each removed triangle as a varint, its gap from the one before
+  kContexts,  // PTCA (1.9): one range-coded stream of every patch's removed set, bit by bit
+              // in the context of the base triangle's neighbours and the previous patch
+};
+
+// What a patches chunk is coded against: the segment's frame count, its
+// corrected mesh (the base mesh's triangles subdivided `subdivision_levels`
+// times, each base triangle's 4^levels children consecutive), its
+// attributes, the sequence's materials (MATL; 0 without).
 struct PatchedSegmentShape {
   uint32_t frame_count = 0;
-  uint64_t corrected_triangles = 0;
+  const std::vector<Triangle>* base_triangles = nullptr;
+  uint32_t subdivision_levels = 0;
   bool uvs = false, colors = false;
   uint32_t material_count = 0;
+  uint64_t corrected_triangles() const;
 };
-// Decodes a PTCH payload (file offset `offset`, for messages). Each patch
-// mesh is decoded within `budget` (DecodeBaseMesh), all of them within its
-// max_triangles.
+// The shape of `segment` (its base mesh decoded, its subdivision levels set).
+PatchedSegmentShape ShapeOfPatchedSegment(const EncodedSegment& segment, uint32_t material_count);
+
+// PTCH or PTCA payload (docs/FORMAT.md §PTCH, §PTCA) of a segment's
+// patches. `patch_bytes`, where given, receives each patch's share of it:
+// its own bytes, and under kContexts its part of the removed triangles'
+// stream by the bits its decisions cost.
+StatusOr<std::string> EncodeFramePatches(const std::vector<FramePatch>& patches, const PatchedSegmentShape& shape,
+                                         PatchCoding coding = PatchCoding::kContexts,
+                                         std::vector<size_t>* patch_bytes = nullptr);
+// What a writer stores: the smaller of the two payloads. PTCA is smaller
+// wherever the patches remove regions (samba_tvm at E 0.5: 9.5 KB of gaps
+// → 2.8 KB), PTCH where they remove a few scattered triangles of a large
+// mesh (PTCA spends at least 0.011 bit, the least an adaptive decision
+// costs, on each base triangle of each patch).
+struct EncodedPatches {
+  PatchCoding coding = PatchCoding::kContexts;
+  std::string payload;
+  std::vector<size_t> patch_bytes;  // each patch's share of it
+};
+StatusOr<EncodedPatches> EncodeSmallerFramePatches(const std::vector<FramePatch>& patches,
+                                                   const PatchedSegmentShape& shape);
+// Decodes a PTCH or PTCA payload (file offset `offset`, for messages). Each
+// patch mesh is decoded within `budget` (DecodeBaseMesh), all of them within
+// its max_triangles.
 StatusOr<std::vector<FramePatch>> DecodeFramePatches(std::string_view payload, uint64_t offset,
-                                                     const PatchedSegmentShape& shape,
+                                                     const PatchedSegmentShape& shape, PatchCoding coding,
                                                      const DecodeBudget& budget = {});
 
 // ---------------------------------------------------------------------------
@@ -114,7 +145,9 @@ StatusOr<std::optional<BuiltPatch>> BuildFramePatch(const Frame& input, const Su
                                                     const Frame& decoded, uint32_t frame,
                                                     const PatchOptions& options);
 
-// Bytes the patch takes in the PTCH payload.
+// Bytes the patch would take in a PTCH payload, coded alone: what the
+// encoder weighs against a restart. Its share of PTCA is smaller where it
+// removes more than a few triangles (the removed ones cost about a third).
 size_t FramePatchBytes(const FramePatch& patch);
 
 }  // namespace amrg

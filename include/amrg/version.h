@@ -26,6 +26,6 @@ constexpr const char* kVersionString = "0.1.0";
 
 // .amrg bitstream version: the newest this library writes (and reads).
 constexpr uint8_t kFormatMajor = 1;
-constexpr uint8_t kFormatMinor = 8;
+constexpr uint8_t kFormatMinor = 9;
 
 }  // namespace amrg
