@@ -394,6 +394,91 @@ void DijkstraDistances(const EdgeGraph& graph, uint32_t source, std::vector<doub
 
 namespace {
 
+// The nodes along the mesh's longest box axis (ties by id): an order in
+// which most shortest paths of a body run one way, so that the sweeps below
+// settle in a few passes (samba frame 0: 11 against 12–22 in id order).
+std::vector<uint32_t> SweepOrder(const CleanMesh& mesh, const std::vector<uint32_t>& seed) {
+  std::vector<uint32_t> order(seed.size());
+  for (uint32_t v = 0; v < order.size(); ++v) order[v] = v;
+  if (seed.empty()) return order;
+  Vec3 lo = mesh.positions[seed[0]], hi = lo;
+  for (uint32_t s : seed) lo = lo.cwiseMin(mesh.positions[s]), hi = hi.cwiseMax(mesh.positions[s]);
+  int axis = 0;
+  (hi - lo).maxCoeff(&axis);
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+    const double pa = mesh.positions[seed[a]][axis], pb = mesh.positions[seed[b]][axis];
+    return pa != pb ? pa < pb : a < b;
+  });
+  return order;
+}
+
+// Sweeps before MultiSourceDistances gives up on a shape whose paths wind
+// against every order (a coiled tube) and runs Dijkstra per source instead.
+constexpr int kMaxSweeps = 48;
+
+}  // namespace
+
+// Gauss–Seidel sweeps over `order`,
+// forwards and backwards in turn, each node taking the least over its
+// edges of the neighbour's distance plus the edge for all sources in one
+// vectorised pass, only where a neighbour changed since it was last done;
+// until nothing changes. That fixed point is Dijkstra's result to the bit:
+// both are the least, over the paths, of the left-to-right floating-point
+// sum of the path's edges (rounding is monotone, the lengths non-negative),
+// which the test MuProxy.SweptDistancesAreDijkstras checks. μ on samba
+// frame 0, one core (bench_graph Mu/samba/1): 12.9 ms with 32 Dijkstra
+// runs, 6.2 ms so (11 sweeps, ~6 visits a node, all 32 points in each).
+std::vector<double> MultiSourceDistances(const EdgeGraph& graph, const std::vector<uint32_t>& sources,
+                                         const std::vector<uint32_t>& order) {
+  const size_t m = graph.offsets.size() - 1, L = sources.size();
+  std::vector<double> d(m * L, kInfinity), before(L);
+  std::vector<uint8_t> pending(m, 0);
+  auto mark_neighbours = [&](uint32_t v) {
+    for (uint32_t e = graph.offsets[v]; e < graph.offsets[v + 1]; ++e) pending[graph.targets[e]] = 1;
+  };
+  for (size_t l = 0; l < L; ++l) {
+    d[size_t{sources[l]} * L + l] = 0;
+    mark_neighbours(sources[l]);
+  }
+  auto visit = [&](uint32_t v) -> bool {
+    if (!pending[v]) return false;
+    pending[v] = 0;
+    double* dv = &d[size_t{v} * L];
+    std::copy(dv, dv + L, before.begin());
+    for (uint32_t e = graph.offsets[v]; e < graph.offsets[v + 1]; ++e) {
+      const double* du = &d[size_t{graph.targets[e]} * L];
+      const double w = graph.lengths[e];
+      for (size_t l = 0; l < L; ++l) {
+        const double via = du[l] + w;
+        dv[l] = via < dv[l] ? via : dv[l];
+      }
+    }
+    if (std::equal(dv, dv + L, before.begin())) return false;
+    mark_neighbours(v);
+    return true;
+  };
+  for (int sweep = 0;; ++sweep) {
+    bool changed = false;
+    if (sweep % 2 == 0) {
+      for (uint32_t v : order) changed |= visit(v);
+    } else {
+      for (size_t k = order.size(); k-- > 0;) changed |= visit(order[k]);
+    }
+    if (!changed) return d;
+    if (sweep + 1 == kMaxSweeps) break;
+  }
+  std::vector<double> one;
+  VertexHeap heap(m);
+  for (size_t l = 0; l < L; ++l) {
+    heap.Reset();
+    RunDijkstra(graph, sources[l], one, heap);
+    for (size_t node = 0; node < m; ++node) d[node * L + l] = one[node];
+  }
+  return d;
+}
+
+namespace {
+
 // The trivial proxy: every vertex its own node, on the full edge graph.
 MuProxy IdentityProxy(EdgeGraph graph) {
   const size_t n = graph.offsets.size() - 1;
@@ -446,8 +531,8 @@ StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options) {
     for (uint32_t b : FarthestPointSample(mesh, members[c], vertex_area, k)) field.base_points.push_back(b);
   }
 
-  // The hot loop: one Dijkstra per base point over the proxy's nodes (or
-  // every vertex), stored node-major: node_distance[node * K + i].
+  // The hot loop: the distances from every base point over the proxy's
+  // nodes (or every vertex), node-major: node_distance[node * K + i].
   const size_t K = field.base_points.size();
   const bool use_proxy = n >= static_cast<size_t>(options.proxy_min_vertices_per_base_point) * K;
   EdgeGraph mesh_edges;
@@ -460,24 +545,31 @@ StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options) {
   }
   const EdgeGraph& smoothing_graph = use_proxy ? mesh_edges : proxy.graph;
   const size_t m = proxy.seed.size();
-  std::vector<double> node_distance(m * K);
-  auto distances_from = [&](const tbb::blocked_range<size_t>& range) {
-    std::vector<double> d;
-    VertexHeap heap(m);
-    for (size_t i = range.begin(); i < range.end(); ++i) {
-      heap.Reset();
-      RunDijkstra(proxy.graph, proxy.cluster[field.base_points[i]], d, heap);
-      for (size_t node = 0; node < m; ++node) node_distance[node * K + i] = d[node];
-    }
+  std::vector<uint32_t> sources(K);
+  for (size_t i = 0; i < K; ++i) sources[i] = proxy.cluster[field.base_points[i]];
+  const std::vector<uint32_t> order = SweepOrder(mesh, proxy.seed);
+  // Two halves of the base points on two threads where asked: each half's
+  // sweeps are their own, so the distances do not depend on the split.
+  const size_t halves = options.threads == 1 || K < 16 ? 1 : 2;
+  std::vector<double> node_distance;
+  if (halves == 1) node_distance = MultiSourceDistances(proxy.graph, sources, order);
+  else node_distance.resize(m * K);
+  auto half = [&](size_t h) {
+    const size_t begin = K * h / halves, end = K * (h + 1) / halves;
+    const std::vector<uint32_t> part(sources.begin() + begin, sources.begin() + end);
+    const std::vector<double> d = MultiSourceDistances(proxy.graph, part, order);
+    const size_t L = end - begin;
+    for (size_t node = 0; node < m; ++node)
+      std::copy(&d[node * L], &d[node * L] + L, &node_distance[node * K + begin]);
   };
-  auto run = [&] { tbb::parallel_for(tbb::blocked_range<size_t>(0, K, 1), distances_from); };
-  if (options.threads == 1) {
-    distances_from(tbb::blocked_range<size_t>(0, K));  // one thread: no scheduler to start
-  } else if (options.threads > 0) {
-    tbb::task_arena arena(options.threads);
-    arena.execute(run);
-  } else {
-    run();
+  if (halves > 1) {
+    auto run = [&] { tbb::parallel_for(size_t{0}, halves, half); };
+    if (options.threads > 0) {
+      tbb::task_arena arena(options.threads);
+      arena.execute(run);
+    } else {
+      run();
+    }
   }
 
   // g(v, b_i), carried back: the least, over the nodes v reaches, of the

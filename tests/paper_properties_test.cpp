@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <numeric>
@@ -280,6 +281,77 @@ TEST(MuProxy, ClustersAreASeedAndItsNeighbours) {
   std::vector<double> d;
   DijkstraDistances(proxy.graph, 0, d);
   for (size_t node = 0; node < m; ++node) ASSERT_TRUE(std::isfinite(d[node])) << "node " << node;
+}
+
+// The multi-source sweeps give Dijkstra's distances to the bit: on the
+// star's proxy and full edge graph (with its shortcuts), on each shared
+// sequence's proxy, in μ's order, in id order and in a scrambled order;
+// and on a chain visited in an order that advances one node a sweep, past
+// the sweeps' limit, where Dijkstra per source takes over.
+void ExpectSweptDistancesAreDijkstras(const EdgeGraph& graph, const std::vector<uint32_t>& sources,
+                                      const std::vector<uint32_t>& order, const char* what) {
+  const std::vector<double> swept = MultiSourceDistances(graph, sources, order);
+  const size_t m = graph.offsets.size() - 1, S = sources.size();
+  ASSERT_EQ(swept.size(), m * S) << what;
+  std::vector<double> d;
+  size_t differing = 0;
+  for (size_t s = 0; s < S; ++s) {
+    DijkstraDistances(graph, sources[s], d);
+    for (size_t node = 0; node < m; ++node)
+      differing += std::memcmp(&d[node], &swept[node * S + s], sizeof(double)) != 0;
+  }
+  EXPECT_EQ(differing, 0u) << what << ": distances not Dijkstra's bits";
+}
+
+TEST(MuProxy, SweptDistancesAreDijkstras) {
+  std::vector<Frame> frames = {MakeStarFigure(5)};
+  for (const char* sequence : {"samba", "samba_tvm", "cesiumman_walk_tvm"}) {
+    const std::string path = std::string(AMRG_SHARED_DATA_DIR) + "/" + sequence + "/frame_0000.obj.gz";
+    if (!std::filesystem::exists(path)) continue;
+    auto frame = ReadFrame(path);
+    ASSERT_TRUE(frame.ok()) << frame.status().ToString();
+    frames.push_back(std::move(frame).value());
+  }
+  for (const Frame& frame : frames) {
+    auto clean = CleanFrame(frame);
+    ASSERT_TRUE(clean.ok());
+    auto mu = ComputeMu(*clean);
+    ASSERT_TRUE(mu.ok());
+    const EdgeGraph edges = BuildMeshEdgeGraph(*clean);
+    const MuProxy proxy = BuildMuProxy(*clean, edges, mu->base_points);
+    std::vector<uint32_t> sources;
+    for (uint32_t b : mu->base_points) sources.push_back(proxy.cluster[b]);
+    std::vector<uint32_t> ids(proxy.seed.size());
+    std::iota(ids.begin(), ids.end(), 0u);
+    std::vector<uint32_t> by_height = ids, scrambled = ids;
+    std::sort(by_height.begin(), by_height.end(), [&](uint32_t a, uint32_t b) {
+      return clean->positions[proxy.seed[a]].y() < clean->positions[proxy.seed[b]].y();
+    });
+    for (size_t i = 0; i < scrambled.size(); ++i) std::swap(scrambled[i], scrambled[(i * 7919) % scrambled.size()]);
+    ExpectSweptDistancesAreDijkstras(proxy.graph, sources, by_height, "proxy, by height");
+    ExpectSweptDistancesAreDijkstras(proxy.graph, sources, ids, "proxy, id order");
+    ExpectSweptDistancesAreDijkstras(proxy.graph, sources, scrambled, "proxy, scrambled");
+    if (frame.vertex_count() < 5000) {
+      const EdgeGraph full = BuildEdgeGraph(*clean);
+      std::vector<uint32_t> all(full.offsets.size() - 1);
+      std::iota(all.begin(), all.end(), 0u);
+      ExpectSweptDistancesAreDijkstras(full, mu->base_points, all, "full graph with shortcuts");
+    }
+  }
+  // A chain 0-1-...-199 from node 0, visited evens then odds: a sweep
+  // settles about two more nodes, so the limit is reached and Dijkstra runs.
+  EdgeGraph chain;
+  const uint32_t n = 200;
+  chain.offsets.push_back(0);
+  for (uint32_t v = 0; v < n; ++v) {
+    if (v > 0) chain.targets.push_back(v - 1), chain.lengths.push_back(0.1 * (v % 3 + 1));
+    if (v + 1 < n) chain.targets.push_back(v + 1), chain.lengths.push_back(0.1 * ((v + 1) % 3 + 1));
+    chain.offsets.push_back(static_cast<uint32_t>(chain.targets.size()));
+  }
+  std::vector<uint32_t> interleaved;
+  for (uint32_t v = 0; v < n; v += 2) interleaved.push_back(v);
+  for (uint32_t v = 1; v < n; v += 2) interleaved.push_back(v);
+  ExpectSweptDistancesAreDijkstras(chain, {0, 199, 77}, interleaved, "interleaved chain");
 }
 
 TEST(MuProxy, IsCloseToTheFullGraph) {

@@ -12,8 +12,9 @@
 // Base points: farthest-point sampling in 3D within each component, started
 // at the vertex farthest from the component's area centroid, so the choice
 // moves with the mesh under rotation, translation and uniform scale. Each
-// component gets K · area share of them (at least 4). The K Dijkstra runs are
-// independent and run in parallel; each writes its own slot and slots are
+// component gets K · area share of them (at least 4). The distances from all
+// K base points come from one multi-source sweep (MultiSourceDistances; two
+// halves of the points on two threads); each writes its own slot and slots are
 // summed in base-point order, so the result is identical for any thread count.
 //
 // The proxy (meshes of at least 128 vertices per base point): the Dijkstra
@@ -85,6 +86,13 @@ MuProxy BuildMuProxy(const CleanMesh& mesh, const EdgeGraph& mesh_edges, const s
 
 // Single-source Dijkstra distances (infinity where unreachable).
 void DijkstraDistances(const EdgeGraph& graph, uint32_t source, std::vector<double>& distance);
+
+// The shortest-path distances from every source at once, node-major
+// (d[node * S + s], S = sources.size()), by sweeps over `order` (each node
+// once): DijkstraDistances' values to the bit for any order; a good one
+// (μ's: along the mesh's longest axis) takes fewer sweeps.
+std::vector<double> MultiSourceDistances(const EdgeGraph& graph, const std::vector<uint32_t>& sources,
+                                         const std::vector<uint32_t>& order);
 
 // Per-vertex area: a third of each incident kept triangle.
 std::vector<double> VertexAreas(const CleanMesh& mesh);
