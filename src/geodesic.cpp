@@ -1,9 +1,6 @@
 // Stage 2: μ, the integral geodesic function. See include/amrg/geodesic.h.
 #include "amrg/geodesic.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cmath>
@@ -544,33 +541,13 @@ StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options) {
     proxy = IdentityProxy(BuildEdgeGraph(mesh));
   }
   const EdgeGraph& smoothing_graph = use_proxy ? mesh_edges : proxy.graph;
-  const size_t m = proxy.seed.size();
   std::vector<uint32_t> sources(K);
   for (size_t i = 0; i < K; ++i) sources[i] = proxy.cluster[field.base_points[i]];
   const std::vector<uint32_t> order = SweepOrder(mesh, proxy.seed);
-  // Two halves of the base points on two threads where asked: each half's
-  // sweeps are their own, so the distances do not depend on the split.
-  const size_t halves = options.threads == 1 || K < 16 ? 1 : 2;
-  std::vector<double> node_distance;
-  if (halves == 1) node_distance = MultiSourceDistances(proxy.graph, sources, order);
-  else node_distance.resize(m * K);
-  auto half = [&](size_t h) {
-    const size_t begin = K * h / halves, end = K * (h + 1) / halves;
-    const std::vector<uint32_t> part(sources.begin() + begin, sources.begin() + end);
-    const std::vector<double> d = MultiSourceDistances(proxy.graph, part, order);
-    const size_t L = end - begin;
-    for (size_t node = 0; node < m; ++node)
-      std::copy(&d[node * L], &d[node * L] + L, &node_distance[node * K + begin]);
-  };
-  if (halves > 1) {
-    auto run = [&] { tbb::parallel_for(size_t{0}, halves, half); };
-    if (options.threads > 0) {
-      tbb::task_arena arena(options.threads);
-      arena.execute(run);
-    } else {
-      run();
-    }
-  }
+  // One thread: two halves of the base points on two (each half swept on
+  // its own) took samba frame 0's μ from 6.2 to 5.9 ms warm and made a
+  // one-frame process slower (24.7 → 26.2 ms: the thread, its heap arena).
+  const std::vector<double> node_distance = MultiSourceDistances(proxy.graph, sources, order);
 
   // g(v, b_i), carried back: the least, over the nodes v reaches, of the
   // node's distance plus the way to its seed (on the identity proxy, the

@@ -3,7 +3,9 @@
 // Builds μ and the augmented multiresolution Reeb graph of one mesh, prints a
 // summary (nodes and edges per level, root attributes, time per stage) and
 // optionally writes the graph as JSON and a PLY to look at in MeshLab.
+#include <algorithm>
 #include <cstdio>
+#include <filesystem>
 #include <sstream>
 
 #include "amrg/clean.h"
@@ -113,9 +115,20 @@ int main(int argc, char** argv) {
     if (!ply_path.empty()) AMRG_RETURN_IF_ERROR(cli::CheckOutputPath(ply_path, common.force));
     mu_options.threads = common.threads;
 
+    // One frame in a fresh process: its heap mapped up front (PrefaultHeap),
+    // about what the read takes (3 bytes per byte of OBJ text; a .gz holds
+    // about 4 of them per byte) and then what cleaning, μ and the graph take
+    // (150 bytes per triangle): samba frame 0 1 228 → 230 page faults,
+    // 30.9 → 25.3 ms (docs/PERFORMANCE.md).
+    constexpr size_t kMaxPrefault = size_t{64} << 20;
+    std::error_code size_error;
+    const uintmax_t file_bytes = std::filesystem::file_size(input, size_error);
+    const bool gz = input.size() > 3 && input.compare(input.size() - 3, 3, ".gz") == 0;
+    if (!size_error) cli::PrefaultHeap(std::min<uintmax_t>(kMaxPrefault, 3 * (gz ? 4 : 1) * file_bytes));
     cli::Timer timer;
     ReadReport read_report;
     AMRG_ASSIGN_OR_RETURN(Frame frame, ReadFrame(input, &read_report));
+    cli::PrefaultHeap(std::min<size_t>(kMaxPrefault, 150 * frame.triangle_count()));
     const double t_read = timer.Millis();
     timer.Reset();
     AMRG_ASSIGN_OR_RETURN(CleanMesh mesh, CleanFrame(frame));

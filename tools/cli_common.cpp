@@ -1,6 +1,9 @@
 #include "cli_common.h"
 
 #include <malloc.h>
+#include <cstdint>
+#include <cstdlib>
+#include <sys/mman.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -91,6 +94,21 @@ void KeepFreedMemory() {
   mallopt(M_MMAP_THRESHOLD, kKeep);
   mallopt(M_TRIM_THRESHOLD, kKeep);
   mallopt(M_TOP_PAD, 16 << 20);
+}
+
+void PrefaultHeap(size_t bytes) {
+#ifdef MADV_POPULATE_WRITE
+  const long page = sysconf(_SC_PAGESIZE);
+  if (page <= 0 || bytes < 2 * static_cast<size_t>(page)) return;
+  char* block = static_cast<char*>(std::malloc(bytes));
+  if (block == nullptr) return;
+  const uintptr_t first = (reinterpret_cast<uintptr_t>(block) + page - 1) / page * page;
+  const uintptr_t last = (reinterpret_cast<uintptr_t>(block) + bytes) / page * page;
+  if (last > first) (void)madvise(reinterpret_cast<void*>(first), last - first, MADV_POPULATE_WRITE);
+  std::free(block);
+#else
+  (void)bytes;
+#endif
 }
 
 int RunTool(int argc, char** argv, CLI::App& app, const std::function<Status()>& body) {

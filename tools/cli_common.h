@@ -79,6 +79,13 @@ int ExitCodeFor(const Status& status);
 // (bench/tool_allocator.cpp), so that they measure what a tool sees.
 void KeepFreedMemory();
 
+// Maps `bytes` of heap in one call (madvise MADV_POPULATE_WRITE) and frees
+// them into the heap, where KeepFreedMemory keeps them: a one-shot run's
+// later allocations then reuse mapped pages instead of faulting each in on
+// first touch (about 4 µs a fault on this VM, a tenth of amrg-graph on a
+// 20k-triangle frame). No-op where the kernel lacks the call (before 5.14).
+void PrefaultHeap(size_t bytes);
+
 // Parses argv (CLI11 errors/--help handled as CLI11 does), applies the common
 // options found in `app` (if AddCommonOptions was called), runs `body`,
 // prints "error: ..." for a failed Status or an escaped exception, and

@@ -13,9 +13,8 @@
 // at the vertex farthest from the component's area centroid, so the choice
 // moves with the mesh under rotation, translation and uniform scale. Each
 // component gets K · area share of them (at least 4). The distances from all
-// K base points come from one multi-source sweep (MultiSourceDistances; two
-// halves of the points on two threads); each writes its own slot and slots are
-// summed in base-point order, so the result is identical for any thread count.
+// K base points come from one multi-source sweep (MultiSourceDistances, one
+// thread); each has its own slot and slots are summed in base-point order.
 //
 // The proxy (meshes of at least 128 vertices per base point): the Dijkstra
 // runs were most of μ's time, so they run on a coarser graph, clusters of a
@@ -43,7 +42,9 @@ struct MuOptions {
   // features: the 2.5k-vertex star differs by up to 0.1 in μ_N). 0: always
   // the proxy; a huge value: never.
   int proxy_min_vertices_per_base_point = 128;
-  int threads = 0;       // 0: all hardware threads
+  // 0: all hardware threads. μ itself runs on one (a second did not pay,
+  // geodesic.cpp); the encoder's other stages read it from here.
+  int threads = 0;
   // μ is diffused over σ = smoothing x base-point spacing to remove the
   // ripple of the K-point quadrature (see geodesic.cpp); 0 disables.
   double smoothing = 0.2;
