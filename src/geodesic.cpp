@@ -139,7 +139,7 @@ EdgeGraph BuildEdgeGraph(const CleanMesh& mesh) {
   return EdgesToGraph(edges, n);
 }
 
-EdgeGraph BuildMeshEdgeGraph(const CleanMesh& mesh) {
+EdgeGraph BuildMeshEdgeGraph(const CleanMesh& mesh, bool with_lengths) {
   // Each vertex's neighbours are the other corners of its triangles, each
   // once (a stamp per vertex), in triangle order.
   const size_t n = mesh.positions.size();
@@ -169,6 +169,7 @@ EdgeGraph BuildMeshEdgeGraph(const CleanMesh& mesh) {
     }
     g.offsets[v + 1] = static_cast<uint32_t>(g.targets.size());
   }
+  if (!with_lengths) return g;
   g.lengths.resize(g.targets.size());
   for (uint32_t v = 0; v < n; ++v)
     for (uint32_t k = g.offsets[v]; k < g.offsets[v + 1]; ++k)
@@ -535,7 +536,7 @@ StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options) {
   EdgeGraph mesh_edges;
   MuProxy proxy;
   if (use_proxy) {
-    mesh_edges = BuildMeshEdgeGraph(mesh);
+    mesh_edges = BuildMeshEdgeGraph(mesh, /*with_lengths=*/false);  // the proxy and the low-pass need neighbours
     proxy = BuildMuProxy(mesh, mesh_edges, field.base_points);
   } else {
     proxy = IdentityProxy(BuildEdgeGraph(mesh));
@@ -602,10 +603,20 @@ StatusOr<MuField> ComputeMu(const CleanMesh& mesh, const MuOptions& options) {
   // reach σ = sqrt(S⟨ℓ²⟩/2); S is chosen for σ = smoothing x spacing, with
   // spacing = sqrt(graph area / K).
   int steps = 0;
-  if (options.smoothing > 0 && !smoothing_graph.lengths.empty()) {
+  if (options.smoothing > 0 && !smoothing_graph.targets.empty()) {
+    // The edges' lengths in graph order (the mesh's edges, measured here,
+    // under the proxy).
     double sum_sq = 0;
-    for (double l : smoothing_graph.lengths) sum_sq += l * l;
-    const double mean_sq = sum_sq / smoothing_graph.lengths.size();
+    if (use_proxy) {
+      for (uint32_t v = 0; v < n; ++v)
+        for (uint32_t k = smoothing_graph.offsets[v]; k < smoothing_graph.offsets[v + 1]; ++k) {
+          const double l = (mesh.positions[v] - mesh.positions[smoothing_graph.targets[k]]).norm();
+          sum_sq += l * l;
+        }
+    } else {
+      for (double l : smoothing_graph.lengths) sum_sq += l * l;
+    }
+    const double mean_sq = sum_sq / smoothing_graph.targets.size();
     const double sigma = options.smoothing * std::sqrt(graph_area / K);
     steps = std::min(options.max_smoothing_steps, static_cast<int>(std::lround(2.0 * sigma * sigma / mean_sq)));
   }

@@ -71,8 +71,9 @@ struct EdgeGraph {
 };
 EdgeGraph BuildEdgeGraph(const CleanMesh& mesh);
 
-// Mesh edges alone, each once per direction, with their lengths.
-EdgeGraph BuildMeshEdgeGraph(const CleanMesh& mesh);
+// Mesh edges alone, each once per direction, with their lengths (or
+// without: `lengths` left empty).
+EdgeGraph BuildMeshEdgeGraph(const CleanMesh& mesh, bool with_lengths = true);
 
 // The proxy graph μ's Dijkstra runs on (see above).
 struct MuProxy {
