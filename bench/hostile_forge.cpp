@@ -126,7 +126,8 @@ int Forge(const std::string& dir, const std::vector<std::string>& seeds) {
     if (!chunks.ok()) continue;
     int index = 0;
     for (const amrg::ChunkInfo& c : *chunks) {
-      static const char* const kForged[] = {"BMSH", "CUVS", "FMAT", "GRPH", "SKIN", "TRCK", "CORR", "CORA", "CORS", "CORW", "FIDX"};
+      static const char* const kForged[] = {"BMSH", "CUVS", "FMAT", "GRPH", "SKIN", "TRCK", "CORR", "CORA", "CORS", "CORW",
+                                            "PTCH", "PTCA", "FIDX"};
       if (std::find(std::begin(kForged), std::end(kForged), c.type) == std::end(kForged)) continue;
       const std::string payload = file.substr(c.offset + 8, GetU32(file, c.offset + 4));
       const std::string tag = "s" + std::to_string(s) + "_" + c.type + std::to_string(index++);
