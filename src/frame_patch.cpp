@@ -120,7 +120,7 @@ class RemovedSetCoder {
       while (j < edges.size() && edges[j].first == edges[i].first) ++j;
       for (size_t x = i; x < j; ++x)
         for (size_t y = i; y < j; ++y)
-          if (x != y) pairs.emplace_back(edges[x].second, edges[y].second);
+          if (edges[x].second != edges[y].second) pairs.emplace_back(edges[x].second, edges[y].second);
       i = j;
     }
     std::sort(pairs.begin(), pairs.end());
