@@ -147,8 +147,9 @@ struct FrameQuality {
   bool within_bound = false;  // proven frames: every point within the bound
   bool keyframe = false;
   size_t correction_bytes = 0;  // the frame's share of the CORR chunk
-  // Bytes of the frame's local patch (PTCH, frame_patch.h), 0 without one;
-  // max_error_pct is then the patched frame's.
+  // Bytes of the frame's local patch, its share of the segment's PTCA or
+  // PTCH chunk (frame_patch.h), 0 without one; max_error_pct is then the
+  // patched frame's.
   size_t patch_bytes = 0;
   // Tracked frames: the measured error before any patch (max_error_pct
   // where the frame has none), and for proven ones whether they kept the
@@ -185,7 +186,7 @@ struct EncodeReport {
   // Bytes per part (payloads, summed over segments).
   size_t bytes_total = 0, bytes_base_mesh = 0, bytes_texture = 0, bytes_binding = 0,
          bytes_tracks = 0, bytes_graph = 0, bytes_colors = 0, bytes_corrections = 0;
-  size_t bytes_patches = 0;  // PTCH payloads (not part of bytes_corrections)
+  size_t bytes_patches = 0;  // PTCA and PTCH payloads (not part of bytes_corrections)
   std::vector<FrameQuality> frame_quality;  // per frame of the sequence
   // Seconds per stage, summed over frames.
   double t_read = 0, t_clean = 0, t_mu = 0, t_graph = 0, t_track = 0, t_pack = 0;
@@ -242,7 +243,7 @@ StatusOr<Frame> DecodeFrame(const EncodedSequence& sequence, uint32_t index, Rec
 // Bytes of the sequence's parts as stored (payload sizes).
 struct PartSizes {
   size_t base_mesh = 0, texture = 0, binding = 0, tracks = 0, graph = 0, corrections = 0, total = 0;
-  size_t patches = 0;  // PTCH (since 1.8)
+  size_t patches = 0;  // PTCH (since 1.8) or PTCA (since 1.9)
 };
 StatusOr<PartSizes> MeasureParts(const EncodedSequence& sequence);
 

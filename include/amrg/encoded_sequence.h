@@ -220,7 +220,8 @@ struct ExtraChunk {
   std::string payload;
 };
 
-// A frame's local patch (the PTCH chunk, since 1.8; remeshed segments):
+// A frame's local patch (the PTCH chunk since 1.8, PTCA since 1.9;
+// remeshed segments):
 // where the corrected pose layer does not reach the frame's surface within
 // the bound (a hand the tracker lost, new geometry), the decoded triangles
 // there are removed and the input's own triangles put in their place, as a
@@ -269,9 +270,9 @@ struct EncodedSegment {
   // subdivision_levels > 0 (after BindSegments), else the base mesh's.
   const Frame& CorrectedMesh() const { return subdivision_levels > 0 ? subdivided_mesh : base_mesh.mesh; }
   const SkinBinding& CorrectedBinding() const { return subdivision_levels > 0 ? subdivided_binding : binding; }
-  // Since 1.8 (PTCH): local patches of some of the corrected frames (only
-  // with corrections). A 1.7 reader skips them and decodes those frames
-  // without.
+  // Since 1.8 (PTCH; 1.9 PTCA): local patches of some of the corrected
+  // frames (only with corrections). A reader older than the chunk skips it
+  // and decodes those frames without.
   std::vector<FramePatch> patches;
   std::vector<ExtraChunk> extra_chunks;  // written after the segment's chunks
 };
