@@ -1,7 +1,6 @@
 // Stage 2: μ, the integral geodesic function. See include/amrg/geodesic.h.
 #include "amrg/geodesic.h"
 
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -416,11 +415,10 @@ constexpr int kMaxSweeps = 48;
 
 }  // namespace
 
-// Gauss–Seidel sweeps over `order`,
-// forwards and backwards in turn, each node taking the least over its
-// edges of the neighbour's distance plus the edge for all sources in one
-// vectorised pass, only where a neighbour changed since it was last done;
-// until nothing changes. That fixed point is Dijkstra's result to the bit:
+// Gauss–Seidel sweeps over `order`, forwards and backwards in turn: each
+// node takes the least over its edges of the neighbour's distance plus the
+// edge, for all sources in one vectorised loop, and only where a neighbour
+// changed since it was last visited; until nothing changes. That fixed point is Dijkstra's result to the bit:
 // both are the least, over the paths, of the left-to-right floating-point
 // sum of the path's edges (rounding is monotone, the lengths non-negative),
 // which the test MuProxy.SweptDistancesAreDijkstras checks. μ on samba
