@@ -134,9 +134,6 @@ class RemovedSetCoder {
     groups_now_.assign(groups_, 0);
   }
 
-  size_t triangles() const { return groups_ * children_; }
-  size_t groups() const { return groups_; }
-
   // Codes one patch's bits, one per corrected triangle (1: removed), in
   // order: `code(model, bit)` encodes `bit` and returns it, or decodes and
   // returns what it read; `bits` holds the patch's (encoder) or zeros
@@ -182,6 +179,17 @@ class RemovedSetCoder {
   BitModel group_[2][3][3];
   BitModel child_[2][4][2][2];
 };
+
+// PTCH's removed triangles: their count, then each as its gap from the one
+// after the previous (ascending, checked by the caller).
+void PutRemovedGaps(ByteWriter& w, const std::vector<uint32_t>& removed) {
+  w.PutVarint(removed.size());
+  uint64_t next = 0;
+  for (uint32_t f : removed) {
+    w.PutVarint(f - next);
+    next = uint64_t{f} + 1;
+  }
+}
 
 void PutPatchMesh(ByteWriter& w, const FramePatch& p) {
   w.PutString(p.mesh.bytes);
@@ -230,14 +238,7 @@ StatusOr<std::string> EncodeFramePatches(const std::vector<FramePatch>& patches,
                                ": removed triangles not ascending within the corrected mesh's " + std::to_string(F));
       next = uint64_t{f} + 1;
     }
-    if (coding == PatchCoding::kGaps) {
-      w.PutVarint(p.removed.size());
-      next = 0;
-      for (uint32_t f : p.removed) {
-        w.PutVarint(f - next);
-        next = uint64_t{f} + 1;
-      }
-    }
+    if (coding == PatchCoding::kGaps) PutRemovedGaps(w, p.removed);
     PutPatchMesh(w, p);
     own[i] = out.size() - at;
   }
@@ -317,8 +318,6 @@ StatusOr<std::vector<FramePatch>> DecodeFramePatches(std::string_view payload, u
     AMRG_RETURN_IF_ERROR(r.ReadBytes(length, &mesh));
     AMRG_RETURN_IF_ERROR(r.ReadVarintMax(r.remaining(), "patch materials length", &length));
     AMRG_RETURN_IF_ERROR(r.ReadBytes(length, &materials));
-    if (coding == PatchCoding::kGaps && mesh.empty() && p.removed.empty())
-      return r.Invalid("a patch that neither removes nor adds");
     if (mesh.empty() && !materials.empty()) return r.Invalid("patch materials without a patch mesh");
     if (!mesh.empty()) {
       auto decoded = DecodeBaseMesh(mesh, budget);
@@ -362,10 +361,11 @@ StatusOr<std::vector<FramePatch>> DecodeFramePatches(std::string_view payload, u
       if (dec.overrun()) return r.Invalid("the removed triangles' stream ends early");
       for (size_t f = 0; f < F; ++f)
         if (bits[f]) p.removed.push_back(static_cast<uint32_t>(f));
-      if (p.mesh.bytes.empty() && p.removed.empty()) return r.Invalid("a patch that neither removes nor adds");
     }
     AMRG_RETURN_IF_ERROR(dec.Finish("patches' removed triangles"));
   }
+  for (const FramePatch& p : patches)
+    if (p.mesh.bytes.empty() && p.removed.empty()) return r.Invalid("a patch that neither removes nor adds");
   if (!r.at_end()) return r.Invalid(std::to_string(r.remaining()) + " trailing byte(s)");
   return patches;
 }
@@ -374,15 +374,9 @@ size_t FramePatchBytes(const FramePatch& p) {
   std::string out;
   ByteWriter w(&out);
   w.PutVarint(p.frame);
-  w.PutVarint(p.removed.size());
-  uint64_t next = 0;
-  for (uint32_t f : p.removed) {
-    w.PutVarint(f - next);
-    next = uint64_t{f} + 1;
-  }
-  w.PutVarint(p.mesh.bytes.size());
-  w.PutVarint(p.mesh.face_materials.size());
-  return out.size() + p.mesh.bytes.size() + p.mesh.face_materials.size();
+  PutRemovedGaps(w, p.removed);
+  PutPatchMesh(w, p);
+  return out.size();
 }
 
 // ---------------------------------------------------------------------------
